@@ -1,0 +1,136 @@
+"""Point contact: force variable, linearized Coulomb cone and no-motion constraint."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector
+
+from ocra_drake.constraints.base import Constraint
+from ocra_drake.model import RobotModel
+from ocra_drake.terms import DV, LinearConstraint, force_block
+
+_INF = np.inf
+
+
+def friction_cone_rows(R_WC: np.ndarray, mu: float, num_facets: int) -> np.ndarray:
+    """Rows G (num_facets × 3) of the inscribed linearized cone G f ≤ −margin.
+
+    The contact frame C follows OCRA: its z axis points from the robot into
+    the environment, so the force on the robot f pushes along −z_C. Facet i
+    bounds the tangential force along d_i = cos θ_i x_C + sin θ_i y_C by
+    μ cos(π/num_facets) times the normal force −z_C·f (the polygon is
+    inscribed in the exact cone, so it never allows slipping).
+    """
+    x_C, y_C, z_C = R_WC[:, 0], R_WC[:, 1], R_WC[:, 2]
+    normal = -z_C
+    mu_inscribed = mu * np.cos(np.pi / num_facets)
+    theta = 2.0 * np.pi * np.arange(num_facets) / num_facets
+    d = np.cos(theta)[:, None] * x_C + np.sin(theta)[:, None] * y_C
+    return d - mu_inscribed * normal[None, :]
+
+
+class PointContact(Constraint):
+    """A point C fixed in a robot frame F that touches the environment.
+
+    Introduces the force block ``f:NAME`` (the force on the robot at C, world
+    axes, N) and constrains it, when active, to
+
+    - the linearized Coulomb cone (``num_facets`` facets, friction ``mu``,
+      oriented by the contact frame), with ``margin`` N of safety: each
+      facet requires d_i·f_t ≤ μ' f_n − margin;
+    - no motion of C: J_WC ν̇ + J̇_WC ν = 0.
+
+    When inactive, the force is zero and C may move. Activation changes
+    bounds only, never the problem's shape.
+
+    .. pydrake_system::
+
+        name: PointContact
+        input_ports:
+        - robot_state
+        output_ports:
+        - constraints
+
+    Args:
+        name: Contact name.
+        model: Shared robot model.
+        frame: Name of the frame F (OCRA's ``segment``).
+        p_FC: (3,) position of C in F, m.
+        R_FC: (3, 3) orientation of the contact frame C in F; its z axis
+            points from the robot into the environment (OCRA's convention;
+            for a sole, downward). Default: z_C = −z_F.
+        mu: Friction coefficient, > 0.
+        margin: Friction cone margin, N, ≥ 0.
+        num_facets: Number of facets of the linearized cone, ≥ 3.
+        active: Initial activation.
+    """
+
+    def __init__(
+        self,
+        *,
+        name,
+        model: RobotModel,
+        frame: str,
+        p_FC=(0.0, 0.0, 0.0),
+        R_FC=None,
+        mu: float = 1.0,
+        margin: float = 0.0,
+        num_facets: int = 6,
+        active: bool = True,
+    ):
+        if not (np.isfinite(mu) and mu > 0):
+            raise ValueError(f"contact {name!r}: mu={mu!r}: expected a positive number")
+        if not (np.isfinite(margin) and margin >= 0):
+            raise ValueError(f"contact {name!r}: margin={margin!r}: expected a number >= 0")
+        if int(num_facets) < 3:
+            raise ValueError(f"contact {name!r}: num_facets={num_facets!r}: expected >= 3")
+        self.force_block = force_block(name)
+        self.blocks = {self.force_block: 3}
+        super().__init__(name=name, model=model)
+        self.frame_name = frame
+        self.p_FC = np.asarray(p_FC, dtype=float).reshape(3)
+        self.R_FC = np.diag([1.0, -1.0, -1.0]) if R_FC is None else np.asarray(R_FC, float)
+        self.mu = float(mu)
+        self.margin = float(margin)
+        self.num_facets = int(num_facets)
+        self.point_key = model.register_point(frame, self.p_FC)
+        self._active_index = self.DeclareNumericParameter(BasicVector([1.0 if active else 0.0]))
+        self._upper_cone = np.full(self.num_facets, -self.margin)
+        self._lower_cone = np.full(self.num_facets, -_INF)
+        self._free3 = (np.full(3, -_INF), np.full(3, _INF))
+        self._eye3 = np.eye(3)
+
+    def set_active(self, context, active: bool) -> None:
+        """Activates (may push, may not move) or deactivates (no force) the contact."""
+        context.get_mutable_numeric_parameter(self._active_index).SetAtIndex(
+            0, 1.0 if active else 0.0
+        )
+
+    def is_active(self, context) -> bool:
+        return context.get_numeric_parameter(self._active_index).GetAtIndex(0) > 0.5
+
+    def contact_rotation(self, robot_state) -> np.ndarray:
+        """R_WC at this tick."""
+        frame = self.model.plant.GetFrameByName(self.frame_name)
+        return frame.CalcRotationMatrixInWorld(robot_state.context).matrix() @ self.R_FC
+
+    def calc_constraints(self, context, robot_state):
+        name = self.get_name()
+        point = robot_state.point_kinematics(self.point_key)
+        G = friction_cone_rows(self.contact_rotation(robot_state), self.mu, self.num_facets)
+        fb = self.force_block
+        if self.is_active(context):
+            cone = LinearConstraint(
+                f"{name}/friction_cone", {fb: G}, self._lower_cone, self._upper_cone
+            )
+            zero = LinearConstraint(f"{name}/inactive_force", {fb: self._eye3}, *self._free3)
+            target = -point.Jdot_v
+            no_motion = LinearConstraint(f"{name}/no_motion", {DV: point.J_WP}, target, target)
+        else:
+            free = np.full(self.num_facets, _INF)
+            cone = LinearConstraint(f"{name}/friction_cone", {fb: G}, -free, free)
+            zero = LinearConstraint(
+                f"{name}/inactive_force", {fb: self._eye3}, np.zeros(3), np.zeros(3)
+            )
+            no_motion = LinearConstraint(f"{name}/no_motion", {DV: point.J_WP}, *self._free3)
+        return [cone, zero, no_motion]

@@ -1,0 +1,113 @@
+"""QP solver backends: take :class:`~ocra_drake.controllers.qp.QpMatrices`, return x.
+
+:class:`DrakeProgramBackend` keeps one ``MathematicalProgram`` per backend
+instance, built at the first solve and updated in place afterwards
+(``UpdateCoefficients``), and solves it with Drake's OSQP (warm-started from
+the previous solution) or Clarabel. A backend with a persistent solver
+workspace can be added by implementing :class:`QpBackend`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
+
+from ocra_drake.controllers.qp import QpMatrices
+
+#: Solvers accepted by the ``solver`` options of the controller and CLIs.
+SOLVERS = ("osqp", "clarabel")
+
+
+@dataclass(frozen=True)
+class QpSolution:
+    """What a backend returns.
+
+    Attributes:
+        x: (n,) solution (NaN when the solve failed).
+        success: Whether the solver reported an optimal solution.
+        status: The solver's status string.
+        solve_time: Wall time of the solve call, s.
+    """
+
+    x: np.ndarray
+    success: bool
+    status: str
+    solve_time: float
+
+
+class QpBackend:
+    """Interface of a QP backend. ``solve`` must not keep references to ``qp``'s arrays."""
+
+    name = "none"
+
+    def solve(self, qp: QpMatrices, x_guess: np.ndarray | None) -> QpSolution:
+        raise NotImplementedError
+
+
+class DrakeProgramBackend(QpBackend):
+    """Solves the QP through a Drake ``MathematicalProgram`` built once.
+
+    Args:
+        solver: "osqp" (default) or "clarabel".
+        options: Extra solver options, name → value (e.g. ``{"eps_abs": 1e-6}``).
+
+    Raises:
+        ValueError: for an unknown or unavailable solver.
+    """
+
+    def __init__(self, solver: str = "osqp", options: dict | None = None):
+        if solver not in SOLVERS:
+            raise ValueError(f"solver={solver!r}: valid choices are {SOLVERS}")
+        self.name = solver
+        self._solver = OsqpSolver() if solver == "osqp" else ClarabelSolver()
+        if not self._solver.available():
+            raise ValueError(f"solver={solver!r} is not available in this Drake build")
+        self._options = SolverOptions()
+        defaults = _OSQP_DEFAULTS if solver == "osqp" else _CLARABEL_DEFAULTS
+        for key, value in {**defaults, **(options or {})}.items():
+            self._options.SetOption(self._solver.solver_id(), key, value)
+        self._prog = None
+
+    def _build(self, qp: QpMatrices) -> None:
+        prog = MathematicalProgram()
+        n = qp.H.shape[0]
+        self._x = prog.NewContinuousVariables(n, "x")
+        self._cost = prog.AddQuadraticCost(qp.H, qp.g, self._x, is_convex=True)
+        self._constraint = prog.AddLinearConstraint(qp.A, qp.lower, qp.upper, self._x)
+        self._prog = prog
+
+    def solve(self, qp: QpMatrices, x_guess: np.ndarray | None) -> QpSolution:
+        if self._prog is None:
+            self._build(qp)
+        else:
+            self._cost.evaluator().UpdateCoefficients(qp.H, qp.g, 0.0, True)
+            self._constraint.evaluator().UpdateCoefficients(qp.A, qp.lower, qp.upper)
+        guess = x_guess if self.name == "osqp" and x_guess is not None else None
+        start = time.perf_counter()
+        result = self._solver.Solve(self._prog, guess, self._options)
+        elapsed = time.perf_counter() - start
+        x = result.GetSolution(self._x) if result.is_success() else np.full(qp.H.shape[0], np.nan)
+        return QpSolution(
+            x=x,
+            success=bool(result.is_success()) and bool(np.all(np.isfinite(x))),
+            status=str(result.get_solution_result()).split(".")[-1],
+            solve_time=elapsed,
+        )
+
+
+_OSQP_DEFAULTS = {
+    "eps_abs": 1e-6,
+    "eps_rel": 1e-6,
+    "polishing": 1,
+    "max_iter": 10000,
+    "verbose": 0,
+}
+_CLARABEL_DEFAULTS = {"verbose": False}
+
+
+def make_backend(solver: str = "osqp", options: dict | None = None) -> QpBackend:
+    """The backend for a solver name (one of :data:`SOLVERS`)."""
+    return DrakeProgramBackend(solver, options)

@@ -1,0 +1,315 @@
+"""The weighted whole-body controller (OCRA's WOCRA), as a Drake system.
+
+One QP per tick: the weighted sum of every active task's squared error plus
+a small regularization, subject to every constraint (equation of motion,
+contacts, limits). See :mod:`ocra_drake.controllers.qp` for the assembly and
+:mod:`ocra_drake.controllers.solvers` for the solve.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
+
+from ocra_drake.controllers.qp import QpAssembler, Regularization, VariableLayout
+from ocra_drake.controllers.solvers import SOLVERS, make_backend
+from ocra_drake.model import RobotModel
+from ocra_drake.terms import DV, TAU
+
+
+class ControlMode(enum.IntEnum):
+    """Which command the controller sends."""
+
+    #: Not yet ticked.
+    NONE = 0
+    #: The QP's torques.
+    QP = 1
+    #: The QP failed: the last good torques, held for a few ticks.
+    HOLD = 2
+    #: The QP kept failing: gravity compensation with joint damping.
+    DAMPED_GRAVITY = 3
+
+
+@dataclass(frozen=True)
+class FallbackPolicy:
+    """The documented safe command used when the QP fails.
+
+    On a failed solve the controller first holds the last good torques for
+    ``hold_ticks`` ticks, then sends gravity compensation with damping,
+    τ = −τ_g(q)[actuated] − ``damping``·q̇ (N·m), until a QP solves again.
+    Torques are always clipped to the actuator limits.
+
+    Attributes:
+        hold_ticks: Ticks the last good torques are held.
+        damping: Joint damping of the gravity-compensation command, N·m·s/rad.
+    """
+
+    hold_ticks: int = 10
+    damping: float = 1.0
+
+
+@dataclass(frozen=True)
+class ControllerStatus:
+    """The controller's diagnostics at its last tick.
+
+    Attributes:
+        mode: The :class:`ControlMode` of the command being sent.
+        success: Whether the last QP solved.
+        consecutive_failures: Failed solves in a row.
+        total_failures: Failed solves since the start.
+        solve_time: Wall time of the last solve call, s.
+        tick_time: Wall time of the whole last tick (terms, assembly, solve), s.
+        ticks: Number of ticks done.
+    """
+
+    mode: ControlMode
+    success: bool
+    consecutive_failures: int
+    total_failures: int
+    solve_time: float
+    tick_time: float
+    ticks: int
+
+
+# Layout of the "info" discrete state group.
+_I_MODE, _I_SUCCESS, _I_CONSEC, _I_TOTAL, _I_SOLVE, _I_TICK, _I_TICKS, _I_HOLD = range(8)
+_TIMING_KEYS = ("inputs", "assembly", "solve")
+
+
+class _Workspace:
+    """Per-Context solver state: the assembler and backend (a cache entry, never copied)."""
+
+    def __init__(self, layout, regularization, solver, solver_options):
+        self.args = (layout, regularization, solver, solver_options)
+        self.assembler = QpAssembler(layout, regularization)
+        self.backend = make_backend(solver, solver_options)
+        self.last_split = dict.fromkeys(_TIMING_KEYS, 0.0)
+        self.last_status = ""
+
+    def __deepcopy__(self, memo):
+        return _Workspace(*self.args)
+
+
+class WeightedController(LeafSystem):
+    """Weighted QP whole-body controller (WOCRA), periodic, output held between ticks.
+
+    .. pydrake_system::
+
+        name: WeightedController
+        input_ports:
+        - robot_state
+        - objective_<task> (one per task)
+        - constraints_<constraint> (one per constraint system)
+        output_ports:
+        - torques
+        - accelerations
+        - contact_forces
+        - status
+        - solve_time
+
+    - ``torques`` (na, N·m, actuator order): the command, always within the
+      actuator limits;
+    - ``accelerations`` (nv): the QP's ν̇;
+    - ``contact_forces`` (3 per contact, N, world axes, force on the robot),
+      in the order of :attr:`contact_names`;
+    - ``status``: abstract :class:`ControllerStatus`;
+    - ``solve_time`` (1, s): wall time of the last solve.
+
+    All outputs come from the controller's discrete state: they change only
+    at ticks (every ``period`` seconds, from t = 0).
+
+    Args:
+        model: Shared robot model.
+        task_names: Names of the tasks whose objectives it reads.
+        constraints: The constraint systems (their names and the variable
+            blocks they introduce, e.g. contact forces).
+        period: Control period, s (default 1 ms = 1 kHz).
+        solver: "osqp" (default, warm-started) or "clarabel".
+        solver_options: Extra solver options.
+        regularization: Diagonal regularization of ν̇, τ, f.
+        fallback: The safe command used when the QP fails.
+    """
+
+    def __init__(
+        self,
+        *,
+        model: RobotModel,
+        task_names,
+        constraints,
+        period: float = 1e-3,
+        solver: str = "osqp",
+        solver_options: dict | None = None,
+        regularization: Regularization = Regularization(),
+        fallback: FallbackPolicy = FallbackPolicy(),
+    ):
+        super().__init__()
+        if not (np.isfinite(period) and period > 0):
+            raise ValueError(f"period={period!r}: expected a positive number of seconds")
+        if solver not in SOLVERS:
+            raise ValueError(f"solver={solver!r}: valid choices are {SOLVERS}")
+        self.set_name("WeightedController")
+        self.model = model
+        self.period = float(period)
+        self.solver = solver
+        self.fallback = fallback
+        blocks = {DV: model.nv, TAU: model.na}
+        for c in constraints:
+            for block, size in c.blocks.items():
+                if block in blocks:
+                    raise ValueError(f"variable block {block!r} declared twice")
+                blocks[block] = size
+        self.layout = VariableLayout(blocks)
+        self.contact_names = [b[2:] for b in self.layout.force_blocks()]
+        self.task_names = list(task_names)
+        self.constraint_names = [c.get_name() for c in constraints]
+        n = self.layout.num_variables
+
+        self.robot_state_input = self.DeclareAbstractInputPort(
+            "robot_state", AbstractValue.Make(object())
+        )
+        self.objective_inputs = {
+            name: self.DeclareAbstractInputPort(f"objective_{name}", AbstractValue.Make(object()))
+            for name in self.task_names
+        }
+        self.constraint_inputs = {
+            name: self.DeclareAbstractInputPort(f"constraints_{name}", AbstractValue.Make(object()))
+            for name in self.constraint_names
+        }
+        self._tau_index = self.DeclareDiscreteState(model.na)
+        self._dv_index = self.DeclareDiscreteState(model.nv)
+        self._f_index = self.DeclareDiscreteState(3 * len(self.contact_names))
+        self._x_index = self.DeclareDiscreteState(np.full(n, np.nan))
+        self._good_tau_index = self.DeclareDiscreteState(model.na)
+        self._info_index = self.DeclareDiscreteState(8)
+        self._workspace = self.DeclareCacheEntry(
+            "qp_workspace",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(
+                    _Workspace(self.layout, regularization, solver, solver_options)
+                ),
+                calc=lambda context, value: None,
+            ),
+            {self.nothing_ticket()},
+        )
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._tick)
+
+        self.torques_output = self.DeclareStateOutputPort("torques", self._tau_index)
+        self.accelerations_output = self.DeclareStateOutputPort("accelerations", self._dv_index)
+        self.contact_forces_output = self.DeclareStateOutputPort("contact_forces", self._f_index)
+        self.status_output = self.DeclareAbstractOutputPort(
+            "status",
+            alloc=lambda: AbstractValue.Make(
+                ControllerStatus(ControlMode.NONE, False, 0, 0, 0.0, 0.0, 0)
+            ),
+            calc=self._calc_status,
+            prerequisites_of_calc={self.discrete_state_ticket(self._info_index)},
+        )
+        self.solve_time_output = self.DeclareVectorOutputPort(
+            "solve_time",
+            1,
+            self._calc_solve_time,
+            prerequisites_of_calc={self.discrete_state_ticket(self._info_index)},
+        )
+
+    # ----- the tick --------------------------------------------------------------------------
+    def _tick(self, context, discrete_state) -> EventStatus:
+        start = time.perf_counter()
+        ws = self._workspace.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
+        robot_state = self.robot_state_input.Eval(context)
+        objectives = [port.Eval(context) for port in self.objective_inputs.values()]
+        constraint_sets = [port.Eval(context) for port in self.constraint_inputs.values()]
+        t_inputs = time.perf_counter()
+        qp = ws.assembler.assemble(objectives, constraint_sets)
+        t_assembly = time.perf_counter()
+        x_prev = context.get_discrete_state(self._x_index).get_value()
+        guess = x_prev if np.all(np.isfinite(x_prev)) else None
+        solution = ws.backend.solve(qp, guess)
+        ws.last_split = {
+            "inputs": t_inputs - start,
+            "assembly": t_assembly - t_inputs,
+            "solve": solution.solve_time,
+        }
+        ws.last_status = solution.status
+
+        info = context.get_discrete_state(self._info_index).get_value().copy()
+        lo, hi = self.model.torque_min, self.model.torque_max
+        layout = self.layout
+        if solution.success:
+            x = solution.x
+            tau = np.clip(x[layout[TAU]], lo, hi)
+            mode = ControlMode.QP
+            info[_I_CONSEC] = 0
+            info[_I_HOLD] = 0
+            discrete_state.get_mutable_vector(self._x_index).SetFromVector(x)
+            discrete_state.get_mutable_vector(self._dv_index).SetFromVector(x[layout[DV]])
+            forces = [x[layout[f"f:{c}"]] for c in self.contact_names]
+            if forces:
+                discrete_state.get_mutable_vector(self._f_index).SetFromVector(
+                    np.concatenate(forces)
+                )
+            discrete_state.get_mutable_vector(self._good_tau_index).SetFromVector(tau)
+        else:
+            had_success = info[_I_TICKS] > info[_I_TOTAL]
+            info[_I_CONSEC] += 1
+            info[_I_TOTAL] += 1
+            if had_success and info[_I_HOLD] < self.fallback.hold_ticks:
+                info[_I_HOLD] += 1
+                mode = ControlMode.HOLD
+                tau = context.get_discrete_state(self._good_tau_index).get_value().copy()
+            else:
+                mode = ControlMode.DAMPED_GRAVITY
+                tau = np.clip(self.damped_gravity_torques(robot_state), lo, hi)
+            # Warm-starting from a failed iterate does not help: restart cold.
+            discrete_state.get_mutable_vector(self._x_index).SetFromVector(
+                np.full(layout.num_variables, np.nan)
+            )
+        discrete_state.get_mutable_vector(self._tau_index).SetFromVector(tau)
+        info[_I_MODE] = mode
+        info[_I_SUCCESS] = 1.0 if solution.success else 0.0
+        info[_I_SOLVE] = solution.solve_time
+        info[_I_TICKS] += 1
+        info[_I_TICK] = time.perf_counter() - start
+        discrete_state.get_mutable_vector(self._info_index).SetFromVector(info)
+        return EventStatus.Succeeded()
+
+    def damped_gravity_torques(self, robot_state) -> np.ndarray:
+        """The fallback command −τ_g[actuated] − damping·q̇ (before clipping), N·m."""
+        model = self.model
+        g = robot_state.gravity_force()[model.actuated_velocity_indices]
+        return -g - self.fallback.damping * robot_state.actuated_v
+
+    # ----- outputs ---------------------------------------------------------------------------
+    def _info(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._info_index).get_value()
+
+    def _calc_status(self, context, output) -> None:
+        info = self._info(context)
+        output.set_value(
+            ControllerStatus(
+                mode=ControlMode(int(info[_I_MODE])),
+                success=bool(info[_I_SUCCESS]),
+                consecutive_failures=int(info[_I_CONSEC]),
+                total_failures=int(info[_I_TOTAL]),
+                solve_time=float(info[_I_SOLVE]),
+                tick_time=float(info[_I_TICK]),
+                ticks=int(info[_I_TICKS]),
+            )
+        )
+
+    def _calc_solve_time(self, context, output) -> None:
+        output.SetAtIndex(0, self._info(context)[_I_SOLVE])
+
+    def last_timing_split(self, context) -> dict[str, float]:
+        """Wall times (s) of the last tick's phases: inputs (model and task terms),
+        assembly (QP update) and solve."""
+        ws = self._workspace.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
+        return dict(ws.last_split)
+
+    def last_solver_status(self, context) -> str:
+        ws = self._workspace.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
+        return ws.last_status
