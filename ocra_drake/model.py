@@ -102,6 +102,7 @@ class RobotModel:
                 start = joint.velocity_start()
                 self._com_rows = slice(start + 3, start + 6)
         self._point_sets: dict[str, _PointSet] = {}
+        self._frames: list[str] = []
 
     # ----- lookups ---------------------------------------------------------------------------
     def frame(self, name: str):
@@ -169,6 +170,13 @@ class RobotModel:
                 return frame_name, i
         points.points.append(p_FP)
         return frame_name, len(points.points) - 1
+
+    def register_frame(self, frame_name: str) -> str:
+        """Registers a frame whose orientation kinematics tasks need each tick."""
+        self.frame(frame_name)
+        if frame_name not in self._frames:
+            self._frames.append(frame_name)
+        return frame_name
 
     def __deepcopy__(self, memo):
         # A RobotModel is immutable after construction (apart from point
@@ -273,6 +281,22 @@ class RobotState:
         self.v = x[model.nq :].copy()
         self.tick += 1
         self._cache.clear()
+
+    def precompute(self) -> None:
+        """Computes every term the registered tasks and constraints will ask for.
+
+        Calling it is optional (everything is computed lazily); the
+        controller calls it first so that its timing separates the model
+        update from the task terms.
+        """
+        self.nonlinear_terms()
+        self.mass_matrix()
+        self.com()
+        for frame_name, points in self.model._point_sets.items():
+            if points.points:
+                self.point_kinematics((frame_name, 0))
+        for frame_name in self.model._frames:
+            self.frame_kinematics(frame_name)
 
     # ----- dynamics ---------------------------------------------------------------------------
     def mass_matrix(self) -> np.ndarray:

@@ -38,7 +38,13 @@ class PointContact(Constraint):
     - the linearized Coulomb cone (``num_facets`` facets, friction ``mu``,
       oriented by the contact frame), with ``margin`` N of safety: each
       facet requires d_i·f_t ≤ μ' f_n − margin;
-    - no motion of C: J_WC ν̇ + J̇_WC ν = 0.
+    - no motion of C: J_WC ν̇ + J̇_WC ν − ω × (ω × r) = 0, where ω is the
+      angular velocity of F and r = p_WC − p_WFo. Dropping the centripetal
+      term makes this "zero spatial acceleration of F" seen at C: the rows of
+      several contacts on one frame stay consistent with each other when F
+      rotates a little (with the plain J̇ν they are not, and the QP turns
+      infeasible as soon as a foot rocks); for a foot at rest ω = 0 and the
+      two forms agree.
 
     When inactive, the force is zero and C may move. Activation changes
     bounds only, never the problem's shape.
@@ -117,14 +123,18 @@ class PointContact(Constraint):
     def calc_constraints(self, context, robot_state):
         name = self.get_name()
         point = robot_state.point_kinematics(self.point_key)
-        G = friction_cone_rows(self.contact_rotation(robot_state), self.mu, self.num_facets)
+        frame = self.model.plant.GetFrameByName(self.frame_name)
+        X_WF = frame.CalcPoseInWorld(robot_state.context)
+        w_WF = frame.CalcSpatialVelocityInWorld(robot_state.context).rotational()
+        r = point.p_WP - X_WF.translation()
+        G = friction_cone_rows(X_WF.rotation().matrix() @ self.R_FC, self.mu, self.num_facets)
         fb = self.force_block
         if self.is_active(context):
             cone = LinearConstraint(
                 f"{name}/friction_cone", {fb: G}, self._lower_cone, self._upper_cone
             )
             zero = LinearConstraint(f"{name}/inactive_force", {fb: self._eye3}, *self._free3)
-            target = -point.Jdot_v
+            target = np.cross(w_WF, np.cross(w_WF, r)) - point.Jdot_v
             no_motion = LinearConstraint(f"{name}/no_motion", {DV: point.J_WP}, target, target)
         else:
             free = np.full(self.num_facets, _INF)

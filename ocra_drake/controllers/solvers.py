@@ -30,12 +30,15 @@ class QpSolution:
         success: Whether the solver reported an optimal solution.
         status: The solver's status string.
         solve_time: Wall time of the solve call, s.
+        update_time: Wall time spent loading this tick's coefficients into
+            the solver's problem, s.
     """
 
     x: np.ndarray
     success: bool
     status: str
     solve_time: float
+    update_time: float = 0.0
 
 
 class QpBackend:
@@ -80,21 +83,24 @@ class DrakeProgramBackend(QpBackend):
         self._prog = prog
 
     def solve(self, qp: QpMatrices, x_guess: np.ndarray | None) -> QpSolution:
+        start = time.perf_counter()
         if self._prog is None:
             self._build(qp)
         else:
             self._cost.evaluator().UpdateCoefficients(qp.H, qp.g, 0.0, True)
             self._constraint.evaluator().UpdateCoefficients(qp.A, qp.lower, qp.upper)
         guess = x_guess if self.name == "osqp" and x_guess is not None else None
-        start = time.perf_counter()
+        loaded = time.perf_counter()
         result = self._solver.Solve(self._prog, guess, self._options)
-        elapsed = time.perf_counter() - start
-        x = result.GetSolution(self._x) if result.is_success() else np.full(qp.H.shape[0], np.nan)
+        solved = time.perf_counter()
+        success = bool(result.is_success())
+        x = result.GetSolution(self._x) if success else np.full(qp.H.shape[0], np.nan)
         return QpSolution(
             x=x,
-            success=bool(result.is_success()) and bool(np.all(np.isfinite(x))),
+            success=success and bool(np.all(np.isfinite(x))),
             status=str(result.get_solution_result()).split(".")[-1],
-            solve_time=elapsed,
+            solve_time=solved - loaded,
+            update_time=loaded - start,
         )
 
 

@@ -78,7 +78,7 @@ class ControllerStatus:
 
 # Layout of the "info" discrete state group.
 _I_MODE, _I_SUCCESS, _I_CONSEC, _I_TOTAL, _I_SOLVE, _I_TICK, _I_TICKS, _I_HOLD = range(8)
-_TIMING_KEYS = ("inputs", "assembly", "solve")
+_TIMING_KEYS = ("model", "tasks", "qp_update", "solve")
 
 
 class _Workspace:
@@ -221,6 +221,8 @@ class WeightedController(LeafSystem):
         start = time.perf_counter()
         ws = self._workspace.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
         robot_state = self.robot_state_input.Eval(context)
+        robot_state.precompute()
+        t_model = time.perf_counter()
         objectives = [port.Eval(context) for port in self.objective_inputs.values()]
         constraint_sets = [port.Eval(context) for port in self.constraint_inputs.values()]
         t_inputs = time.perf_counter()
@@ -230,8 +232,9 @@ class WeightedController(LeafSystem):
         guess = x_prev if np.all(np.isfinite(x_prev)) else None
         solution = ws.backend.solve(qp, guess)
         ws.last_split = {
-            "inputs": t_inputs - start,
-            "assembly": t_assembly - t_inputs,
+            "model": t_model - start,
+            "tasks": t_inputs - t_model,
+            "qp_update": t_assembly - t_inputs + solution.update_time,
             "solve": solution.solve_time,
         }
         ws.last_status = solution.status
@@ -305,8 +308,9 @@ class WeightedController(LeafSystem):
         output.SetAtIndex(0, self._info(context)[_I_SOLVE])
 
     def last_timing_split(self, context) -> dict[str, float]:
-        """Wall times (s) of the last tick's phases: inputs (model and task terms),
-        assembly (QP update) and solve."""
+        """Wall times (s) of the last tick's phases: model (robot state and its
+        dynamics terms), tasks (task and constraint outputs), qp_update
+        (assembly and coefficient update) and solve."""
         ws = self._workspace.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
         return dict(ws.last_split)
 

@@ -66,7 +66,7 @@ class OrientationTask(Task):
         desired=None,
     ):
         self.rows = select_axes(axes)
-        model.frame(frame)
+        model.register_frame(frame)
         self.frame_name = frame
         self.R_FB = np.eye(3) if R_FB is None else np.asarray(R_FB, dtype=float)
         super().__init__(

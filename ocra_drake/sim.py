@@ -1,0 +1,445 @@
+"""Simulate iCub standing on flat ground under a task set, and report how it went.
+
+Usage::
+
+    python -m ocra_drake.sim tasksets/standing.xml [--duration 5] [--rate 1000]
+        [--solver osqp|clarabel] [--meshcat] [--html FILE] [--json FILE]
+    python -m ocra_drake.sim diagrams/standing.yaml      # a scenario file
+
+The simulation plant is a discrete (1 ms) MultibodyPlant of iCub with ground
+contact; the controller (:class:`~ocra_drake.server.WholeBodyController`)
+runs on a separate control plant without geometry, at ``--rate`` Hz. At the
+end it prints a summary table; ``--json`` writes the same figures
+(see :class:`SimReport`). The exit status is 0 when the run completed and the
+robot did not fall, 1 otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from ocra_drake.controllers.solvers import SOLVERS
+from ocra_drake.exceptions import OcraDrakeError
+from ocra_drake.robots.icub import (
+    ICUB_SOLE_FRAMES,
+    add_icub_simulation,
+    icub_standing_positions,
+    make_icub_control_plant,
+)
+from ocra_drake.server import WholeBodyController
+from ocra_drake.taskset import read_taskset
+
+#: A fall: the base lower than this fraction of its start height.
+FALL_HEIGHT_FRACTION = 0.7
+
+
+@dataclass
+class SimScenario:
+    """One simulation run (also the schema of ``diagrams/*.yaml``).
+
+    Attributes:
+        taskset: Task-set XML file(s); relative paths are relative to the
+            scenario file (or the working directory on the command line).
+        duration: Simulated time, s.
+        control_rate_hz: Controller rate, Hz.
+        solver: "osqp" or "clarabel".
+        time_step: Simulation plant step, s.
+        settle_time: Task errors after this time are reported separately
+            (``max_error_after_settle``), s.
+    """
+
+    taskset: list[str] = field(default_factory=lambda: ["tasksets/standing.xml"])
+    duration: float = 5.0
+    control_rate_hz: float = 1000.0
+    solver: str = "osqp"
+    time_step: float = 1e-3
+    settle_time: float = 3.0
+
+    def validate(self) -> None:
+        """Raises ValueError naming a bad field."""
+        if not (np.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f"duration={self.duration!r}: expected a positive number of s")
+        if not (np.isfinite(self.control_rate_hz) and self.control_rate_hz > 0):
+            raise ValueError(f"control_rate_hz={self.control_rate_hz!r}: expected > 0")
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver={self.solver!r}: valid choices are {SOLVERS}")
+        if not (np.isfinite(self.time_step) and self.time_step > 0):
+            raise ValueError(f"time_step={self.time_step!r}: expected a positive number of s")
+        if not self.taskset:
+            raise ValueError("taskset: at least one task-set file is required")
+
+
+def load_scenario(path: str | Path) -> SimScenario:
+    """Reads a scenario YAML file into a :class:`SimScenario` (paths made absolute)."""
+    path = Path(path)
+    scenario = yaml_load_typed(schema=SimScenario, filename=str(path))
+    scenario.taskset = [
+        str((path.parent / p).resolve()) if not Path(p).is_absolute() else p
+        for p in scenario.taskset
+    ]
+    return scenario
+
+
+@dataclass
+class TaskReport:
+    """Error statistics of one task (m or rad; norms of the error vector)."""
+
+    rms_error: float
+    max_error: float
+    final_error: float
+    #: None when the run ended before the settle time.
+    max_error_after_settle: float | None
+
+
+@dataclass
+class SimReport:
+    """What ``python -m ocra_drake.sim`` measured (the ``--json`` content)."""
+
+    taskset: list[str]
+    duration_s: float
+    simulated_s: float
+    control_rate_hz: float
+    solver: str
+    completed: bool
+    fell: bool
+    fall_reason: str | None
+    qp_failures: int
+    max_torque_ratio: float
+    min_normal_force_n: float
+    max_foot_slip_m: float
+    base_height_start_m: float
+    base_height_min_m: float
+    controller_time_ms: dict
+    real_time_factor: float
+    wall_time_s: float
+    settle_time_s: float
+    tasks: dict = field(default_factory=dict)
+    error: str | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.completed and not self.fell
+
+    def to_json(self) -> str:
+        return json.dumps(dataclasses.asdict(self), indent=2, allow_nan=False, default=float)
+
+
+class _Monitor:
+    """Collects the run's figures after every simulator step."""
+
+    def __init__(self, diagram, plant, controller, model_instance, settle_time):
+        self.diagram, self.plant, self.controller = diagram, plant, controller
+        self.settle_time = settle_time
+        self.model_instance = model_instance
+        self.foot_bodies = {plant.GetFrameByName(f).body().index() for f in ICUB_SOLE_FRAMES}
+        self.sole_frames = [plant.GetFrameByName(f) for f in ICUB_SOLE_FRAMES]
+        self.base = plant.GetBodyByName("root_link")
+        self.world = plant.world_body().index()
+        self.limits = controller.model.torque_max
+        self.errors = {name: [] for name in controller.tasks}
+        self.times: list[float] = []
+        self.tick_times: list[float] = []
+        self.last_tick = 0
+        self.max_torque_ratio = 0.0
+        self.min_normal_force = np.inf
+        self.max_slip = 0.0
+        self.base_start = None
+        self.base_min = np.inf
+        self.sole_start = None
+        self.fell = False
+        self.fall_reason = None
+        self.qp_failures = 0
+
+    def __call__(self, root_context):
+        from pydrake.systems.framework import EventStatus
+
+        diagram, plant = self.diagram, self.plant
+        t = root_context.get_time()
+        plant_context = diagram.GetSubsystemContext(plant, root_context)
+        ctrl_context = diagram.GetSubsystemContext(self.controller, root_context)
+        status = self.controller.GetOutputPort("status").Eval(ctrl_context)
+        if status.ticks > self.last_tick:
+            self.last_tick = status.ticks
+            self.tick_times.append(status.tick_time)
+        self.qp_failures = status.total_failures
+        tau = self.controller.GetOutputPort("torques").Eval(ctrl_context)
+        self.max_torque_ratio = max(self.max_torque_ratio, float(np.max(np.abs(tau) / self.limits)))
+
+        z = self.base.EvalPoseInWorld(plant_context).translation()[2]
+        p_soles = np.array(
+            [f.CalcPoseInWorld(plant_context).translation() for f in self.sole_frames]
+        )
+        if self.base_start is None:
+            self.base_start, self.sole_start = z, p_soles
+        self.base_min = min(self.base_min, z)
+        self.max_slip = max(
+            self.max_slip, float(np.max(np.linalg.norm((p_soles - self.sole_start)[:, :2], axis=1)))
+        )
+        if z < FALL_HEIGHT_FRACTION * self.base_start and not self.fell:
+            self.fell, self.fall_reason = True, f"base height {z:.3f} m at t={t:.3f} s"
+
+        contacts = plant.get_contact_results_output_port().Eval(plant_context)
+        normal = {}
+        for i in range(contacts.num_point_pair_contacts()):
+            info = contacts.point_pair_contact_info(i)
+            a, b = info.bodyA_index(), info.bodyB_index()
+            robot_body, sign = (b, 1.0) if a == self.world else (a, -1.0)
+            if robot_body not in self.foot_bodies and not self.fell:
+                name = plant.get_body(robot_body).name()
+                self.fell, self.fall_reason = True, f"{name} touched the ground at t={t:.3f} s"
+            # contact_force() is the force on body B.
+            normal[robot_body] = normal.get(robot_body, 0.0) + sign * info.contact_force()[2]
+        for body in self.foot_bodies:
+            if body in normal:
+                self.min_normal_force = min(self.min_normal_force, normal[body])
+
+        self.times.append(t)
+        for name, task in self.controller.tasks.items():
+            task_context = diagram.GetSubsystemContext(task, root_context)
+            self.errors[name].append(float(np.linalg.norm(task.calc_task_error(task_context))))
+        return EventStatus.Succeeded()
+
+    def task_reports(self) -> dict:
+        t = np.array(self.times)
+        out = {}
+        for name, values in self.errors.items():
+            e = np.array(values)
+            if e.size == 0:
+                continue
+            after = e[t >= self.settle_time]
+            out[name] = TaskReport(
+                rms_error=float(np.sqrt(np.mean(e**2))),
+                max_error=float(e.max()),
+                final_error=float(e[-1]),
+                max_error_after_settle=float(after.max()) if after.size else None,
+            )
+        return out
+
+
+def build_simulation(scenario: SimScenario, *, meshcat=None):
+    """Builds the simulation Diagram: iCub plant + ground, and the controller.
+
+    Returns:
+        (diagram, plant, controller, model_instance).
+    """
+    taskset = read_taskset(*scenario.taskset)
+    builder = DiagramBuilder()
+    sim = add_icub_simulation(builder, time_step=scenario.time_step)
+    controller = builder.AddSystem(
+        WholeBodyController(
+            plant=make_icub_control_plant(),
+            taskset=taskset,
+            period=1.0 / scenario.control_rate_hz,
+            solver=scenario.solver,
+        )
+    )
+    plant, instance = sim.plant, sim.model_instance
+    builder.Connect(plant.get_state_output_port(instance), controller.GetInputPort("state"))
+    builder.Connect(controller.GetOutputPort("torques"), plant.get_actuation_input_port(instance))
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer
+
+        MeshcatVisualizer.AddToBuilder(builder, sim.scene_graph, meshcat)
+    diagram = builder.Build()
+    return diagram, plant, controller, instance
+
+
+def run_simulation(
+    scenario: SimScenario, *, meshcat=None, progress: bool = True, realtime_rate: float = 0.0
+) -> SimReport:
+    """Runs one scenario and returns its report (the robot starts standing at rest).
+
+    Raises:
+        TaskSetError: for a bad task set (file, line, task, valid choices).
+        ValueError: for a bad scenario field.
+    """
+    scenario.validate()
+    diagram, plant, controller, instance = build_simulation(scenario, meshcat=meshcat)
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    plant_context = diagram.GetMutableSubsystemContext(plant, root)
+    plant.SetPositions(plant_context, instance, icub_standing_positions(plant, instance))
+    monitor = _Monitor(diagram, plant, controller, instance, scenario.settle_time)
+    simulator.set_monitor(monitor)
+    simulator.set_target_realtime_rate(realtime_rate)
+    visualizer = None
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer
+
+        visualizer = next(s for s in diagram.GetSystems() if isinstance(s, MeshcatVisualizer))
+        visualizer.StartRecording()
+    error, completed = None, False
+    start = time.perf_counter()
+    bar = _progress_bar(scenario.duration, progress)
+    try:
+        simulator.Initialize()
+        chunk = 0.05
+        while root.get_time() < scenario.duration - 1e-12:
+            t_next = min(scenario.duration, root.get_time() + chunk)
+            simulator.AdvanceTo(t_next)
+            bar.update(round(t_next * 1000) - bar.n)
+            if monitor.fell:
+                break
+        completed = not monitor.fell
+    except (RuntimeError, OcraDrakeError) as e:
+        error = f"{type(e).__name__}: {e}"
+    finally:
+        bar.close()
+    wall = time.perf_counter() - start
+    if visualizer is not None:
+        visualizer.StopRecording()
+        visualizer.PublishRecording()
+    ticks_ms = np.array(monitor.tick_times) * 1e3
+    simulated = root.get_time()
+    return SimReport(
+        taskset=list(scenario.taskset),
+        duration_s=scenario.duration,
+        simulated_s=simulated,
+        control_rate_hz=scenario.control_rate_hz,
+        solver=scenario.solver,
+        completed=completed,
+        fell=monitor.fell,
+        fall_reason=monitor.fall_reason,
+        qp_failures=monitor.qp_failures,
+        max_torque_ratio=monitor.max_torque_ratio,
+        min_normal_force_n=float(monitor.min_normal_force)
+        if np.isfinite(monitor.min_normal_force)
+        else 0.0,
+        max_foot_slip_m=monitor.max_slip,
+        base_height_start_m=float(monitor.base_start or 0.0),
+        base_height_min_m=float(monitor.base_min),
+        controller_time_ms={
+            "median": float(np.median(ticks_ms)) if ticks_ms.size else 0.0,
+            "p99": float(np.percentile(ticks_ms, 99)) if ticks_ms.size else 0.0,
+            "max": float(ticks_ms.max()) if ticks_ms.size else 0.0,
+        },
+        real_time_factor=simulated / wall if wall > 0 else 0.0,
+        wall_time_s=wall,
+        settle_time_s=scenario.settle_time,
+        tasks={k: dataclasses.asdict(v) for k, v in monitor.task_reports().items()},
+        error=error,
+    )
+
+
+def _progress_bar(duration: float, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(
+        total=round(duration * 1000),
+        unit="ms",
+        desc="simulating",
+        disable=not enabled,
+        leave=False,
+        dynamic_ncols=True,
+        file=sys.stderr,
+    )
+
+
+def format_summary(report: SimReport) -> str:
+    """The human-readable summary table printed at the end of a run."""
+    verdict = (
+        "OK"
+        if report.ok
+        else ("FELL: " + str(report.fall_reason) if report.fell else "FAILED: " + str(report.error))
+    )
+    ct = report.controller_time_ms
+    lines = [
+        f"ocra_drake.sim  {' '.join(report.taskset)}",
+        f"  result            {verdict}",
+        f"  simulated         {report.simulated_s:.3f} / {report.duration_s:.3f} s "
+        f"(real-time factor {report.real_time_factor:.2f}, wall {report.wall_time_s:.1f} s)",
+        f"  controller        {report.control_rate_hz:g} Hz, {report.solver}, "
+        f"tick median {ct['median']:.3f} ms, p99 {ct['p99']:.3f} ms, max {ct['max']:.3f} ms",
+        f"  QP failures       {report.qp_failures}",
+        f"  max |τ|/limit     {report.max_torque_ratio:.3f}",
+        f"  min foot normal   {report.min_normal_force_n:.1f} N",
+        f"  max foot slip     {report.max_foot_slip_m * 1e3:.3f} mm",
+        f"  base height       start {report.base_height_start_m:.3f} m, "
+        f"min {report.base_height_min_m:.3f} m",
+        "",
+        f"  {'task':<28} {'rms':>10} {'max':>10} {'final':>10} "
+        f"{'max t>' + format(report.settle_time_s, 'g') + 's':>10}   (m or rad)",
+    ]
+    for name, r in report.tasks.items():
+        lines.append(
+            f"  {name:<28} {r['rms_error']:>10.5f} {r['max_error']:>10.5f} "
+            f"{r['final_error']:>10.5f} {_fmt(r['max_error_after_settle']):>10}"
+        )
+    return "\n".join(lines)
+
+
+def _fmt(value) -> str:
+    return "-" if value is None else f"{value:.5f}"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m ocra_drake.sim",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "file", nargs="+", help="task-set XML file(s), or one scenario YAML file (diagrams/)"
+    )
+    parser.add_argument("--duration", type=float, help="simulated time, s (default 5)")
+    parser.add_argument("--rate", type=float, help="control rate, Hz (default 1000)")
+    parser.add_argument("--solver", choices=SOLVERS, help="QP solver (default osqp)")
+    parser.add_argument("--meshcat", action="store_true", help="live view in Meshcat")
+    parser.add_argument("--html", metavar="FILE", help="write a self-contained replay (HTML)")
+    parser.add_argument("--json", metavar="FILE", help="write the report as JSON")
+    parser.add_argument(
+        "--realtime",
+        type=float,
+        default=0.0,
+        metavar="RATE",
+        help="target real-time rate (default 0: as fast as possible)",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    try:
+        if len(args.file) == 1 and args.file[0].endswith((".yaml", ".yml")):
+            scenario = load_scenario(args.file[0])
+        else:
+            scenario = SimScenario(taskset=list(args.file))
+        if args.duration is not None:
+            scenario.duration = args.duration
+        if args.rate is not None:
+            scenario.control_rate_hz = args.rate
+        if args.solver is not None:
+            scenario.solver = args.solver
+        for f in scenario.taskset:
+            if not Path(f).is_file():
+                raise FileNotFoundError(f"task-set file not found: {f}")
+        meshcat = None
+        if args.meshcat or args.html:
+            from pydrake.geometry import StartMeshcat
+
+            meshcat = StartMeshcat()
+        report = run_simulation(
+            scenario, meshcat=meshcat, progress=not args.no_progress, realtime_rate=args.realtime
+        )
+    except (OcraDrakeError, ValueError, FileNotFoundError, RuntimeError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(format_summary(report))
+    if args.json:
+        Path(args.json).write_text(report.to_json() + "\n")
+    if args.html and meshcat is not None:
+        Path(args.html).write_text(meshcat.StaticHtml())
+        print(f"  replay            {args.html}")
+    return 0 if report.ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
