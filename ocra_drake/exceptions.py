@@ -17,8 +17,7 @@ class TaskSetError(OcraDrakeError, ValueError):
         reason: What is wrong, including the valid choices.
     """
 
-    def __init__(self, reason: str, *, file: str, line: int | None = None,
-                 task: str | None = None):
+    def __init__(self, reason: str, *, file: str, line: int | None = None, task: str | None = None):
         self.file = file
         self.line = line
         self.task = task

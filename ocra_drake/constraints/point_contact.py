@@ -100,25 +100,42 @@ class PointContact(Constraint):
         self.margin = float(margin)
         self.num_facets = int(num_facets)
         self.point_key = model.register_point(frame, self.p_FC)
-        self._active_index = self.DeclareNumericParameter(BasicVector([1.0 if active else 0.0]))
-        self._upper_cone = np.full(self.num_facets, -self.margin)
+        # Per-Context parameters: [active, mu, margin].
+        self._params_index = self.DeclareNumericParameter(
+            BasicVector([1.0 if active else 0.0, self.mu, self.margin])
+        )
         self._lower_cone = np.full(self.num_facets, -_INF)
         self._free3 = (np.full(3, -_INF), np.full(3, _INF))
         self._eye3 = np.eye(3)
 
+    def _params(self, context) -> np.ndarray:
+        return context.get_numeric_parameter(self._params_index).get_value()
+
     def set_active(self, context, active: bool) -> None:
         """Activates (may push, may not move) or deactivates (no force) the contact."""
-        context.get_mutable_numeric_parameter(self._active_index).SetAtIndex(
+        context.get_mutable_numeric_parameter(self._params_index).SetAtIndex(
             0, 1.0 if active else 0.0
         )
 
     def is_active(self, context) -> bool:
-        return context.get_numeric_parameter(self._active_index).GetAtIndex(0) > 0.5
+        return bool(self._params(context)[0] > 0.5)
 
-    def contact_rotation(self, robot_state) -> np.ndarray:
-        """R_WC at this tick."""
-        frame = self.model.plant.GetFrameByName(self.frame_name)
-        return frame.CalcRotationMatrixInWorld(robot_state.context).matrix() @ self.R_FC
+    def set_friction(self, context, *, mu: float | None = None, margin: float | None = None):
+        """Changes the friction coefficient and/or the cone margin (N) in this context."""
+        params = context.get_mutable_numeric_parameter(self._params_index)
+        if mu is not None:
+            if not (np.isfinite(mu) and mu > 0):
+                raise ValueError(f"contact {self.get_name()!r}: mu={mu!r}: expected > 0")
+            params.SetAtIndex(1, float(mu))
+        if margin is not None:
+            if not (np.isfinite(margin) and margin >= 0):
+                raise ValueError(f"contact {self.get_name()!r}: margin={margin!r}: expected >= 0")
+            params.SetAtIndex(2, float(margin))
+
+    def friction(self, context) -> tuple[float, float]:
+        """(mu, margin in N) in this context."""
+        p = self._params(context)
+        return float(p[1]), float(p[2])
 
     def calc_constraints(self, context, robot_state):
         name = self.get_name()
@@ -127,11 +144,15 @@ class PointContact(Constraint):
         X_WF = frame.CalcPoseInWorld(robot_state.context)
         w_WF = frame.CalcSpatialVelocityInWorld(robot_state.context).rotational()
         r = point.p_WP - X_WF.translation()
-        G = friction_cone_rows(X_WF.rotation().matrix() @ self.R_FC, self.mu, self.num_facets)
+        active, mu, margin = self._params(context)
+        G = friction_cone_rows(X_WF.rotation().matrix() @ self.R_FC, mu, self.num_facets)
         fb = self.force_block
-        if self.is_active(context):
+        if active > 0.5:
             cone = LinearConstraint(
-                f"{name}/friction_cone", {fb: G}, self._lower_cone, self._upper_cone
+                f"{name}/friction_cone",
+                {fb: G},
+                self._lower_cone,
+                np.full(self.num_facets, -margin),
             )
             zero = LinearConstraint(f"{name}/inactive_force", {fb: self._eye3}, *self._free3)
             target = np.cross(w_WF, np.cross(w_WF, r)) - point.Jdot_v

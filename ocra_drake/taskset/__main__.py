@@ -1,0 +1,168 @@
+"""Checks task-set files and prints what they say, one line per task.
+
+Usage::
+
+    python -m ocra_drake.taskset FILE... [--robot icub|none]
+
+With ``--robot icub`` (the default) segment and joint names are checked
+against the iCub model; ``--robot none`` checks the files alone. Warnings go
+to stderr as ``FILE:LINE: warning: ...``. Exit status 0 when every file is
+accepted, 1 otherwise (the reason on stderr as ``FILE:LINE: task 'NAME':
+...``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from ocra_drake.exceptions import TaskSetError
+from ocra_drake.taskset.reader import read_taskset, robot_names
+from ocra_drake.taskset.spec import TaskSet, TaskSpec
+
+ROBOTS = ("icub", "none")
+
+
+def _upstream_icub_plant():
+    """iCub as the upstream icub-models package ships it (no SceneGraph)."""
+    import icub_models
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    plant = MultibodyPlant(0.0)
+    Parser(plant).AddModels(icub_models.get_model_file("iCubGazeboV2_5"))
+    plant.Finalize()
+    return plant
+
+
+def icub_names() -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """Frame and joint names of iCub, from ``ocra_drake.robots.icub`` if it
+    provides ``make_icub_control_plant``, else from the upstream model."""
+    try:
+        from ocra_drake.robots.icub import make_icub_control_plant
+    except ImportError as e:
+        # Only the robot module itself being absent (or not providing the
+        # factory yet) selects the fallback; its own broken imports propagate.
+        if e.name not in ("ocra_drake.robots", "ocra_drake.robots.icub"):
+            raise
+        return robot_names(_upstream_icub_plant())
+    plant = make_icub_control_plant()
+    if isinstance(plant, tuple):
+        plant = plant[0]
+    return robot_names(plant)
+
+
+def _g(x: float) -> str:
+    if math.isnan(x):
+        return "_"
+    return f"{x + 0.0:g}"
+
+
+def _vec(values) -> str:
+    return "(" + ",".join(_g(float(v)) for v in values) + ")"
+
+
+def describe(spec: TaskSpec) -> list[str]:
+    """The ``key=value`` fields that describe one task."""
+    fields = []
+    if spec.kp is not None:
+        fields.append(f"kp={_g(spec.kp)}")
+    if spec.kd is not None:
+        fields.append(f"kd={_g(spec.kd)}")
+    elif spec.kp is not None:
+        fields.append(f"kd={2 * math.sqrt(spec.kp):.4g}(default 2√kp)")
+    if spec.weight is not None:
+        fields.append(f"weight={_g(spec.weight)}")
+    if spec.axes is not None:
+        fields.append(f"axes={spec.axes}")
+    if spec.hierarchy_level:
+        fields.append(f"hierarchyLevel={spec.hierarchy_level}")
+    if spec.segment is not None:
+        fields.append(f"segment={spec.segment}")
+    if spec.offset is not None:
+        fields.append(f"offset={_vec(spec.offset.position)}")
+        if spec.offset.quaternion is not None:
+            fields.append(f"quat(wxyz)={_vec(spec.offset.quaternion)}")
+    if spec.desired is not None:
+        sign = "+=" if spec.desired.relative else "="
+        fields.append(f"desired{sign}{_vec(spec.desired.values)}")
+    if spec.joints:
+        parts = []
+        for joint in spec.joints:
+            text = joint.name if joint.name is not None else f"#{joint.index}"
+            extra = []
+            if joint.desired is not None:
+                extra.append(f"des={_g(joint.desired)}")
+            if joint.weight is not None:
+                extra.append(f"w={_g(joint.weight)}")
+            parts.append(text + (f"({','.join(extra)})" if extra else ""))
+        fields.append(f"joints={','.join(parts)}")
+    if spec.joint_weights is not None:
+        fields.append(f"weights={_vec(spec.joint_weights)}")
+    if spec.mu is not None:
+        fields.append(f"mu={_g(spec.mu)}")
+    if spec.margin is not None:
+        fields.append(f"margin={_g(spec.margin)}")
+    if spec.legacy_type is not None:
+        fields.append(f"[legacy {spec.legacy_type}]")
+    if not spec.supported:
+        fields.append("(not yet supported)")
+    return fields
+
+
+def format_taskset(taskset: TaskSet) -> list[str]:
+    """One aligned line per task: name, type, then what the file says."""
+    name_width = max(len(t.name) for t in taskset.tasks)
+    type_width = max(len(t.type) for t in taskset.tasks)
+    return [
+        f"{t.name:<{name_width}}  {t.type:<{type_width}} {' '.join(describe(t))}".rstrip()
+        for t in taskset.tasks
+    ]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Runs the command line; returns the exit status."""
+    parser = argparse.ArgumentParser(
+        prog="python -m ocra_drake.taskset",
+        description="Check OCRA task-set XML files and print what they say, one line per task.",
+    )
+    parser.add_argument("files", nargs="+", metavar="FILE", help="task-set XML file(s)")
+    parser.add_argument(
+        "--robot",
+        choices=ROBOTS,
+        default="icub",
+        help="robot whose frame and joint names to check against (default: icub)",
+    )
+    args = parser.parse_args(argv)
+
+    frames = joints = None
+    if args.robot == "icub":
+        try:
+            frames, joints = icub_names()
+        except Exception as e:  # A broken model install must not look like a bad file.
+            print(f"error: cannot load the iCub model: {e}", file=sys.stderr)
+            return 1
+    try:
+        taskset = read_taskset(*args.files, frames=frames, joints=joints)
+    except TaskSetError as e:
+        print(e, file=sys.stderr)
+        return 1
+    except OSError as e:
+        reason = e.strerror or str(e)
+        print(f"{e.filename or args.files}: error: cannot read the file: {reason}", file=sys.stderr)
+        return 1
+
+    printed = set()
+    for spec in taskset.tasks:
+        for warning in spec.warnings:
+            if warning not in printed:
+                printed.add(warning)
+                print(warning, file=sys.stderr)
+    for line in format_taskset(taskset):
+        print(line)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

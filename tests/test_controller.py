@@ -1,0 +1,213 @@
+"""The weighted controller against physics: equation of motion, friction cones,
+torque limits, fallback on failure, references and activation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from conftest import TASKSETS
+from ocra_drake.constraints import EquationOfMotion
+from ocra_drake.controllers.weighted import ControlMode
+from ocra_drake.exceptions import InvalidInputError
+from ocra_drake.server import WholeBodyController
+from ocra_drake.taskset import read_taskset
+
+
+def perturbed_state(plant, standing_q, rng, *, joint_noise=0.01, velocity_noise=0.05):
+    q = standing_q.copy()
+    wbc_joints = [plant.get_joint_actuator(i).joint() for i in plant.GetJointActuatorIndices()]
+    for joint in wbc_joints:
+        q[joint.position_start()] += rng.normal(scale=joint_noise)
+    v = np.zeros(plant.num_velocities())
+    for joint in wbc_joints:
+        v[joint.velocity_start()] = rng.normal(scale=velocity_noise)
+    return np.concatenate([q, v])
+
+
+def make_controller(plant, taskset="standing.xml", **kwargs):
+    return WholeBodyController(plant=plant, taskset=read_taskset(TASKSETS / taskset), **kwargs)
+
+
+def tick(wbc, context, state, ticks=1):
+    wbc.GetInputPort("state").FixValue(context, state)
+    for _ in range(ticks):
+        context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
+    return wbc.GetOutputPort("status").Eval(context)
+
+
+def initialized_context(wbc, state):
+    context = wbc.CreateDefaultContext()
+    wbc.GetInputPort("state").FixValue(context, state)
+    wbc.ExecuteInitializationEvents(context)
+    return context
+
+
+def solution(wbc, context):
+    forces = wbc.GetOutputPort("contact_forces").Eval(context).reshape(-1, 3)
+    names = wbc.controller.contact_names
+    return (
+        wbc.GetOutputPort("accelerations").Eval(context),
+        wbc.GetOutputPort("torques").Eval(context),
+        dict(zip(names, forces, strict=True)),
+    )
+
+
+@pytest.fixture(scope="module", params=["osqp", "clarabel"])
+def solved(request, icub_plant, standing_q):
+    """A controller ticked at a perturbed, moving state (per solver)."""
+    rng = np.random.default_rng(7)
+    wbc = make_controller(icub_plant, solver=request.param)
+    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    context = initialized_context(wbc, rest)
+    state = perturbed_state(icub_plant, standing_q, rng)
+    status = tick(wbc, context, state)
+    return wbc, context, status
+
+
+def test_equation_of_motion_holds_for_the_solution(solved):
+    wbc, context, status = solved
+    assert status.success and status.mode == ControlMode.QP
+    dv, tau, forces = solution(wbc, context)
+    robot_state = wbc.controller.robot_state_input.Eval(
+        wbc.GetSubsystemContext(wbc.controller, context)
+    )
+    contacts = list(wbc.contacts.values())
+    residual = EquationOfMotion.residual(robot_state, dv, tau, forces, contacts)
+    assert np.abs(residual).max() < 1e-6
+    # The check is not vacuous: gravity and the contact forces are large.
+    assert np.abs(robot_state.nonlinear_terms()).max() > 100.0
+    total = sum(forces.values())
+    assert total[2] > 0.8 * wbc.model.total_mass * 9.81
+
+
+def test_contact_forces_stay_inside_their_friction_cones(solved):
+    wbc, context, _ = solved
+    _, _, forces = solution(wbc, context)
+    robot_state = wbc.controller.robot_state_input.Eval(
+        wbc.GetSubsystemContext(wbc.controller, context)
+    )
+    for name, contact in wbc.contacts.items():
+        f = forces[name]
+        frame = wbc.model.plant.GetFrameByName(contact.frame_name)
+        R_WC = frame.CalcRotationMatrixInWorld(robot_state.context).matrix() @ contact.R_FC
+        normal = -R_WC[:, 2]  # z_C points into the ground; the ground pushes along -z_C.
+        f_n = normal @ f
+        f_t = np.linalg.norm(f - f_n * normal)
+        assert f_n > 0, name
+        assert f_t <= contact.mu * f_n + 1e-6, name
+        # Inscribed linearized cone with the margin: strictly inside the exact cone.
+        assert f_t <= contact.mu * np.cos(np.pi / contact.num_facets) * f_n + 1e-6
+
+
+def test_torques_respect_the_limits_when_they_bind(icub_plant, standing_q):
+    wbc = make_controller(icub_plant)
+    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    context = initialized_context(wbc, rest)
+    # Ask the posture task for violent wrist motions: 0.5 rad away, kp = 400.
+    posture = wbc.tasks["FullPosture"]
+    posture_context = wbc.GetMutableSubsystemContext(posture, context)
+    posture.set_gains(posture_context, kp=400.0)
+    posture.set_weight(posture_context, 1.0)
+    wrists = [i for i, n in enumerate(wbc.model.actuated_joint_names) if "wrist" in n]
+    held = posture_context.get_mutable_discrete_state(0).get_mutable_value()
+    held[wrists] += 0.5
+    status = tick(wbc, context, rest)
+    tau = wbc.GetOutputPort("torques").Eval(context)
+    limit = wbc.model.torque_max
+    assert status.success
+    assert np.all(np.abs(tau) <= limit * (1 + 1e-9))
+    # The limit binds on the wrists, so the test means something.
+    assert np.any(np.abs(tau[wrists]) >= 0.99 * limit[wrists])
+
+
+def test_failed_qp_falls_back_to_a_safe_command(icub_plant, standing_q):
+    wbc = make_controller(icub_plant)
+    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    context = initialized_context(wbc, rest)
+    assert tick(wbc, context, rest).success
+    good_tau = wbc.GetOutputPort("torques").Eval(context).copy()
+    # A friction margin larger than the robot's weight makes every cone empty.
+    for contact in wbc.contacts.values():
+        contact.set_friction(wbc.GetMutableSubsystemContext(contact, context), margin=1e4)
+    hold = wbc.controller.fallback.hold_ticks
+    for k in range(hold):
+        status = tick(wbc, context, rest)
+        assert not status.success and status.mode == ControlMode.HOLD
+        np.testing.assert_array_equal(wbc.GetOutputPort("torques").Eval(context), good_tau)
+    status = tick(wbc, context, rest)
+    assert status.mode == ControlMode.DAMPED_GRAVITY
+    assert status.total_failures == hold + 1
+    tau = wbc.GetOutputPort("torques").Eval(context)
+    robot_state = wbc.controller.robot_state_input.Eval(
+        wbc.GetSubsystemContext(wbc.controller, context)
+    )
+    expected = np.clip(
+        wbc.controller.damped_gravity_torques(robot_state),
+        wbc.model.torque_min,
+        wbc.model.torque_max,
+    )
+    np.testing.assert_allclose(tau, expected)
+    assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= wbc.model.torque_max)
+    # It recovers as soon as the QP does.
+    for contact in wbc.contacts.values():
+        contact.set_friction(wbc.GetMutableSubsystemContext(contact, context), margin=0.05)
+    status = tick(wbc, context, rest)
+    assert status.success and status.mode == ControlMode.QP and status.consecutive_failures == 0
+
+
+def test_nan_state_is_refused_naming_the_port(icub_plant, standing_q):
+    wbc = make_controller(icub_plant)
+    state = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    context = initialized_context(wbc, state)
+    state[3] = np.nan
+    with pytest.raises(InvalidInputError, match="state input"):
+        tick(wbc, context, state)
+
+
+def test_connected_reference_drives_the_com_task(icub_plant, standing_q):
+    plant = icub_plant
+    builder = DiagramBuilder()
+    wbc = builder.AddSystem(make_controller(plant))
+    com = wbc.tasks["ComTask"]
+    rest = np.concatenate([standing_q, np.zeros(plant.num_velocities())])
+    # Reference 1 cm ahead of the current CoM.
+    probe = com.model.plant.CreateDefaultContext()
+    plant.SetPositions(probe, standing_q)
+    p_WCom = plant.CalcCenterOfMassPositionInWorld(probe)
+    reference = np.concatenate([p_WCom + [0.01, 0, 0], np.zeros(6)])
+    source = builder.AddSystem(ConstantVectorSource(reference))
+    builder.Connect(source.get_output_port(), wbc.GetInputPort("reference_ComTask"))
+    builder.ExportInput(wbc.GetInputPort("state"), "state")
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    diagram.GetInputPort("state").FixValue(context, rest)
+    diagram.ExecuteInitializationEvents(context)
+    objective = com.objective_output.Eval(diagram.GetSubsystemContext(com, context))
+    kp, _ = com.get_gains(diagram.GetSubsystemContext(com, context))
+    # At rest the drift is zero, so b = kp * (p_ref - p).
+    np.testing.assert_allclose(objective.b, kp * np.array([0.01, 0.0, 0.0]), atol=1e-12)
+
+
+def test_task_deactivation_removes_its_term(icub_plant, standing_q):
+    wbc = make_controller(icub_plant)
+    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    context = initialized_context(wbc, rest)
+    task = wbc.tasks["TorsoOrientationTask"]
+    task_context = wbc.GetMutableSubsystemContext(task, context)
+    assert task.objective_output.Eval(task_context).active
+    task.set_active(task_context, False)
+    assert not task.objective_output.Eval(task_context).active
+    assert tick(wbc, context, rest).success
+
+
+def test_default_kd_is_critical_damping(icub_plant):
+    wbc = make_controller(icub_plant)
+    com = wbc.tasks["ComTask"]
+    kp, kd = com.get_gains(com.CreateDefaultContext())
+    np.testing.assert_allclose(kd, 2 * np.sqrt(kp))
+    posture = wbc.tasks["FullPosture"]
+    kp, kd = posture.get_gains(posture.CreateDefaultContext())
+    np.testing.assert_allclose(kd, 4.5)  # given in the file

@@ -1,0 +1,114 @@
+"""Behaviour in a Drake simulation: the robot stands, the CoM shifts, the hand reaches."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conftest import TASKSETS
+from ocra_drake.sim import SimScenario, load_scenario, main, run_simulation
+from ocra_drake.taskset import parse_taskset_string
+
+REPO = TASKSETS.parent
+
+
+@pytest.fixture(scope="module")
+def standing_report():
+    return run_simulation(
+        SimScenario(taskset=[str(TASKSETS / "standing.xml")], duration=2.0, settle_time=1.0),
+        progress=False,
+    )
+
+
+def test_standing_keeps_the_com_within_5_mm(standing_report):
+    r = standing_report
+    assert r.completed and not r.fell, r.fall_reason or r.error
+    assert r.simulated_s == pytest.approx(2.0)
+    assert r.qp_failures == 0
+    assert r.tasks["ComTask"]["max_error"] < 5e-3
+    assert r.max_torque_ratio <= 1.0
+    assert r.max_foot_slip_m < 1e-3
+    # Both feet carry the robot: each foot's normal force stays well above zero.
+    assert r.min_normal_force_n > 10.0
+    for name, t in r.tasks.items():
+        assert t["rms_error"] < (0.05 if name != "ComTask" else 5e-3), name
+
+
+@pytest.mark.parametrize("solver", ["osqp", "clarabel"])
+def test_shift_and_reach_reaches_its_targets(solver):
+    r = run_simulation(
+        SimScenario(
+            taskset=[str(TASKSETS / "shift_and_reach.xml")],
+            duration=3.3,
+            solver=solver,
+            settle_time=3.0,
+        ),
+        progress=False,
+    )
+    assert r.ok, r.fall_reason or r.error
+    assert r.qp_failures == 0
+    # The targets are 2 cm and 5 cm away at the start...
+    assert r.tasks["ComTask"]["max_error"] > 0.019
+    assert r.tasks["LeftHandReach"]["max_error"] > 0.049
+    # ...and reached within 5 mm after 3 s.
+    assert r.tasks["ComTask"]["max_error_after_settle"] < 5e-3
+    assert r.tasks["LeftHandReach"]["max_error_after_settle"] < 5e-3
+
+
+def test_without_contacts_the_robot_falls_and_the_run_says_so(tmp_path):
+    xml = tmp_path / "no_contacts.xml"
+    xml.write_text(
+        '<task name="posture" type="FullPosture"><params kp="5" weight="1"/></task>\n'
+    )
+    code = main([str(xml), "--duration", "1.5", "--json", str(tmp_path / "r.json"),
+                 "--no-progress"])
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert code == 1
+    assert report["fell"] is True and report["fall_reason"]
+
+
+def test_cli_writes_the_report(tmp_path, capsys):
+    out = tmp_path / "s.json"
+    code = main([str(TASKSETS / "standing.xml"), "--duration", "0.2", "--json", str(out),
+                 "--no-progress"])
+    assert code == 0
+    report = json.loads(out.read_text())
+    for key in ("duration_s", "control_rate_hz", "solver", "fell", "qp_failures",
+                "max_torque_ratio", "min_normal_force_n", "max_foot_slip_m",
+                "controller_time_ms", "real_time_factor", "tasks"):
+        assert key in report
+    assert set(report["controller_time_ms"]) == {"median", "p99", "max"}
+    assert set(report["tasks"]) == {"FullPosture", "ComTask", "TorsoOrientationTask"}
+    assert report["duration_s"] == 0.2 and report["fell"] is False
+    assert "ComTask" in capsys.readouterr().out
+
+
+def test_cli_reports_a_bad_task_set_with_file_and_line(tmp_path, capsys):
+    xml = tmp_path / "bad.xml"
+    xml.write_text('<?xml version="1.0"?>\n<task name="x" type="CoM">\n'
+                   '  <params kp="abc"/>\n</task>\n')
+    assert main([str(xml), "--duration", "0.1", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert f"{xml}:3" in err and "'x'" in err
+    assert "Traceback" not in err
+
+
+def test_scenario_files_load(tmp_path):
+    scenario = load_scenario(REPO / "diagrams" / "standing.yaml")
+    assert scenario.duration == 5.0 and scenario.solver == "osqp"
+    assert scenario.taskset == [str(TASKSETS / "standing.xml")]
+    bad = SimScenario(taskset=["x.xml"], solver="quadprog")
+    with pytest.raises(ValueError, match="quadprog"):
+        bad.validate()
+
+
+def test_unsupported_task_types_are_refused_by_the_server(icub_plant):
+    from ocra_drake.exceptions import TaskSetError
+    from ocra_drake.server import WholeBodyController
+
+    taskset = parse_taskset_string(
+        '<task name="pose" type="Pose"><segment>l_hand</segment>'
+        '<params kp="10"/></task>', file="pose.xml")
+    with pytest.raises(TaskSetError, match=r"pose.xml:1: task 'pose': .*not yet supported"):
+        WholeBodyController(plant=icub_plant, taskset=taskset)

@@ -1,0 +1,732 @@
+"""Tests of the task-set reader (ocra_drake.taskset) and its command line."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ocra_drake.taskset import (
+    LEGACY_TASK_TYPES,
+    TASK_TYPES,
+    Desired,
+    JointSpec,
+    TaskSet,
+    TaskSetError,
+    TaskSpec,
+    parse_taskset_string,
+    read_taskset,
+    robot_names,
+    validate_taskset,
+)
+from ocra_drake.taskset.__main__ import main
+
+DATA = Path(__file__).parent / "data" / "tasksets"
+OCRA_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "ocra-tasksets"
+OCRA_FILES = sorted(OCRA_DIR.glob("*.xml")) if OCRA_DIR.is_dir() else []
+
+FRAMES = ("l_hand", "l_sole", "r_hand", "r_sole", "root_link", "head")
+JOINTS = ("l_hip_pitch", "l_knee", "r_hip_pitch", "r_knee", "torso_yaw")
+
+
+def line_of(text: str, needle: str, nth: int = 0) -> int:
+    """1-based line of the nth line of ``text`` that contains ``needle``."""
+    hits = [i + 1 for i, line in enumerate(text.splitlines()) if needle in line]
+    assert len(hits) > nth, f"{needle!r} not in the text"
+    return hits[nth]
+
+
+def file_line(path: Path, needle: str, nth: int = 0) -> int:
+    return line_of(path.read_bytes().decode("latin-1"), needle, nth)
+
+
+def parse_error(text: str, **names) -> TaskSetError:
+    with pytest.raises(TaskSetError) as info:
+        parse_taskset_string(text, file="errors.xml", **names)
+    return info.value
+
+
+def assert_error(err: TaskSetError, line: int, task: str | None, *fragments: str) -> None:
+    message = str(err)
+    assert message.startswith(f"errors.xml:{line}:"), message
+    assert err.file == "errors.xml"
+    assert err.line == line
+    assert err.task == task
+    if task is not None:
+        assert f"task {task!r}:" in message
+    for fragment in fragments:
+        assert fragment in message, f"{fragment!r} not in {message!r}"
+
+
+@pytest.fixture(scope="module")
+def icub():
+    """(frames, joints) of iCub: the robot module's plant, else the upstream model."""
+    pytest.importorskip("pydrake")
+    pytest.importorskip("icub_models")
+    from ocra_drake.taskset.__main__ import icub_names
+
+    return icub_names()
+
+
+# --------------------------------------------------------------------------
+# Accepted forms
+# --------------------------------------------------------------------------
+
+
+def test_no_root_file_with_text_and_attribute_values():
+    path = DATA / "noroot.xml"
+    ts = read_taskset(path, frames=FRAMES, joints=JOINTS)
+    assert isinstance(ts, TaskSet)
+    assert ts.files == (str(path),)
+    assert [t.name for t in ts] == [
+        "Com", "HandAttr", "HandText", "Head", "Heel", "Toe", "Posture",
+    ]  # fmt: skip
+    for spec in ts:
+        assert spec.source.file == str(path)
+        assert spec.source.line == file_line(path, f'name="{spec.name}"')
+        assert spec.legacy_type is None
+        assert spec.warnings == ()
+
+    com = ts.by_name("Com")
+    assert (com.type, com.kp, com.kd, com.weight, com.axes) == ("CoM", 25.0, None, 2.0, "XY")
+    assert com.segment is None and com.desired is None and com.hierarchy_level == 0
+
+    attr = ts.by_name("HandAttr")
+    assert attr.type == "Cartesian"  # written "cartesian"
+    assert attr.segment == "r_hand"  # written " r_hand "
+    assert (attr.kp, attr.kd, attr.weight, attr.axes) == (16.0, 8.0, 0.5, None)
+    np.testing.assert_array_equal(attr.offset.position, [0.03, 0.0, -0.01])  # padded " 0.03"
+    assert attr.offset.quaternion is None
+    np.testing.assert_array_equal(attr.desired.values, [0.3, -0.1, 0.8])
+    assert attr.desired.relative is False
+
+    text = ts.by_name("HandText")
+    np.testing.assert_array_equal(text.offset.position, [0.01, 0.02, 0.03])
+    assert text.offset.quaternion is None
+    np.testing.assert_array_equal(text.desired.values, [0.25, 0.15, 0.75])
+    assert text.axes == "Z" and text.weight is None
+
+    head = ts.by_name("Head")
+    assert head.type == "Orientation"  # written "ORIENTATION"
+    np.testing.assert_array_equal(head.desired.values, [0.5, 0.5, -0.5, 0.5])  # w x y z
+
+    heel = ts.by_name("Heel")
+    assert (heel.type, heel.segment, heel.mu, heel.margin) == ("PointContact", "l_sole", 0.7, 0.01)
+    np.testing.assert_array_equal(heel.offset.position, [-0.03, 0.01, 0.0])  # z missing → 0
+    np.testing.assert_array_equal(heel.offset.quaternion, [0.0, 1.0, 0.0, 0.0])
+
+    toe = ts.by_name("Toe")  # 7 numbers: x y z qw qx qy qz
+    np.testing.assert_array_equal(toe.offset.position, [0.08, 0.0, 0.0])
+    np.testing.assert_array_equal(toe.offset.quaternion, [0.0, 0.0, 0.0, 1.0])
+    assert toe.margin is None
+
+    posture = ts.by_name("Posture")
+    assert posture.type == "FullPosture" and posture.desired is None
+    assert posture.joints == (
+        JointSpec(name="l_knee", desired=-0.4, weight=0.2),
+        JointSpec(name="r_knee", weight=0.2),
+    )
+    assert posture.joint_weights is None
+    assert [t.name for t in ts.contacts] == ["Heel", "Toe"]
+    assert all(t.supported for t in ts)
+
+
+def test_root_element_latin1_pose_partial_posture_relative():
+    path = DATA / "rooted.xml"
+    assert "café".encode("latin-1") in path.read_bytes()  # really Latin-1 encoded
+    ts = read_taskset(str(path), frames=FRAMES, joints=[*(f"j{i}" for i in range(20)), "torso_yaw"])
+    assert [t.name for t in ts] == ["Waist", "Arms", "Nudge", "Torso"]
+    for spec in ts:
+        assert spec.source.line == file_line(path, f'name="{spec.name}"')
+
+    waist = ts.by_name("Waist")
+    assert waist.type == "Pose" and not waist.supported
+    assert waist.hierarchy_level == 1
+    np.testing.assert_array_equal(waist.offset.quaternion, [1.0, 0.0, 0.0, 0.0])  # qw=2
+    assert len(waist.warnings) == 1
+    assert waist.warnings[0].startswith(f"{path}:{file_line(path, 'qw=')}: warning: task 'Waist'")
+    assert "normalized" in waist.warnings[0]
+    np.testing.assert_array_equal(waist.desired.values, [0, 0, 0.6, 1, 0, 0, 0])
+
+    arms = ts.by_name("Arms")
+    assert arms.type == "PartialPosture" and not arms.supported
+    assert arms.joints == (JointSpec(index=12), JointSpec(index=13), JointSpec(index=14))
+    np.testing.assert_array_equal(arms.desired.values, [0.1, -0.1, 0.0])
+    assert arms.desired.relative is True
+    np.testing.assert_array_equal(arms.joint_weights, [1.0, 0.5, 0.25])
+
+    nudge = ts.by_name("Nudge")
+    assert nudge.desired.relative is True
+    np.testing.assert_array_equal(nudge.desired.values, [math.nan, 0.02, math.nan])
+
+    torso = ts.by_name("Torso")
+    assert torso.joints == (
+        JointSpec(index=6, desired=0.1),
+        JointSpec(name="torso_yaw", weight=0.5),
+    )
+    assert torso.desired is None
+
+
+def test_legacy_names_and_contact_set_expansion():
+    path = DATA / "legacy.xml"
+    ts = read_taskset(path)
+    assert [t.name for t in ts] == [
+        "Stance_0", "Stance_1", "Stance_2", "OneFoot",
+        "Waist", "Reach", "Gaze", "Balance", "Rest", "Neck",
+    ]  # fmt: skip
+    types = {t.name: (t.type, t.legacy_type) for t in ts}
+    assert types["Stance_0"] == ("PointContact", "ContactSetTaskManager")
+    assert types["OneFoot"] == ("PointContact", "contacttaskmanager")  # spelling kept
+    assert types["Waist"] == ("Pose", "SegPoseTaskManager")
+    assert types["Reach"] == ("Cartesian", "SegCartesianTaskManager")
+    assert types["Gaze"] == ("Orientation", "SegOrientationTaskManager")
+    assert types["Balance"] == ("CoM", "CoMTaskManager")
+    assert types["Rest"] == ("FullPosture", "FullPostureTaskManager")
+    assert types["Neck"] == ("PartialPosture", "PartialPostureTaskManager")
+
+    # One PointContact per <offset>/<contactOffset>, each at its own line.
+    stance = [ts.by_name(f"Stance_{i}") for i in range(3)]
+    assert [s.source.line for s in stance] == [
+        file_line(path, '<offset x="0.05" y="0.01"/>'),
+        file_line(path, "<contactOffset>"),
+        file_line(path, 'y="-0.01"'),
+    ]
+    for s in stance:
+        assert (s.segment, s.mu, s.margin) == ("r_sole", 0.9, 0.02)
+        assert len(s.warnings) == 1 and "usesYarp" in s.warnings[0]
+        assert s.warnings[0].startswith(f"{path}:{file_line(path, 'usesYarp')}: warning:")
+    np.testing.assert_array_equal(stance[0].offset.position, [0.05, 0.01, 0.0])
+    assert stance[0].offset.quaternion is None
+    np.testing.assert_array_equal(stance[1].offset.position, [-0.03, 0.01, 0.0])
+    np.testing.assert_array_equal(stance[2].offset.quaternion, [1.0, 0.0, 0.0, 0.0])
+
+    one = ts.by_name("OneFoot")  # <contactPoint> is its offset, 7 numbers
+    np.testing.assert_array_equal(one.offset.position, [0.01, 0.02, 0.0])
+    np.testing.assert_array_equal(one.offset.quaternion, [1.0, 0.0, 0.0, 0.0])
+
+    waist = ts.by_name("Waist")
+    assert waist.axes == "XYZ"  # "XYZR": the R is ignored with a warning
+    assert any("'R' not an axis" in w for w in waist.warnings)
+    values = waist.desired.values  # x given, y z missing → NaN; qz given, qw → 1
+    assert values[0] == 0.1 and np.isnan(values[1:3]).all()
+    np.testing.assert_allclose(values[3:], [1 / math.sqrt(2), 0, 0, 1 / math.sqrt(2)])
+
+    gaze = ts.by_name("Gaze")
+    q = gaze.desired.values
+    assert math.isclose(np.linalg.norm(q), 1.0)
+    np.testing.assert_allclose(q, np.array([0.9, 0, 0, 0.2]) / math.hypot(0.9, 0.2))
+    assert any("normalized" in w for w in gaze.warnings)
+    assert ts.by_name("Neck").joints == (JointSpec(index=9), JointSpec(index=10))
+
+
+def test_legacy_type_table_covers_ocra_names():
+    assert set(LEGACY_TASK_TYPES.values()) <= set(TASK_TYPES)
+    for legacy, current in LEGACY_TASK_TYPES.items():
+        body = ""
+        if current in ("Cartesian", "Orientation", "Pose"):
+            body = "<segment>l_hand</segment>"
+        if current == "PointContact":
+            body = "<segment>l_sole</segment><offset>0 0 0</offset>"
+        if current == "PartialPosture":
+            body = "<jointIndexes>0</jointIndexes>"
+        ts = parse_taskset_string(f'<task name="t" type="{legacy.upper()}">{body}</task>')
+        spec = ts.tasks[0]
+        assert spec.type == current and spec.legacy_type == legacy.upper()
+
+
+@pytest.mark.parametrize(
+    "written, stored, warns",
+    [("XYZ", "XYZ", False), ("zyx", "XYZ", False), ("yX", "XY", False), ("XXz", "XZ", False),
+     ("XYZR", "XYZ", True), ("z r", "Z", True)],
+)  # fmt: skip
+def test_axes_normalization(written, stored, warns):
+    text = f'<task name="c" type="CoM"><params axes="{written}"/></task>'
+    spec = parse_taskset_string(text).tasks[0]
+    assert spec.axes == stored
+    assert bool(spec.warnings) is warns
+    if warns:
+        assert spec.warnings[0].startswith("<string>:1: warning: task 'c':")
+
+
+def test_absent_values_are_none():
+    spec = parse_taskset_string('<task name="c" type="CoM"/>').tasks[0]
+    assert (spec.kp, spec.kd, spec.weight, spec.axes, spec.mu, spec.margin) == (None,) * 6
+    assert spec.desired is None and spec.offset is None and spec.joints == ()
+    spec = parse_taskset_string('<task name="c" type="CoM"><params kp="4"/></task>').tasks[0]
+    assert spec.kp == 4.0 and spec.kd is None  # server: 2*sqrt(kp)
+
+
+def test_bytes_and_declarations_and_comments_keep_lines():
+    text = (
+        '<?xml version="1.0"\n encoding="UTF-8" ?>\n'  # a declaration over two lines
+        "<!-- a comment -->\n"
+        '<task name="a" type="CoM"/>\n'
+        "\n"
+        '<task name="b" type="CoM"/>\n'
+    )
+    for given in (text, text.encode("utf-8"), b"\xef\xbb\xbf" + text.encode("utf-8")):
+        ts = parse_taskset_string(given, file="x.xml")
+        assert [(t.name, t.source.line) for t in ts] == [("a", 4), ("b", 6)]
+        assert ts.files == ("x.xml",)
+    utf16 = parse_taskset_string(text.replace("UTF-8", "UTF-16").encode("utf-16"))
+    assert [t.source.line for t in utf16] == [4, 6]
+
+
+def test_single_task_document_and_any_root_name():
+    assert parse_taskset_string('<task name="a" type="CoM"/>').tasks[0].name == "a"
+    for root in ("tasks", "taskSet"):
+        ts = parse_taskset_string(f'<{root}>\n<task name="a" type="CoM"/>\n</{root}>')
+        assert [(t.name, t.source.line) for t in ts] == [("a", 2)]
+
+
+def test_joint_forms_by_name_index_and_weights():
+    text = """<tasks>
+<task name="p" type="PartialPosture">
+  <jointIndexes>4 0</jointIndexes>
+  <desired>0.5 -0.5</desired>
+  <weights>2 3</weights>
+</task>
+<task name="q" type="PartialPosture">
+  <joints><joint name="l_knee" des="0.3"/><joint index="2" weight="0.1"/></joints>
+</task>
+<task name="f" type="FullPosture">
+  <desired>1 2 3 4 5</desired>
+  <weights>1 1 1 1 2</weights>
+</task>
+</tasks>"""
+    ts = parse_taskset_string(text, joints=JOINTS)
+    p = ts.by_name("p")
+    assert p.joints == (JointSpec(index=4), JointSpec(index=0))
+    np.testing.assert_array_equal(p.desired.values, [0.5, -0.5])
+    np.testing.assert_array_equal(p.joint_weights, [2.0, 3.0])
+    assert ts.by_name("q").joints == (
+        JointSpec(name="l_knee", desired=0.3),
+        JointSpec(index=2, weight=0.1),
+    )
+    f = ts.by_name("f")
+    np.testing.assert_array_equal(f.desired.values, [1, 2, 3, 4, 5])
+    np.testing.assert_array_equal(f.joint_weights, [1, 1, 1, 1, 2])
+
+
+def test_relative_desired_forms():
+    text = """<tasks>
+<task name="a" type="Cartesian"><segment>l_hand</segment>
+  <desired relative="true" y="0.02"/></task>
+<task name="b" type="CoM"><desired relative="TRUE">0 0 -0.05</desired></task>
+<task name="c" type="CoM"><desired relative="false" z="0.5"/></task>
+<task name="d" type="FullPosture"><desired relative="1">0.1 0.2</desired></task>
+</tasks>"""
+    ts = parse_taskset_string(text)
+    a, b, c, d = ts.tasks
+    assert a.desired.relative and b.desired.relative and d.desired.relative
+    assert not c.desired.relative
+    np.testing.assert_array_equal(a.desired.values, [math.nan, 0.02, math.nan])
+    np.testing.assert_array_equal(b.desired.values, [0.0, 0.0, -0.05])
+    np.testing.assert_array_equal(c.desired.values, [math.nan, math.nan, 0.5])
+    np.testing.assert_array_equal(d.desired.values, [0.1, 0.2])
+    assert isinstance(a.desired, Desired)
+
+
+def test_warnings_for_ignored_things():
+    text = """<task name="c" type="CoM" color="red">
+  <params kp="1" usesYarp="true" mu="0.5"/>
+  <segment>l_hand</segment>
+  <foo/>
+</task>"""
+    spec = parse_taskset_string(text, file="w.xml").tasks[0]
+    assert spec.mu is None and spec.segment is None and spec.kp == 1.0
+    joined = "\n".join(spec.warnings)
+    assert "w.xml:1: warning: task 'c': unknown <task> attribute color=\"red\"" in joined
+    assert "w.xml:2: warning: task 'c': unknown parameter usesYarp=\"true\" ignored" in joined
+    assert "w.xml:2: warning: task 'c': <params> mu is only used by PointContact" in joined
+    assert "w.xml:3: warning: task 'c': <segment> is not used by CoM tasks" in joined
+    assert "w.xml:4: warning: task 'c': unknown element <foo> ignored" in joined
+
+
+def test_several_files_in_order(tmp_path):
+    (tmp_path / "a.xml").write_text('<task name="a" type="CoM"/>')
+    (tmp_path / "b.xml").write_text('\n<task name="b" type="CoM"/>')
+    ts = read_taskset(tmp_path / "a.xml", tmp_path / "b.xml")
+    assert [(t.name, Path(t.source.file).name, t.source.line) for t in ts] == [
+        ("a", "a.xml", 1),
+        ("b", "b.xml", 2),
+    ]
+    assert [Path(f).name for f in ts.files] == ["a.xml", "b.xml"]
+
+
+# --------------------------------------------------------------------------
+# Refused files
+# --------------------------------------------------------------------------
+
+
+def test_error_not_well_formed():
+    text = '<?xml version="1.0"?>\n<task name="a" type="CoM">\n  <params kp="1">\n</task>\n'
+    err = parse_error(text)
+    assert_error(err, 4, None, "not well-formed XML", "params")
+    err = parse_error('<task name="a" type="CoM">\n<params/>\n')  # ends on line 3
+    assert_error(err, 3, None, "not well-formed XML", "<task> (opened at line 1) is never closed")
+    err = parse_error('<task name="a" type="CoM"/>\n</task>\n')
+    assert_error(err, 2, None, "closing tag </task> without a matching start tag")
+
+
+def test_error_task_without_name_or_type():
+    assert_error(parse_error('\n<task type="CoM"/>'), 2, None, "<task> without a name")
+    err = parse_error('<task name="x" type="CoM"/>\n<task name="  " type="CoM"/>')
+    assert_error(err, 2, None, "<task> without a name")
+    err = parse_error('\n\n<task name="a"/>')
+    assert_error(err, 3, "a", "without a type", "Cartesian", "SegCartesianTaskManager")
+
+
+def test_error_duplicate_names():
+    err = parse_error('<task name="a" type="CoM"/>\n<task name="a" type="CoM"/>')
+    assert_error(err, 2, "a", "duplicate task name 'a'", "first defined at errors.xml:1")
+    # A ContactSet's generated names count too.
+    text = """<task name="s_1" type="CoM"/>
+<task name="s" type="ContactSetTaskManager">
+  <segment>l_sole</segment>
+  <offset>0 0 0</offset>
+  <offset>1 0 0</offset>
+</task>"""
+    assert_error(parse_error(text), 5, "s_1", "first defined at errors.xml:1")
+
+
+def test_error_duplicate_names_across_files(tmp_path):
+    (tmp_path / "a.xml").write_text('<task name="a" type="CoM"/>')
+    (tmp_path / "b.xml").write_text('\n\n<task name="a" type="CoM"/>')
+    with pytest.raises(TaskSetError) as info:
+        read_taskset(tmp_path / "a.xml", tmp_path / "b.xml")
+    message = str(info.value)
+    assert message.startswith(f"{tmp_path / 'b.xml'}:3: task 'a':")
+    assert f"first defined at {tmp_path / 'a.xml'}:1" in message
+
+
+def test_error_unknown_type_lists_valid_ones():
+    err = parse_error('\n<task name="a" type="Cartesien"/>')
+    assert_error(err, 2, "a", "unknown task type 'Cartesien'")
+    for name in (*TASK_TYPES, *LEGACY_TASK_TYPES):
+        assert name in str(err)
+
+
+@pytest.mark.parametrize(
+    "element, bad",
+    [('<params kp="1,5"/>', "'1,5'"), ('<params kd="fast"/>', "'fast'"),
+     ('<params hierarchyLevel="1.5"/>', "'1.5'"), ("<desired>0.1 O.2 0.3</desired>", "'O.2'"),
+     ('<offset x="1e"/>', "'1e'"), ('<desired x="0x10"/>', "'0x10'")],
+)  # fmt: skip
+def test_error_bad_number_shows_text(element, bad):
+    text = f'<task name="n" type="CoM">\n\n  {element}\n</task>'
+    if "offset" in element:
+        text = text.replace("CoM", "Cartesian").replace("\n\n", "\n<segment>l_hand</segment>\n")
+    err = parse_error(text)
+    assert_error(err, 3, "n", bad)
+
+
+@pytest.mark.parametrize(
+    "task_type, element, fragments",
+    [("PointContact", "<offset>1 2 3 4 5</offset>", ("5 numbers", "3 (x y z) or 7")),
+     ("PointContact", "<contactPoint>1 2</contactPoint>", ("2 numbers", "3 (x y z) or 7")),
+     ("Cartesian", "<desired>1 2</desired>", ("2 numbers", "3 (x y z)")),
+     ("Orientation", "<desired>1 0 0</desired>", ("3 numbers", "4 (w x y z)")),
+     ("Pose", "<desired>1 2 3</desired>", ("3 numbers", "7 (x y z qw qx qy qz)"))],
+)  # fmt: skip
+def test_error_wrong_number_of_values(task_type, element, fragments):
+    text = f'<task name="w" type="{task_type}">\n<segment>l_sole</segment>\n{element}\n</task>'
+    assert_error(parse_error(text), 3, "w", *fragments)
+
+
+def test_error_wrong_number_of_posture_values():
+    text = '<task name="p" type="PartialPosture">\n<jointIndexes>0 1</jointIndexes>\n'
+    err = parse_error(text + "<desired>1 2 3</desired>\n</task>")
+    assert_error(err, 3, "p", "3 numbers", "one per selected joint (2)")
+    err = parse_error(text + "<weights>1</weights>\n</task>")
+    assert_error(err, 3, "p", "1 numbers", "one per listed joint (2)")
+    text = '<task name="f" type="FullPosture">\n<desired>1 2</desired>\n</task>'
+    err = parse_error(text, joints=JOINTS)
+    assert_error(err, 2, "f", "2 numbers", "one per robot joint (5", "0: l_hip_pitch")
+    assert "4: torso_yaw" in str(err)
+    text = '<task name="f" type="FullPosture">\n\n<weights>1</weights></task>'
+    err = parse_error(text, joints=JOINTS)
+    assert_error(err, 3, "f", "1 numbers", "one per robot joint (5")
+
+
+@pytest.mark.parametrize("task_type", ["Cartesian", "Orientation", "Pose", "PointContact"])
+def test_error_missing_segment(task_type):
+    err = parse_error(f'<task name="s" type="CoM"/>\n<task name="m" type="{task_type}"/>')
+    assert_error(err, 2, "m", f"a {task_type} task needs a <segment>")
+
+
+def test_error_unknown_segment_lists_frames():
+    text = '<task name="h" type="Cartesian">\n  <segment>l_hnd</segment>\n</task>'
+    err = parse_error(text, frames=FRAMES)
+    assert_error(err, 2, "h", "unknown segment 'l_hnd'", "close matches: l_hand")
+    assert f"valid frames (6): {', '.join(sorted(FRAMES))}" in str(err)
+
+
+def test_error_unknown_joint_name_or_index():
+    text = '<task name="p" type="FullPosture"><joints>\n<joint name="l_kne"/>\n</joints></task>'
+    err = parse_error(text, joints=JOINTS)
+    assert_error(err, 2, "p", "unknown joint 'l_kne'", "close matches: l_knee")
+    assert "valid joints (index: name): 0: l_hip_pitch, 1: l_knee, 2: r_hip_pitch" in str(err)
+    text = '<task name="p" type="PartialPosture"><joints>\n\n<joint index="5"/></joints></task>'
+    err = parse_error(text, joints=JOINTS)
+    assert_error(err, 3, "p", "joint index 5 is out of range", "5 joints", "4: torso_yaw")
+    text = '<task name="p" type="PartialPosture">\n<jointIndexes>0 9</jointIndexes></task>'
+    assert_error(parse_error(text, joints=JOINTS), 2, "p", "joint index 9 is out of range")
+    text = '<task name="p" type="PartialPosture"><joints>\n<joint index="1"/>\n'
+    err = parse_error(text + '<joint name="l_knee"/></joints></task>', joints=JOINTS)
+    assert_error(err, 3, "p", "'l_knee' (index 1) is listed twice")
+
+
+@pytest.mark.parametrize("key", ["kp", "kd", "weight", "mu", "margin"])
+@pytest.mark.parametrize(
+    "value, fragment",
+    [("-1", "must be ≥ 0"), ("inf", "is not a number"), ("nan", "is not a number"),
+     ("1e999", "not a finite")],
+)  # fmt: skip
+def test_error_negative_or_non_finite_params(key, value, fragment):
+    text = '<task name="g" type="PointContact"><segment>l_sole</segment>\n<offset>0 0 0</offset>'
+    err = parse_error(text + f'\n<params {key}="{value}"/></task>')
+    assert_error(err, 3, "g", f"{key}", repr(value), fragment)
+
+
+def test_error_empty_taskset():
+    err = parse_error('<?xml version="1.0"?>\n<!-- nothing -->\n')
+    assert_error(err, 1, None, "empty", "no <task>")
+    err = parse_error('<!-- c -->\n<tasks>\n<!-- <task name="a" type="CoM"/> -->\n</tasks>')
+    assert_error(err, 2, None, "empty", "no <task>")
+    assert_error(parse_error(""), 1, None, "no <task>")
+
+
+def test_error_other_problems():
+    cases = [
+        ('<task name="a" type="CoM"/>\n<group/>', 2, None, "unexpected element <group>"),
+        ('<task name="a" type="CoM"/>\n  stray\n<task name="b" type="CoM"/>', 2, None,
+         "unexpected text 'stray'"),
+        ('<tasks>\n<task name="a" type="CoM"/>\n\n  oops\n</tasks>', 4, None, "'oops'"),
+        ('<task name="o" type="PointContact"><segment>l_sole</segment>\n<offset qw="0"/></task>',
+         2, "o", "is zero"),
+        ('<task name="o" type="Orientation"><segment>l_sole</segment>\n'
+         '<desired relative="true">1 0 0 0</desired></task>', 2, "o",
+         "not supported for Orientation"),
+        ('<task name="o" type="CoM">\n<desired relative="yes" x="1"/></task>', 2, "o",
+         "expected true or false"),
+        ('<task name="o" type="Cartesian"><segment>l_hand</segment>\n<offset>1 2 3</offset>\n'
+         "<offset>1 2 3</offset></task>", 3, "o", "only a ContactSetTaskManager has several"),
+        ('<task name="o" type="Cartesian"><segment>l_hand</segment>\n<offset x="1">1 2 3</offset>'
+         "</task>", 2, "o", "both text and attributes"),
+        ('<task name="o" type="CoM">\n<params kp="1"/>\n<params kp="2"/></task>', 3, "o",
+         "a second <params> (the first is at line 2)"),
+        ('<task name="o" type="PartialPosture">\n</task>', 1, "o",
+         "needs <joints> or <jointIndexes>"),
+        ('<task name="o" type="ContactSetTaskManager">\n<segment>l_sole</segment></task>', 1, "o",
+         "needs one <offset>"),
+        ('<task name="o" type="Cartesian">\n<segment> </segment></task>', 2, "o",
+         "empty <segment>"),
+        ('<task name="o" type="CoM"><params axes="R"/></task>', 1, "o", "selects no axis"),
+        ('<task name="o" type="PartialPosture"><joints>\n<joint name="a" index="1"/>'
+         "</joints></task>", 2, "o", "exactly one of name"),
+        ('<task name="o" type="PartialPosture">\n<joints><joint index="1" des="1"/></joints>\n'
+         "<desired>1</desired></task>", 3, "o", "both give desired joint positions"),
+    ]  # fmt: skip
+    for text, line, task, fragment in cases:
+        assert_error(parse_error(text), line, task, fragment)
+
+
+def test_error_robot_checks_happen_while_reading_in_file_order():
+    text = '<task name="a" type="Cartesian"><segment>nope</segment></task>\n<task name="a"/>'
+    err = parse_error(text, frames=FRAMES)  # the first problem in the file is reported
+    assert_error(err, 1, "a", "unknown segment 'nope'", "no close match")
+
+
+def test_missing_file_raises_oserror(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        read_taskset(tmp_path / "missing.xml")
+
+
+# --------------------------------------------------------------------------
+# validate_taskset
+# --------------------------------------------------------------------------
+
+
+def test_validate_taskset():
+    ts = read_taskset(DATA / "noroot.xml")
+    validate_taskset(ts, frames=FRAMES, joints=JOINTS)  # accepted
+    validate_taskset(ts, frames=None, joints=None)
+    with pytest.raises(TaskSetError) as info:
+        validate_taskset(ts, frames=("l_hand",), joints=None)
+    err = info.value
+    assert err.task == "HandAttr" and err.line == ts.by_name("HandAttr").source.line
+    assert "unknown segment 'r_hand'" in str(err) and "valid frames (1): l_hand" in str(err)
+    with pytest.raises(TaskSetError) as info:
+        validate_taskset(ts, frames=None, joints=("l_knee",))
+    assert info.value.task == "Posture" and "unknown joint 'r_knee'" in str(info.value)
+    assert "0: l_knee" in str(info.value)
+    twice = TaskSet((*ts.tasks, ts.tasks[0]))
+    with pytest.raises(TaskSetError, match="duplicate task name 'Com'"):
+        validate_taskset(twice, frames=None, joints=None)
+    spec = TaskSpec(name="f", type="FullPosture", source=ts.tasks[0].source,
+                    desired=Desired(np.zeros(3)))  # fmt: skip
+    with pytest.raises(TaskSetError, match="3 numbers; a FullPosture task needs one per robot"):
+        validate_taskset(TaskSet((spec,)), frames=None, joints=JOINTS)
+
+
+# --------------------------------------------------------------------------
+# iCub names and OCRA's own files
+# --------------------------------------------------------------------------
+
+
+def test_robot_names_of_icub(icub):
+    frames, joints = icub
+    assert {"l_sole", "r_sole", "l_hand", "r_hand", "root_link"} <= set(frames)
+    assert list(frames) == sorted(set(frames))
+    assert {"l_knee", "r_knee", "torso_yaw", "l_elbow"} <= set(joints)
+    assert len(set(joints)) == len(joints)
+    assert not any("fixed_joint" in j or j == "root_link" for j in joints)
+    read_taskset(DATA / "noroot.xml", frames=frames, joints=joints)
+
+
+def test_robot_names_follow_joint_index_order():
+    pytest.importorskip("pydrake")
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import PrismaticJoint, RevoluteJoint, SpatialInertia
+
+    plant = MultibodyPlant(0.0)
+    inertia = SpatialInertia.SolidSphereWithMass(1.0, 0.1)
+    a = plant.AddRigidBody("a", inertia)
+    b = plant.AddRigidBody("b", inertia)
+    c = plant.AddRigidBody("c", inertia)
+    plant.AddJoint(PrismaticJoint("slide", plant.world_frame(), a.body_frame(), [1, 0, 0]))
+    plant.WeldFrames(a.body_frame(), b.body_frame())
+    plant.AddJoint(RevoluteJoint("hinge", b.body_frame(), c.body_frame(), [0, 0, 1]))
+    plant.Finalize()
+    frames, joints = robot_names(plant)
+    assert joints == ("slide", "hinge")
+    assert {"world", "a", "b", "c"} <= set(frames)
+
+
+@pytest.mark.parametrize(
+    "path",
+    OCRA_FILES or [pytest.param(None, marks=pytest.mark.skip(reason=f"no {OCRA_DIR}"))],
+    ids=lambda p: p.name if p else "none",
+)
+def test_ocra_file_with_icub_names(path, icub):
+    frames, joints = icub
+    try:
+        ts = read_taskset(path, frames=frames, joints=joints)
+    except TaskSetError as e:
+        assert re.match(rf"{re.escape(str(path))}:\d+: ", str(e)), str(e)
+        assert e.line is not None and 1 <= e.line <= len(path.read_text().splitlines())
+    else:
+        assert len(ts) > 0
+        for spec in ts:
+            assert spec.source.file == str(path) and spec.source.line >= 1
+
+
+@pytest.mark.parametrize(
+    "path",
+    OCRA_FILES or [pytest.param(None, marks=pytest.mark.skip(reason=f"no {OCRA_DIR}"))],
+    ids=lambda p: p.name if p else "none",
+)
+def test_ocra_file_without_robot(path):
+    """Without a robot to check against, only exampleTaskSyntax.xml is refused:
+    its <contactPoint> has 5 numbers."""
+    if path.name == "exampleTaskSyntax.xml":
+        with pytest.raises(TaskSetError) as info:
+            read_taskset(path)
+        line = file_line(path, "<contactPoint>")
+        assert str(info.value).startswith(f"{path}:{line}: task 'contactRightFoot':")
+        assert "5 numbers" in str(info.value)
+        return
+    ts = read_taskset(path)
+    lines = path.read_text().splitlines()
+    assert len(ts) > 0
+    for spec in ts:
+        assert spec.type in TASK_TYPES
+        written = lines[spec.source.line - 1]
+        if spec.legacy_type == "ContactSetTaskManager":
+            assert "<offset" in written or "<contactOffset" in written
+        else:
+            assert f'name="{spec.name}"' in written
+
+
+def test_ocra_contact_set_expansion():
+    path = OCRA_DIR / "debug.xml"
+    if not path.exists():
+        pytest.skip(f"no {path}")
+    ts = read_taskset(path)
+    left = [t for t in ts if t.name.startswith("contactSetLeftFoot")]
+    assert [t.name for t in left] == [f"contactSetLeftFoot_{i}" for i in range(4)]
+    first = file_line(path, "<offset")
+    assert [t.source.line for t in left] == [first, first + 1, first + 2, first + 3]
+    assert all(t.legacy_type == "ContactSetTaskManager" for t in left)
+    assert all(any("usesYarp" in w for w in t.warnings) for t in left)
+    assert ts.by_name("fullPosture").legacy_type == "FullPostureTaskManager"
+
+
+# --------------------------------------------------------------------------
+# Command line
+# --------------------------------------------------------------------------
+
+
+def test_cli_prints_one_line_per_task(capsys):
+    files = [str(DATA / "noroot.xml"), str(DATA / "legacy.xml")]
+    assert main([*files, "--robot", "none"]) == 0
+    out, err = capsys.readouterr()
+    lines = out.splitlines()
+    ts = read_taskset(*files)
+    assert len(lines) == len(ts)
+    for line, spec in zip(lines, ts, strict=True):
+        assert line.split()[:2] == [spec.name, spec.type]
+    com = lines[0]
+    assert "kp=25" in com and "kd=10(default 2√kp)" in com and "weight=2" in com
+    assert "axes=XY" in com
+    heel = next(line for line in lines if line.startswith("Heel "))
+    assert "segment=l_sole offset=(-0.03,0.01,0)" in heel and "mu=0.7 margin=0.01" in heel
+    waist = next(line for line in lines if line.startswith("Waist "))
+    assert waist.endswith("(not yet supported)")
+    assert "(not yet supported)" not in com
+    # Warnings on stderr, FILE:LINE: warning:, the shared ContactSet one only once.
+    legacy = DATA / "legacy.xml"
+    yarp = f"{legacy}:{file_line(legacy, 'usesYarp')}: warning: task 'Stance':"
+    assert err.count(yarp) == 1
+    assert all(" warning: " in line for line in err.splitlines())
+
+
+def test_cli_relative_and_posture_lines(capsys):
+    assert main([str(DATA / "rooted.xml"), "--robot", "none"]) == 0
+    out = capsys.readouterr().out
+    nudge = next(line for line in out.splitlines() if line.startswith("Nudge "))
+    assert "desired+=(_,0.02,_)" in nudge
+    arms = next(line for line in out.splitlines() if line.startswith("Arms "))
+    assert "joints=#12,#13,#14" in arms and "weights=(1,0.5,0.25)" in arms
+
+
+def test_cli_error_format(capsys):
+    path = DATA / "bad_number.xml"
+    assert main([str(path), "--robot", "none"]) == 1
+    out, err = capsys.readouterr()
+    assert out == ""
+    line = file_line(path, 'kp="ten"')
+    assert err.strip() == f"{path}:{line}: task 'Com': <params> kp: 'ten' is not a number"
+    assert "Traceback" not in err
+
+
+def test_cli_missing_file(capsys, tmp_path):
+    missing = tmp_path / "nope.xml"
+    assert main([str(missing), "--robot", "none"]) == 1
+    err = capsys.readouterr().err
+    assert str(missing) in err and "No such file" in err and "Traceback" not in err
+
+
+def test_cli_with_icub(capsys, icub):
+    assert main([str(DATA / "noroot.xml")]) == 0
+    assert len(capsys.readouterr().out.splitlines()) == 7
+    path = DATA / "bad_segment.xml"
+    assert main([str(path), "--robot", "icub"]) == 1
+    err = capsys.readouterr().err
+    line = file_line(path, "l_hnd")
+    assert err.startswith(f"{path}:{line}: task 'LeftHand': unknown segment 'l_hnd'")
+    assert "close matches: l_hand" in err and "valid frames" in err and "l_sole" in err
