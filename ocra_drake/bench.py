@@ -31,9 +31,9 @@ from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.exceptions import OcraDrakeError
 from ocra_drake.robots.icub import icub_standing_positions, make_icub_control_plant
 from ocra_drake.server import WholeBodyController
-from ocra_drake.taskset import read_taskset
+from ocra_drake.taskset import TASKSETS_DIR, read_taskset
 
-DEFAULT_TASKSET = Path(__file__).resolve().parents[1] / "tasksets" / "standing.xml"
+DEFAULT_TASKSET = TASKSETS_DIR / "standing.xml"
 
 
 def _percentiles(samples_s) -> dict:

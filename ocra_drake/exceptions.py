@@ -35,7 +35,7 @@ class InvalidInputError(OcraDrakeError, ValueError):
     """A NaN/inf or mis-sized value reached an input port or parameter."""
 
 
-class QpFailure(OcraDrakeError):
+class QpSolveError(OcraDrakeError):
     """The controller's QP could not be solved.
 
     Attributes:

@@ -14,7 +14,6 @@ end it prints a summary table; ``--json`` writes the same figures
 robot did not fall, 1 otherwise.
 """
 
-
 import argparse
 import dataclasses
 import json

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import TASKSETS
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from conftest import TASKSETS
 from ocra_drake.constraints import EquationOfMotion
 from ocra_drake.controllers.weighted import ControlMode
 from ocra_drake.exceptions import InvalidInputError
@@ -133,7 +133,7 @@ def test_failed_qp_falls_back_to_a_safe_command(icub_plant, standing_q):
     for contact in wbc.contacts.values():
         contact.set_friction(wbc.GetMutableSubsystemContext(contact, context), margin=1e4)
     hold = wbc.controller.fallback.hold_ticks
-    for k in range(hold):
+    for _ in range(hold):
         status = tick(wbc, context, rest)
         assert not status.success and status.mode == ControlMode.HOLD
         np.testing.assert_array_equal(wbc.GetOutputPort("torques").Eval(context), good_tau)
@@ -177,7 +177,7 @@ def test_connected_reference_drives_the_com_task(icub_plant, standing_q):
     probe = com.model.plant.CreateDefaultContext()
     plant.SetPositions(probe, standing_q)
     p_WCom = plant.CalcCenterOfMassPositionInWorld(probe)
-    reference = np.concatenate([p_WCom + [0.01, 0, 0], np.zeros(6)])
+    reference = np.concatenate([p_WCom + np.array([0.01, 0.0, 0.0]), np.zeros(6)])
     source = builder.AddSystem(ConstantVectorSource(reference))
     builder.Connect(source.get_output_port(), wbc.GetInputPort("reference_ComTask"))
     builder.ExportInput(wbc.GetInputPort("state"), "state")

@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from conftest import TASKSETS
+
 from ocra_drake.sim import SimScenario, load_scenario, main, run_simulation
 from ocra_drake.taskset import parse_taskset_string
 
@@ -58,11 +58,10 @@ def test_shift_and_reach_reaches_its_targets(solver):
 
 def test_without_contacts_the_robot_falls_and_the_run_says_so(tmp_path):
     xml = tmp_path / "no_contacts.xml"
-    xml.write_text(
-        '<task name="posture" type="FullPosture"><params kp="5" weight="1"/></task>\n'
+    xml.write_text('<task name="posture" type="FullPosture"><params kp="5" weight="1"/></task>\n')
+    code = main(
+        [str(xml), "--duration", "1.5", "--json", str(tmp_path / "r.json"), "--no-progress"]
     )
-    code = main([str(xml), "--duration", "1.5", "--json", str(tmp_path / "r.json"),
-                 "--no-progress"])
     report = json.loads((tmp_path / "r.json").read_text())
     assert code == 1
     assert report["fell"] is True and report["fall_reason"]
@@ -70,13 +69,24 @@ def test_without_contacts_the_robot_falls_and_the_run_says_so(tmp_path):
 
 def test_cli_writes_the_report(tmp_path, capsys):
     out = tmp_path / "s.json"
-    code = main([str(TASKSETS / "standing.xml"), "--duration", "0.2", "--json", str(out),
-                 "--no-progress"])
+    code = main(
+        [str(TASKSETS / "standing.xml"), "--duration", "0.2", "--json", str(out), "--no-progress"]
+    )
     assert code == 0
     report = json.loads(out.read_text())
-    for key in ("duration_s", "control_rate_hz", "solver", "fell", "qp_failures",
-                "max_torque_ratio", "min_normal_force_n", "max_foot_slip_m",
-                "controller_time_ms", "real_time_factor", "tasks"):
+    for key in (
+        "duration_s",
+        "control_rate_hz",
+        "solver",
+        "fell",
+        "qp_failures",
+        "max_torque_ratio",
+        "min_normal_force_n",
+        "max_foot_slip_m",
+        "controller_time_ms",
+        "real_time_factor",
+        "tasks",
+    ):
         assert key in report
     assert set(report["controller_time_ms"]) == {"median", "p99", "max"}
     assert set(report["tasks"]) == {"FullPosture", "ComTask", "TorsoOrientationTask"}
@@ -86,8 +96,9 @@ def test_cli_writes_the_report(tmp_path, capsys):
 
 def test_cli_reports_a_bad_task_set_with_file_and_line(tmp_path, capsys):
     xml = tmp_path / "bad.xml"
-    xml.write_text('<?xml version="1.0"?>\n<task name="x" type="CoM">\n'
-                   '  <params kp="abc"/>\n</task>\n')
+    xml.write_text(
+        '<?xml version="1.0"?>\n<task name="x" type="CoM">\n  <params kp="abc"/>\n</task>\n'
+    )
     assert main([str(xml), "--duration", "0.1", "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert f"{xml}:3" in err and "'x'" in err
@@ -108,7 +119,8 @@ def test_unsupported_task_types_are_refused_by_the_server(icub_plant):
     from ocra_drake.server import WholeBodyController
 
     taskset = parse_taskset_string(
-        '<task name="pose" type="Pose"><segment>l_hand</segment>'
-        '<params kp="10"/></task>', file="pose.xml")
+        '<task name="pose" type="Pose"><segment>l_hand</segment><params kp="10"/></task>',
+        file="pose.xml",
+    )
     with pytest.raises(TaskSetError, match=r"pose.xml:1: task 'pose': .*not yet supported"):
         WholeBodyController(plant=icub_plant, taskset=taskset)

@@ -155,7 +155,8 @@ class PointContact(Constraint):
                 np.full(self.num_facets, -margin),
             )
             zero = LinearConstraint(f"{name}/inactive_force", {fb: self._eye3}, *self._free3)
-            target = np.cross(w_WF, np.cross(w_WF, r)) - point.Jdot_v
+            # ω × (ω × r) = ω (ω·r) − r (ω·ω); np.cross costs ~40 µs here.
+            target = w_WF * (w_WF @ r) - r * (w_WF @ w_WF) - point.Jdot_v
             no_motion = LinearConstraint(f"{name}/no_motion", {DV: point.J_WP}, target, target)
         else:
             free = np.full(self.num_facets, _INF)

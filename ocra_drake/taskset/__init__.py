@@ -5,6 +5,8 @@ See :mod:`ocra_drake.taskset.reader` for the accepted format and
 ``python -m ocra_drake.taskset FILE...`` checks files and prints what they say.
 """
 
+from pathlib import Path
+
 from ocra_drake.exceptions import TaskSetError
 from ocra_drake.taskset.reader import (
     LEGACY_TASK_TYPES,
@@ -24,9 +26,13 @@ from ocra_drake.taskset.spec import (
     TaskSpec,
 )
 
+#: The task sets shipped with ocra_drake (``tasksets/`` at the repository top).
+TASKSETS_DIR = Path(__file__).resolve().parents[2] / "tasksets"
+
 __all__ = [
     "LEGACY_TASK_TYPES",
     "SUPPORTED_TASK_TYPES",
+    "TASKSETS_DIR",
     "TASK_TYPES",
     "Desired",
     "JointSpec",
