@@ -375,6 +375,17 @@ class RobotState:
             for k in range(n)
         ]
 
+    def frame_motion(self, frame_name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(R_WF (3, 3), p_WFo (3,), ω_WF (3,)) of a frame, cached per tick."""
+        cached = self._cache.get(("motion", frame_name))
+        if cached is None:
+            frame = self.model.plant.GetFrameByName(frame_name)
+            X_WF = frame.CalcPoseInWorld(self.context)
+            w_WF = frame.CalcSpatialVelocityInWorld(self.context).rotational()
+            cached = (X_WF.rotation().matrix(), X_WF.translation(), w_WF)
+            self._cache[("motion", frame_name)] = cached
+        return cached
+
     def frame_kinematics(self, frame_name: str) -> FrameKinematics:
         """Orientation kinematics of a frame (cached per tick)."""
         cached = self._cache.get(("frame", frame_name))

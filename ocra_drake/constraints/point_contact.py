@@ -12,21 +12,24 @@ from ocra_drake.terms import DV, LinearConstraint, force_block
 _INF = np.inf
 
 
-def friction_cone_rows(R_WC: np.ndarray, mu: float, num_facets: int) -> np.ndarray:
-    """Rows G (num_facets × 3) of the inscribed linearized cone G f ≤ −margin.
+def friction_cone_rows_in_contact_frame(mu: float, num_facets: int) -> np.ndarray:
+    """Rows G_C (num_facets × 3) of the inscribed linearized cone, in contact-frame axes.
 
     The contact frame C follows OCRA: its z axis points from the robot into
     the environment, so the force on the robot f pushes along −z_C. Facet i
     bounds the tangential force along d_i = cos θ_i x_C + sin θ_i y_C by
     μ cos(π/num_facets) times the normal force −z_C·f (the polygon is
-    inscribed in the exact cone, so it never allows slipping).
+    inscribed in the exact cone, so it never allows slipping):
+    G_C f_C ≤ −margin.
     """
-    x_C, y_C, z_C = R_WC[:, 0], R_WC[:, 1], R_WC[:, 2]
-    normal = -z_C
-    mu_inscribed = mu * np.cos(np.pi / num_facets)
     theta = 2.0 * np.pi * np.arange(num_facets) / num_facets
-    d = np.cos(theta)[:, None] * x_C + np.sin(theta)[:, None] * y_C
-    return d - mu_inscribed * normal[None, :]
+    mu_inscribed = mu * np.cos(np.pi / num_facets)
+    return np.column_stack([np.cos(theta), np.sin(theta), np.full(num_facets, mu_inscribed)])
+
+
+def friction_cone_rows(R_WC: np.ndarray, mu: float, num_facets: int) -> np.ndarray:
+    """The rows of :func:`friction_cone_rows_in_contact_frame` for f in world axes."""
+    return friction_cone_rows_in_contact_frame(mu, num_facets) @ R_WC.T
 
 
 class PointContact(Constraint):
@@ -105,6 +108,9 @@ class PointContact(Constraint):
             BasicVector([1.0 if active else 0.0, self.mu, self.margin])
         )
         self._lower_cone = np.full(self.num_facets, -_INF)
+        # G_C depends on mu only: recomputed when the mu parameter changes.
+        self._cone_mu = None
+        self._G_C = None
         self._free3 = (np.full(3, -_INF), np.full(3, _INF))
         self._eye3 = np.eye(3)
 
@@ -140,12 +146,13 @@ class PointContact(Constraint):
     def calc_constraints(self, context, robot_state):
         name = self.get_name()
         point = robot_state.point_kinematics(self.point_key)
-        frame = self.model.plant.GetFrameByName(self.frame_name)
-        X_WF = frame.CalcPoseInWorld(robot_state.context)
-        w_WF = frame.CalcSpatialVelocityInWorld(robot_state.context).rotational()
-        r = point.p_WP - X_WF.translation()
+        R_WF, p_WFo, w_WF = robot_state.frame_motion(self.frame_name)
+        r = point.p_WP - p_WFo
         active, mu, margin = self._params(context)
-        G = friction_cone_rows(X_WF.rotation().matrix() @ self.R_FC, mu, self.num_facets)
+        if mu != self._cone_mu:
+            self._cone_mu = mu
+            self._G_C = friction_cone_rows_in_contact_frame(mu, self.num_facets)
+        G = self._G_C @ (R_WF @ self.R_FC).T
         fb = self.force_block
         if active > 0.5:
             cone = LinearConstraint(
