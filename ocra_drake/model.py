@@ -83,6 +83,16 @@ class RobotModel:
         self.velocity_lower = np.asarray(plant.GetVelocityLowerLimits())
         self.velocity_upper = np.asarray(plant.GetVelocityUpperLimits())
         self.world_frame = plant.world_frame()
+        #: Joint viscous damping per velocity, N·m·s/rad (Drake applies it in
+        #: simulation but leaves it out of CalcBiasTerm, so n adds it).
+        self.damping = np.zeros(self.nv)
+        for i in plant.GetJointIndices():
+            joint = plant.get_joint(i)
+            if joint.num_velocities() > 0:
+                start = joint.velocity_start()
+                self.damping[start : start + joint.num_velocities()] = (
+                    joint.default_damping_vector()
+                )
         self.total_mass = plant.CalcTotalMass(plant.CreateDefaultContext())
 
         floating = sorted(plant.GetFloatingBaseBodies())
@@ -321,10 +331,15 @@ class RobotState:
         return g
 
     def nonlinear_terms(self) -> np.ndarray:
-        """n(q, ν) = C(q, ν)ν − τ_g(q), so that M ν̇ + n = B τ + Σ Jᵀ f."""
+        """n(q, ν) = C(q, ν)ν − τ_g(q) + D ν, so that M ν̇ + n = B τ + Σ Jᵀ f.
+
+        D is the joints' viscous damping (:attr:`RobotModel.damping`).
+        """
         n = self._cache.get("n")
         if n is None:
-            n = self._cache["n"] = self.coriolis() - self.gravity_force()
+            n = self._cache["n"] = (
+                self.coriolis() - self.gravity_force() + self.model.damping * self.v
+            )
         return n
 
     # ----- kinematics -------------------------------------------------------------------------

@@ -211,3 +211,28 @@ def test_default_kd_is_critical_damping(icub_plant):
     posture = wbc.tasks["FullPosture"]
     kp, kd = posture.get_gains(posture.CreateDefaultContext())
     np.testing.assert_allclose(kd, 4.5)  # given in the file
+
+
+def test_qp_accelerations_match_drake_forward_dynamics(icub_plant, standing_q, rng):
+    """Without contacts, the torques the controller sends produce, in Drake's own
+    forward dynamics (damping included), exactly the ν̇ the QP predicted."""
+    from ocra_drake.taskset import parse_taskset_string
+
+    taskset = parse_taskset_string(
+        '<task name="posture" type="FullPosture"><params kp="20" weight="1"/></task>'
+        '<task name="com" type="CoM"><params kp="30" weight="1"/></task>',
+        file="free.xml",
+    )
+    wbc = WholeBodyController(plant=icub_plant, taskset=taskset)
+    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    context = initialized_context(wbc, rest)
+    state = perturbed_state(icub_plant, standing_q, rng, joint_noise=0.05, velocity_noise=0.5)
+    assert tick(wbc, context, state).success
+    dv, tau, _ = solution(wbc, context)
+    plant_context = icub_plant.CreateDefaultContext()
+    icub_plant.SetPositionsAndVelocities(plant_context, state)
+    icub_plant.get_actuation_input_port().FixValue(plant_context, tau)
+    xdot = icub_plant.EvalTimeDerivatives(plant_context).CopyToVector()
+    vdot = xdot[icub_plant.num_positions() :]
+    np.testing.assert_allclose(dv, vdot, atol=1e-5 * max(1.0, np.abs(vdot).max()))
+    assert np.abs(vdot).max() > 0.1  # the robot does accelerate: not a trivial match

@@ -13,7 +13,7 @@ from ocra_drake.terms import DV, TAU, LinearConstraint
 class EquationOfMotion(Constraint):
     """M(q) ν̇ − B τ − Σ_k J_kᵀ f_k = −n(q, ν)   (full problem, x = [ν̇; τ; f]).
 
-    n = C(q, ν)ν − τ_g(q); f_k is the force on the robot at contact k, in
+    n = C(q, ν)ν − τ_g(q) + D ν (D: joint damping); f_k is the force on the robot at contact k, in
     world axes. The contact Jacobians are the ones the contacts computed
     this tick (shared through the robot state's cache).
 
