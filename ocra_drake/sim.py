@@ -40,6 +40,10 @@ from ocra_drake.taskset import read_taskset
 
 #: A fall: the base lower than this fraction of its start height.
 FALL_HEIGHT_FRACTION = 0.7
+#: The robot starts with its sole spheres exactly touching the ground, so the
+#: contact forces build up during the first steps: the minimum foot normal
+#: force is taken after this time, s.
+CONTACT_SETTLE_TIME = 0.05
 
 
 @dataclass
@@ -102,7 +106,13 @@ class TaskReport:
 
 @dataclass
 class SimReport:
-    """What ``python -m ocra_drake.sim`` measured (the ``--json`` content)."""
+    """What ``python -m ocra_drake.sim`` measured (the ``--json`` content).
+
+    Errors are in m or rad, forces in N, times in s unless the name says ms.
+    ``min_normal_force_n`` is the smallest total normal force under a foot in
+    contact, after :data:`CONTACT_SETTLE_TIME`; ``max_foot_slip_m`` the
+    largest horizontal displacement of a sole frame from its start.
+    """
 
     taskset: list[str]
     duration_s: float
@@ -199,7 +209,7 @@ class _Monitor:
             # contact_force() is the force on body B.
             normal[robot_body] = normal.get(robot_body, 0.0) + sign * info.contact_force()[2]
         for body in self.foot_bodies:
-            if body in normal:
+            if body in normal and t >= CONTACT_SETTLE_TIME:
                 self.min_normal_force = min(self.min_normal_force, normal[body])
 
         self.times.append(t)

@@ -30,7 +30,7 @@ def test_standing_keeps_the_com_within_5_mm(standing_report):
     assert r.max_torque_ratio <= 1.0
     assert r.max_foot_slip_m < 1e-3
     # Both feet carry the robot: each foot's normal force stays well above zero.
-    assert r.min_normal_force_n > 10.0
+    assert r.min_normal_force_n > 0.25 * 33.06 * 9.81
     for name, t in r.tasks.items():
         assert t["rms_error"] < (0.05 if name != "ComTask" else 5e-3), name
 
