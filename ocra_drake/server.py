@@ -114,37 +114,26 @@ def make_task(spec: TaskSpec, model: RobotModel) -> Task | PointContact:
             "kd": spec.kd,
             "level": spec.hierarchy_level,
         }
-        weight = 1.0 if spec.weight is None else spec.weight
-        desired = None if spec.desired is None else spec.desired.values
+        if spec.type == "FullPosture":
+            return FullPostureTask(**common, **_posture_arguments(spec, model))
         relative = bool(spec.desired is not None and spec.desired.relative)
+        operational = {
+            **common,
+            "weight": 1.0 if spec.weight is None else spec.weight,
+            "axes": spec.axes,
+            "desired": None if spec.desired is None else spec.desired.values,
+        }
         if spec.type == "CoM":
-            return ComTask(
-                **common, weight=weight, axes=spec.axes, desired=desired, desired_relative=relative
-            )
+            return ComTask(**operational, desired_relative=relative)
         if spec.type == "Cartesian":
             p_FP = np.zeros(3) if spec.offset is None else spec.offset.position
             return CartesianTask(
-                **common,
-                frame=spec.segment,
-                p_FP=p_FP,
-                weight=weight,
-                axes=spec.axes,
-                desired=desired,
-                desired_relative=relative,
+                **operational, frame=spec.segment, p_FP=p_FP, desired_relative=relative
             )
-        if spec.type == "Orientation":
-            if relative:
-                raise _fail(spec, "relative desired orientations are not supported")
-            R_FB = None if spec.offset is None else _rotation(spec.offset.quaternion)
-            return OrientationTask(
-                **common,
-                frame=spec.segment,
-                R_FB=R_FB,
-                weight=weight,
-                axes=spec.axes,
-                desired=desired,
-            )
-        return FullPostureTask(**common, **_posture_arguments(spec, model))
+        if relative:
+            raise _fail(spec, "relative desired orientations are not supported")
+        R_FB = None if spec.offset is None else _rotation(spec.offset.quaternion)
+        return OrientationTask(**operational, frame=spec.segment, R_FB=R_FB)
     except (ModelError, ValueError) as e:
         if isinstance(e, TaskSetError):
             raise

@@ -1,6 +1,6 @@
 """Tasks: one file per task type, all derived from :class:`~ocra_drake.tasks.base.Task`."""
 
-from ocra_drake.tasks.base import Task, TaskKinematics
+from ocra_drake.tasks.base import PositionTask, Task, TaskKinematics
 from ocra_drake.tasks.cartesian import CartesianTask
 from ocra_drake.tasks.com import ComTask
 from ocra_drake.tasks.full_posture import FullPostureTask
@@ -11,6 +11,7 @@ __all__ = [
     "ComTask",
     "FullPostureTask",
     "OrientationTask",
+    "PositionTask",
     "Task",
     "TaskKinematics",
 ]

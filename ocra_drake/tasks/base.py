@@ -263,3 +263,30 @@ class Task(LeafSystem):
         kin = self.calc_kinematics(self.robot_state_input.Eval(context))
         e, _, _ = self.calc_error(kin, self.reference(context))
         return e
+
+
+class PositionTask(Task):
+    """Base of the 3-D position tasks (world axes) on a subset of axes.
+
+    The reference is [p_ref (3) m; v_ref (3) m/s; a_ref (3) m/s²] whatever
+    ``axes`` selects; subclasses only say how to compute the point's
+    kinematics (:meth:`Task.calc_kinematics`, rows already selected).
+
+    Args:
+        axes: e.g. "XY" (None: "XYZ").
+        **task_args: the other arguments of :class:`Task` (name, model, kp,
+            kd, weight, level, active, desired, desired_relative).
+    """
+
+    def __init__(self, *, axes: str | None = None, **task_args):
+        self.rows = select_axes(axes)
+        super().__init__(num_rows=len(self.rows), value_size=3, rate_size=3, **task_args)
+
+    def calc_error(self, kinematics, reference):
+        p_ref, v_ref, a_ref = self.split_reference(reference)
+        rows = self.rows
+        return (
+            (p_ref - kinematics.value)[rows],
+            (v_ref - kinematics.velocity)[rows],
+            a_ref[rows],
+        )

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from ocra_drake.model import RobotModel, RobotState
-from ocra_drake.tasks.base import Task, TaskKinematics, select_axes
+from ocra_drake.tasks.base import PositionTask, TaskKinematics
 
 
-class ComTask(Task):
+class ComTask(PositionTask):
     """Tracks the robot's center of mass p_WCom (world frame), on a subset of axes.
 
     .. pydrake_system::
@@ -24,49 +24,16 @@ class ComTask(Task):
     Args:
         name: Task name.
         model: Shared robot model.
-        kp: Gain(s), 1/s². kd: gain(s), 1/s (None: 2√kp).
-        weight: Weight(s). axes: e.g. "XY" (None: "XYZ").
-        level: Hierarchy level. active: initial activation.
-        desired: (3,) desired p_WCom in m (NaN entries: the start value), or None.
+        **task_args: kp (1/s²), kd (1/s; None: 2√kp), weight, axes (e.g.
+            "XY"), level, active, desired ((3,) p_WCom in m, NaN entries: the
+            start value), desired_relative.
     """
 
-    def __init__(
-        self,
-        *,
-        name="CoM",
-        model: RobotModel,
-        kp,
-        kd=None,
-        weight=1.0,
-        axes=None,
-        level=0,
-        active=True,
-        desired=None,
-        desired_relative=False,
-    ):
-        self.rows = select_axes(axes)
-        super().__init__(
-            name=name,
-            model=model,
-            num_rows=len(self.rows),
-            value_size=3,
-            rate_size=3,
-            kp=kp,
-            kd=kd,
-            weight=weight,
-            level=level,
-            active=active,
-            desired=desired,
-            desired_relative=desired_relative,
-        )
+    def __init__(self, *, name: str = "CoM", model: RobotModel, **task_args):
+        super().__init__(name=name, model=model, **task_args)
 
     def calc_kinematics(self, robot_state: RobotState) -> TaskKinematics:
         p_WCom, J, Jdot_v = robot_state.com()
         return TaskKinematics(
             value=p_WCom, velocity=J @ robot_state.v, J=J[self.rows], Jdot_v=Jdot_v[self.rows]
         )
-
-    def calc_error(self, kinematics, reference):
-        p_ref, v_ref, a_ref = self.split_reference(reference)
-        rows = self.rows
-        return ((p_ref - kinematics.value)[rows], (v_ref - kinematics.velocity)[rows], a_ref[rows])
