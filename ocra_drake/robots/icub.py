@@ -27,7 +27,7 @@ from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
-from pydrake.geometry import AddContactMaterial, Box, HalfSpace, ProximityProperties, SceneGraph
+from pydrake.geometry import AddContactMaterial, Box, ProximityProperties, SceneGraph
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (
@@ -216,8 +216,8 @@ def add_icub_simulation(
     """Adds a simulated iCub standing on a flat ground to ``builder``.
 
     The plant (with a SceneGraph) uses point contact with the discrete contact
-    approximation :data:`ICUB_CONTACT_APPROXIMATION`. The ground is a half-space whose
-    surface is the plane z = 0, plus a thin box for visualization. The plant is
+    approximation :data:`ICUB_CONTACT_APPROXIMATION`. The ground is a 20 × 20 × 1 m box
+    whose top face is the plane z = 0, plus a thin box for visualization. The plant is
     finalized; its actuation input port takes the 32 joint torques [N·m].
 
     Args:
@@ -257,7 +257,11 @@ def add_icub_simulation(
         properties=props,
     )
     world = plant.world_body()
-    plant.RegisterCollisionGeometry(world, RigidTransform(), HalfSpace(), "ground", props)
+    # A thick box rather than a HalfSpace: same contact for the robot, and no
+    # warning from Drake about half-spaces and deformable contact.
+    plant.RegisterCollisionGeometry(
+        world, RigidTransform([0.0, 0.0, -0.5]), Box(20.0, 20.0, 1.0), "ground", props
+    )
     plant.RegisterVisualGeometry(
         world,
         RigidTransform([0.0, 0.0, -0.005]),

@@ -230,9 +230,10 @@ def robot_names(plant) -> tuple[tuple[str, ...], tuple[str, ...]]:
 
     Returns:
         ``(frames, joints)``: every frame name of the plant (sorted, without
-        repeats), and the names of its one-degree-of-freedom joints (revolute
-        or prismatic, not welds or floating joints) in joint-index order,
-        which is OCRA's joint order.
+        repeats), and the joint names in the order OCRA's joint indices
+        count: the actuated joints in actuator order (the controller's τ
+        order), or, for a plant without actuators, its one-degree-of-freedom
+        joints (revolute or prismatic) in joint-index order.
     """
     from pydrake.multibody.tree import ModelInstanceIndex
 
@@ -240,6 +241,11 @@ def robot_names(plant) -> tuple[tuple[str, ...], tuple[str, ...]]:
     for i in range(plant.num_model_instances()):
         for index in plant.GetFrameIndices(ModelInstanceIndex(i)):
             frames.add(plant.get_frame(index).name())
+    if plant.num_actuators() > 0:
+        actuated = tuple(
+            plant.get_joint_actuator(i).joint().name() for i in plant.GetJointActuatorIndices()
+        )
+        return tuple(sorted(frames)), actuated
     joint_names = []
     for index in sorted(plant.GetJointIndices(), key=int):
         joint = plant.get_joint(index)
