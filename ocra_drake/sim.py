@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, EventStatus
 
 from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.exceptions import OcraDrakeError
@@ -170,8 +170,6 @@ class _Monitor:
         self.qp_failures = 0
 
     def __call__(self, root_context):
-        from pydrake.systems.framework import EventStatus
-
         diagram, plant = self.diagram, self.plant
         t = root_context.get_time()
         plant_context = diagram.GetSubsystemContext(plant, root_context)

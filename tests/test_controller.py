@@ -136,6 +136,7 @@ def test_failed_qp_falls_back_to_a_safe_command(icub_plant, standing_q):
     for _ in range(hold):
         status = tick(wbc, context, rest)
         assert not status.success and status.mode == ControlMode.HOLD
+        assert status.solver_result != "kSolutionFound"
         np.testing.assert_array_equal(wbc.GetOutputPort("torques").Eval(context), good_tau)
     status = tick(wbc, context, rest)
     assert status.mode == ControlMode.DAMPED_GRAVITY
@@ -156,6 +157,7 @@ def test_failed_qp_falls_back_to_a_safe_command(icub_plant, standing_q):
         contact.set_friction(wbc.GetMutableSubsystemContext(contact, context), margin=0.05)
     status = tick(wbc, context, rest)
     assert status.success and status.mode == ControlMode.QP and status.consecutive_failures == 0
+    assert status.solver_result == "kSolutionFound"
 
 
 def test_nan_state_is_refused_naming_the_port(icub_plant, standing_q):

@@ -39,6 +39,8 @@ class QpSolution:
     status: str
     solve_time: float
     update_time: float = 0.0
+    #: ``int`` of Drake's ``SolutionResult`` (0 = kSolutionFound).
+    status_code: int = 0
 
 
 class QpBackend:
@@ -98,7 +100,8 @@ class DrakeProgramBackend(QpBackend):
         return QpSolution(
             x=x,
             success=success and bool(np.all(np.isfinite(x))),
-            status=str(result.get_solution_result()).split(".")[-1],
+            status=result.get_solution_result().name,
+            status_code=int(result.get_solution_result()),
             solve_time=solved - loaded,
             update_time=loaded - start,
         )

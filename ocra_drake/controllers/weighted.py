@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.solvers import SolutionResult
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
 from ocra_drake.controllers.qp import QpAssembler, Regularization, VariableLayout
@@ -65,6 +66,8 @@ class ControllerStatus:
         solve_time: Wall time of the last solve call, s.
         tick_time: Wall time of the whole last tick (terms, assembly, solve), s.
         ticks: Number of ticks done.
+        solver_result: The solver's result at the last tick (Drake's
+            ``SolutionResult`` name, e.g. "kSolutionFound", "kIterationLimit").
     """
 
     mode: ControlMode
@@ -74,10 +77,12 @@ class ControllerStatus:
     solve_time: float
     tick_time: float
     ticks: int
+    solver_result: str = "kSolutionResultNotSet"
 
 
 # Layout of the "info" discrete state group.
-_I_MODE, _I_SUCCESS, _I_CONSEC, _I_TOTAL, _I_SOLVE, _I_TICK, _I_TICKS, _I_HOLD = range(8)
+_I_MODE, _I_SUCCESS, _I_CONSEC, _I_TOTAL, _I_SOLVE, _I_TICK, _I_TICKS, _I_HOLD, _I_RESULT = range(9)
+_INFO_SIZE = 9
 _TIMING_KEYS = ("model", "tasks", "qp_update", "solve")
 
 
@@ -185,7 +190,7 @@ class WeightedController(LeafSystem):
         self._f_index = self.DeclareDiscreteState(3 * len(self.contact_names))
         self._x_index = self.DeclareDiscreteState(np.full(n, np.nan))
         self._good_tau_index = self.DeclareDiscreteState(model.na)
-        self._info_index = self.DeclareDiscreteState(8)
+        self._info_index = self.DeclareDiscreteState(_INFO_SIZE)
         self._workspace = self.DeclareCacheEntry(
             "qp_workspace",
             ValueProducer(
@@ -275,6 +280,7 @@ class WeightedController(LeafSystem):
         info[_I_MODE] = mode
         info[_I_SUCCESS] = 1.0 if solution.success else 0.0
         info[_I_SOLVE] = solution.solve_time
+        info[_I_RESULT] = solution.status_code
         info[_I_TICKS] += 1
         info[_I_TICK] = time.perf_counter() - start
         discrete_state.get_mutable_vector(self._info_index).SetFromVector(info)
@@ -301,6 +307,9 @@ class WeightedController(LeafSystem):
                 solve_time=float(info[_I_SOLVE]),
                 tick_time=float(info[_I_TICK]),
                 ticks=int(info[_I_TICKS]),
+                solver_result=SolutionResult(int(info[_I_RESULT])).name
+                if info[_I_TICKS] > 0
+                else "kSolutionResultNotSet",
             )
         )
 
