@@ -14,6 +14,7 @@ from ocra_drake.taskset import (
     TASK_TYPES,
     Desired,
     JointSpec,
+    SourceLocation,
     TaskSet,
     TaskSetError,
     TaskSpec,
@@ -730,3 +731,88 @@ def test_cli_with_icub(capsys, icub):
     line = file_line(path, "l_hnd")
     assert err.startswith(f"{path}:{line}: task 'LeftHand': unknown segment 'l_hnd'")
     assert "close matches: l_hand" in err and "valid frames" in err and "l_sole" in err
+
+
+# --------------------------------------------------------------------------
+# Module layout and shared value parsing
+# --------------------------------------------------------------------------
+
+
+def test_reader_module_keeps_the_public_names():
+    import ocra_drake.taskset as package
+    from ocra_drake.taskset import reader
+
+    for name in reader.__all__:
+        assert getattr(reader, name) is getattr(package, name)
+    assert set(reader.__all__) == {
+        "LEGACY_TASK_TYPES", "parse_taskset_string", "read_taskset", "robot_names",
+        "validate_taskset",
+    }  # fmt: skip
+
+
+def test_partial_attribute_values_and_their_warnings():
+    ts = parse_taskset_string(
+        '<task name="w" type="Pose">\n'
+        "  <segment>root_link</segment>\n"
+        '  <offset y="0.1" qx="1" foo="2"/>\n'
+        '  <desired x="0.5" qz="1" bar="3"/>\n'
+        "</task>\n"
+        '<task name="p" type="PartialPosture">\n'
+        '  <joints><joint name="l_knee" des="0.2" extra="1"/></joints>\n'
+        "</task>",
+        file="a.xml",
+    )
+    pose = ts.by_name("w")
+    h = math.sqrt(0.5)
+    np.testing.assert_array_equal(pose.offset.position, [0.0, 0.1, 0.0])  # missing → 0
+    np.testing.assert_allclose(pose.offset.quaternion, [h, h, 0.0, 0.0])  # missing qw → 1
+    np.testing.assert_allclose(
+        pose.desired.values, [0.5, math.nan, math.nan, h, 0.0, 0.0, h]
+    )  # missing position → NaN, missing qw → 1
+    assert pose.warnings == (
+        "a.xml:3: warning: task 'w': unknown <offset> attribute foo=\"2\" ignored "
+        "(known: x, y, z, qw, qx, qy, qz)",
+        "a.xml:3: warning: task 'w': <offset>: quaternion (w, x, y, z) = (1, 1, 0, 0) "
+        "has norm 1.41421; normalized",
+        "a.xml:4: warning: task 'w': unknown <desired> attribute bar=\"3\" ignored "
+        "(known for Pose: x, y, z, qw, qx, qy, qz, relative)",
+        "a.xml:4: warning: task 'w': <desired>: quaternion (w, x, y, z) = (1, 0, 0, 1) "
+        "has norm 1.41421; normalized",
+    )
+    assert ts.by_name("p").warnings == (
+        "a.xml:7: warning: task 'p': unknown <joint> attribute extra=\"1\" ignored "
+        "(known: name, index, des, weight)",
+    )
+
+
+@pytest.mark.parametrize(
+    ("task_type", "body", "message"),
+    [("Cartesian", '<segment>l_hand</segment>\n<offset x="1">0 0 0</offset>',
+      "<offset> gives both text and attributes; use one of them"),
+     ("CoM", '\n<desired x="1">0 0 0</desired>',
+      "<desired> gives both text and attributes; use one of them"),
+     ("CoM", '<params\n kp="-1"/>', "<params> kp='-1' must be ≥ 0"),
+     ("PartialPosture", '<joints>\n<joint name="l_knee" weight="-0.5"/></joints>',
+      "<joint> weight='-0.5' must be ≥ 0")],
+)  # fmt: skip
+def test_text_or_attributes_and_negative_attribute_messages(task_type, body, message):
+    err = parse_error(f'<task name="a" type="{task_type}">{body}</task>')
+    assert str(err) == f"errors.xml:2: task 'a': {message}"
+
+
+def test_validate_taskset_messages_use_the_task_line():
+    weights = TaskSpec(
+        name="fp", type="FullPosture", source=SourceLocation("v.xml", 4), joint_weights=np.ones(2)
+    )
+    with pytest.raises(TaskSetError) as info:
+        validate_taskset(TaskSet((weights,)), frames=None, joints=("a", "b", "c"))
+    assert str(info.value) == (
+        "v.xml:4: task 'fp': <weights> has 2 numbers; a FullPosture task needs one per "
+        "robot joint (3; index: name): 0: a, 1: b, 2: c"
+    )
+    segment = TaskSpec(name="c", type="Cartesian", source=SourceLocation("v.xml", 7), segment="zzz")
+    with pytest.raises(TaskSetError) as info:
+        validate_taskset(TaskSet((segment,)), frames=("l_hand",), joints=None)
+    assert str(info.value) == (
+        "v.xml:7: task 'c': unknown segment 'zzz'; no close match; valid frames (1): l_hand"
+    )
