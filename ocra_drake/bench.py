@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ocra_drake.controllers.solvers import SOLVERS
-from ocra_drake.exceptions import OcraDrakeError
+from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 from ocra_drake.robots.icub import icub_standing_positions, make_icub_control_plant
 from ocra_drake.server import WholeBodyController
 from ocra_drake.taskset import TASKSETS_DIR, read_taskset
@@ -50,7 +50,7 @@ def run_benchmark(
 ) -> dict:
     """Times ``ticks`` controller ticks and returns the figures (see module doc)."""
     if ticks < 1:
-        raise ValueError(f"ticks={ticks!r}: expected >= 1")
+        raise InvalidInputError(f"ticks={ticks!r}: expected >= 1")
     plant = make_icub_control_plant()
     wbc = WholeBodyController(plant=plant, taskset=read_taskset(*taskset_paths), solver=solver)
     controller = wbc.controller

@@ -33,17 +33,3 @@ class ModelError(OcraDrakeError, ValueError):
 
 class InvalidInputError(OcraDrakeError, ValueError):
     """A NaN/inf or mis-sized value reached an input port or parameter."""
-
-
-class QpSolveError(OcraDrakeError):
-    """The controller's QP could not be solved.
-
-    Attributes:
-        status: The solver's result string.
-        solver: Name of the solver.
-    """
-
-    def __init__(self, message: str, *, status: str, solver: str):
-        self.status = status
-        self.solver = solver
-        super().__init__(message)

@@ -28,7 +28,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 
 from ocra_drake.controllers.solvers import SOLVERS
-from ocra_drake.exceptions import OcraDrakeError
+from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 from ocra_drake.robots.icub import (
     ICUB_SOLE_FRAMES,
     add_icub_simulation,
@@ -69,17 +69,19 @@ class SimScenario:
     settle_time: float = 3.0
 
     def validate(self) -> None:
-        """Raises ValueError naming a bad field."""
+        """Raises InvalidInputError naming a bad field."""
         if not (np.isfinite(self.duration) and self.duration > 0):
-            raise ValueError(f"duration={self.duration!r}: expected a positive number of s")
+            raise InvalidInputError(f"duration={self.duration!r}: expected a positive number of s")
         if not (np.isfinite(self.control_rate_hz) and self.control_rate_hz > 0):
-            raise ValueError(f"control_rate_hz={self.control_rate_hz!r}: expected > 0")
+            raise InvalidInputError(f"control_rate_hz={self.control_rate_hz!r}: expected > 0")
         if self.solver not in SOLVERS:
-            raise ValueError(f"solver={self.solver!r}: valid choices are {SOLVERS}")
+            raise InvalidInputError(f"solver={self.solver!r}: valid choices are {SOLVERS}")
         if not (np.isfinite(self.time_step) and self.time_step > 0):
-            raise ValueError(f"time_step={self.time_step!r}: expected a positive number of s")
+            raise InvalidInputError(
+                f"time_step={self.time_step!r}: expected a positive number of s"
+            )
         if not self.taskset:
-            raise ValueError("taskset: at least one task-set file is required")
+            raise InvalidInputError("taskset: at least one task-set file is required")
 
 
 def load_scenario(path: str | Path) -> SimScenario:
@@ -268,7 +270,7 @@ def run_simulation(
 
     Raises:
         TaskSetError: for a bad task set (file, line, task, valid choices).
-        ValueError: for a bad scenario field.
+        InvalidInputError: for a bad scenario field.
     """
     scenario.validate()
     diagram, plant, controller, instance = build_simulation(scenario, meshcat=meshcat)

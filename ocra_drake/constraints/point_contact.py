@@ -6,6 +6,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector
 
 from ocra_drake.constraints.base import Constraint
+from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.model import RobotModel
 from ocra_drake.terms import DV, LinearConstraint, force_block
 
@@ -88,11 +89,11 @@ class PointContact(Constraint):
         active: bool = True,
     ):
         if not (np.isfinite(mu) and mu > 0):
-            raise ValueError(f"contact {name!r}: mu={mu!r}: expected a positive number")
+            raise InvalidInputError(f"contact {name!r}: mu={mu!r}: expected a positive number")
         if not (np.isfinite(margin) and margin >= 0):
-            raise ValueError(f"contact {name!r}: margin={margin!r}: expected a number >= 0")
+            raise InvalidInputError(f"contact {name!r}: margin={margin!r}: expected a number >= 0")
         if int(num_facets) < 3:
-            raise ValueError(f"contact {name!r}: num_facets={num_facets!r}: expected >= 3")
+            raise InvalidInputError(f"contact {name!r}: num_facets={num_facets!r}: expected >= 3")
         self.force_block = force_block(name)
         self.blocks = {self.force_block: 3}
         super().__init__(name=name, model=model)
@@ -131,11 +132,13 @@ class PointContact(Constraint):
         params = context.get_mutable_numeric_parameter(self._params_index)
         if mu is not None:
             if not (np.isfinite(mu) and mu > 0):
-                raise ValueError(f"contact {self.get_name()!r}: mu={mu!r}: expected > 0")
+                raise InvalidInputError(f"contact {self.get_name()!r}: mu={mu!r}: expected > 0")
             params.SetAtIndex(1, float(mu))
         if margin is not None:
             if not (np.isfinite(margin) and margin >= 0):
-                raise ValueError(f"contact {self.get_name()!r}: margin={margin!r}: expected >= 0")
+                raise InvalidInputError(
+                    f"contact {self.get_name()!r}: margin={margin!r}: expected >= 0"
+                )
             params.SetAtIndex(2, float(margin))
 
     def friction(self, context) -> tuple[float, float]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ocra_drake.constraints.base import Constraint
+from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.model import RobotModel
 from ocra_drake.terms import TAU, LinearConstraint
 
@@ -28,7 +29,7 @@ class TorqueLimits(Constraint):
 
     def __init__(self, *, name="TorqueLimits", model: RobotModel, scale: float = 1.0):
         if not 0.0 < scale <= 1.0:
-            raise ValueError(f"scale={scale!r}: expected a fraction in (0, 1]")
+            raise InvalidInputError(f"scale={scale!r}: expected a fraction in (0, 1]")
         super().__init__(name=name, model=model)
         self.lower = scale * model.torque_min
         self.upper = scale * model.torque_max

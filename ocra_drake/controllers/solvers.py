@@ -16,6 +16,7 @@ import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
 
 from ocra_drake.controllers.qp import QpMatrices
+from ocra_drake.exceptions import InvalidInputError
 
 #: Solvers accepted by the ``solver`` options of the controller and CLIs.
 SOLVERS = ("osqp", "clarabel")
@@ -60,16 +61,16 @@ class DrakeProgramBackend(QpBackend):
         options: Extra solver options, name → value (e.g. ``{"eps_abs": 1e-6}``).
 
     Raises:
-        ValueError: for an unknown or unavailable solver.
+        InvalidInputError: for an unknown or unavailable solver.
     """
 
     def __init__(self, solver: str = "osqp", options: dict | None = None):
         if solver not in SOLVERS:
-            raise ValueError(f"solver={solver!r}: valid choices are {SOLVERS}")
+            raise InvalidInputError(f"solver={solver!r}: valid choices are {SOLVERS}")
         self.name = solver
         self._solver = OsqpSolver() if solver == "osqp" else ClarabelSolver()
         if not self._solver.available():
-            raise ValueError(f"solver={solver!r} is not available in this Drake build")
+            raise InvalidInputError(f"solver={solver!r} is not available in this Drake build")
         self._options = SolverOptions()
         defaults = _OSQP_DEFAULTS if solver == "osqp" else _CLARABEL_DEFAULTS
         for key, value in {**defaults, **(options or {})}.items():

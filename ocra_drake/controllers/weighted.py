@@ -19,6 +19,7 @@ from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
 from ocra_drake.controllers.qp import QpAssembler, Regularization, VariableLayout
 from ocra_drake.controllers.solvers import SOLVERS, make_backend
+from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.model import RobotModel
 from ocra_drake.terms import DV, TAU
 
@@ -154,9 +155,9 @@ class WeightedController(LeafSystem):
     ):
         super().__init__()
         if not (np.isfinite(period) and period > 0):
-            raise ValueError(f"period={period!r}: expected a positive number of seconds")
+            raise InvalidInputError(f"period={period!r}: expected a positive number of seconds")
         if solver not in SOLVERS:
-            raise ValueError(f"solver={solver!r}: valid choices are {SOLVERS}")
+            raise InvalidInputError(f"solver={solver!r}: valid choices are {SOLVERS}")
         self.set_name("WeightedController")
         self.model = model
         self.period = float(period)
@@ -166,7 +167,7 @@ class WeightedController(LeafSystem):
         for c in constraints:
             for block, size in c.blocks.items():
                 if block in blocks:
-                    raise ValueError(f"variable block {block!r} declared twice")
+                    raise InvalidInputError(f"variable block {block!r} declared twice")
                 blocks[block] = size
         self.layout = VariableLayout(blocks)
         self.contact_names = [b[2:] for b in self.layout.force_blocks()]

@@ -151,7 +151,7 @@ def add_icub(plant: MultibodyPlant, *, parser: Parser | None = None) -> ModelIns
 
     Raises:
         ModelError: If the model files are missing or the plant is already finalized.
-        ValueError: If ``parser`` belongs to another plant.
+        InvalidInputError: If ``parser`` belongs to another plant.
     """
     _require_model()
     if plant.is_finalized():
@@ -159,7 +159,7 @@ def add_icub(plant: MultibodyPlant, *, parser: Parser | None = None) -> ModelIns
     if parser is None:
         parser = Parser(plant)
     elif parser.plant() is not plant:
-        raise ValueError("add_icub: parser.plant() is not the given plant")
+        raise InvalidInputError("add_icub: parser.plant() is not the given plant")
     package_map = parser.package_map()
     if not package_map.Contains(ICUB_PACKAGE_NAME):
         package_map.AddPackageXml(str(ICUB_MODEL_DIR / "package.xml"))

@@ -57,7 +57,7 @@ def select_axes(axes: str | None) -> np.ndarray:
         return np.arange(3)
     letters = axes.upper()
     if not letters or any(c not in _AXES for c in letters) or len(set(letters)) != len(letters):
-        raise ValueError(f"axes={axes!r}: expected a non-empty subset of 'XYZ'")
+        raise InvalidInputError(f"axes={axes!r}: expected a non-empty subset of 'XYZ'")
     return np.array(sorted(_AXES.index(c) for c in letters), dtype=int)
 
 
@@ -71,9 +71,9 @@ def _as_rows(value, size: int, what: str) -> np.ndarray:
     if arr.size == 1:
         arr = np.full(size, float(arr[0]))
     if arr.size != size:
-        raise ValueError(f"{what}={value!r}: expected a scalar or {size} values")
+        raise InvalidInputError(f"{what}={value!r}: expected a scalar or {size} values")
     if not np.all(np.isfinite(arr)) or np.any(arr < 0):
-        raise ValueError(f"{what}={value!r}: must be finite and non-negative")
+        raise InvalidInputError(f"{what}={value!r}: must be finite and non-negative")
     return arr
 
 
