@@ -24,7 +24,12 @@ from ocra_drake.controllers.weighted import FallbackPolicy, WeightedController
 from ocra_drake.exceptions import ModelError, TaskSetError
 from ocra_drake.model import RobotModel, RobotModelSystem
 from ocra_drake.tasks import CartesianTask, ComTask, FullPostureTask, OrientationTask, Task
-from ocra_drake.taskset.spec import SUPPORTED_TASK_TYPES, TaskSet, TaskSpec
+from ocra_drake.taskset.spec import (
+    RESERVED_TASK_NAMES,
+    SUPPORTED_TASK_TYPES,
+    TaskSet,
+    TaskSpec,
+)
 
 
 def _rotation(quaternion_wxyz) -> np.ndarray | None:
@@ -87,6 +92,12 @@ def make_task(spec: TaskSpec, model: RobotModel) -> Task | PointContact:
             unsupported type, a missing gain, or a frame or joint the robot
             lacks (with the valid choices).
     """
+    if spec.name in RESERVED_TASK_NAMES:
+        raise _fail(
+            spec,
+            f"task name {spec.name!r} is reserved for a system of the "
+            f"controller; reserved names: {', '.join(RESERVED_TASK_NAMES)}",
+        )
     if spec.type not in SUPPORTED_TASK_TYPES:
         raise _fail(
             spec,

@@ -238,3 +238,43 @@ def test_qp_accelerations_match_drake_forward_dynamics(icub_plant, standing_q, r
     vdot = xdot[icub_plant.num_positions() :]
     np.testing.assert_allclose(dv, vdot, atol=1e-5 * max(1.0, np.abs(vdot).max()))
     assert np.abs(vdot).max() > 0.1  # the robot does accelerate: not a trivial match
+
+
+def test_zero_reference_quaternion_is_refused_naming_the_port(icub_plant, standing_q):
+    builder = DiagramBuilder()
+    wbc = builder.AddSystem(make_controller(icub_plant))
+    source = builder.AddSystem(ConstantVectorSource(np.zeros(10)))
+    builder.Connect(source.get_output_port(), wbc.GetInputPort("reference_TorsoOrientationTask"))
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    wbc.GetInputPort("state").FixValue(diagram.GetMutableSubsystemContext(wbc, context), rest)
+    task = wbc.tasks["TorsoOrientationTask"]
+    with pytest.raises(InvalidInputError, match=r"TorsoOrientationTask.*'reference'.*zero norm"):
+        task.objective_output.Eval(diagram.GetSubsystemContext(task, context))
+
+
+def test_assembler_names_a_term_with_nan():
+    from ocra_drake.controllers.qp import QpAssembler, VariableLayout
+    from ocra_drake.terms import DV, TAU, ConstraintSet, LinearConstraint, Objective
+
+    layout = VariableLayout({DV: 2, TAU: 1})
+    assembler = QpAssembler(layout)
+    good = ConstraintSet(
+        "limits", [LinearConstraint("limits", {TAU: np.eye(1)}, -np.ones(1), np.ones(1))]
+    )
+    ok = Objective("fine", {DV: np.eye(2)}, np.ones(2), np.ones(2))
+    qp = assembler.assemble([ok], [good])
+    np.testing.assert_allclose(qp.g[:2], -np.ones(2))
+    bad = Objective("broken", {DV: np.eye(2)}, np.array([1.0, np.nan]), np.ones(2))
+    with pytest.raises(InvalidInputError, match=r"task 'broken'.*'b'"):
+        assembler.assemble([ok, bad], [good])
+
+
+def test_reserved_task_names_are_refused_with_file_and_line(icub_plant):
+    from ocra_drake.exceptions import TaskSetError
+    from ocra_drake.taskset import parse_taskset_string
+
+    text = '<task name="TorqueLimits" type="CoM">\n<params kp="1"/></task>'
+    with pytest.raises(TaskSetError, match=r"res.xml:1: task 'TorqueLimits': .*reserved"):
+        parse_taskset_string(text, file="res.xml")

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ocra_drake.exceptions import OcraDrakeError
+from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 from ocra_drake.terms import DV, TAU, ConstraintSet, Objective
 
 
@@ -181,4 +181,28 @@ class QpAssembler:
             raise OcraDrakeError(
                 f"the number of constraints changed from {len(qp.constraint_names)} to {i}"
             )
+        # Cheap whole-array checks (sums propagate NaN/inf); the slow search for
+        # the culprit runs only when one fails.
+        if not (
+            np.isfinite(qp.H.sum() + qp.g.sum() + qp.A.sum())
+            and not np.isnan(qp.lower).any()
+            and not np.isnan(qp.upper).any()
+        ):
+            raise InvalidInputError(_find_non_finite(objectives, constraint_sets))
         return qp
+
+
+def _find_non_finite(objectives: list[Objective], constraint_sets: list[ConstraintSet]) -> str:
+    """Names the term whose numbers are NaN or infinite (for the error message)."""
+    for obj in objectives:
+        for what, value in (("b", obj.b), ("weight", obj.weight), *obj.A.items()):
+            if not np.all(np.isfinite(value)):
+                return f"task {obj.name!r}: its objective has NaN or inf in {what!r}"
+    for cset in constraint_sets:
+        for c in cset.constraints:
+            if np.isnan(c.lower).any() or np.isnan(c.upper).any():
+                return f"constraint {c.name!r}: NaN bound"
+            for block, value in c.A.items():
+                if not np.all(np.isfinite(value)):
+                    return f"constraint {c.name!r}: NaN or inf in its {block!r} rows"
+    return "the QP has NaN or inf coefficients (regularization or a cost overflow)"

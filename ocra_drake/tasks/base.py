@@ -128,6 +128,8 @@ class Task(LeafSystem):
         kd = default_kd(kp) if kd is None else _as_rows(kd, num_rows, f"task {name!r}: kd")
         weight = _as_rows(weight, num_rows, f"task {name!r}: weight")
         self._desired = None if desired is None else np.asarray(desired, dtype=float)
+        if self._desired is not None and np.any(np.isinf(self._desired)):
+            raise InvalidInputError(f"task {name!r}: desired={desired!r} has an infinite value")
         self._desired_relative = bool(desired_relative)
         m = num_rows
         self._kp_slice = slice(0, m)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.model import RobotModel, RobotState
 from ocra_drake.tasks.base import PositionTask, TaskKinematics
 
@@ -35,6 +36,8 @@ class CartesianTask(PositionTask):
     ):
         self.frame_name = frame
         self.p_FP = np.asarray(p_FP, dtype=float).reshape(3)
+        if not np.all(np.isfinite(self.p_FP)):
+            raise InvalidInputError(f"task {name!r}: p_FP={p_FP!r} must be finite")
         self._point = model.register_point(frame, self.p_FP)
         super().__init__(name=name, model=model, **task_args)
 

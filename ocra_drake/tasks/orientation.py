@@ -6,6 +6,7 @@ import numpy as np
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RotationMatrix
 
+from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.model import RobotModel, RobotState
 from ocra_drake.tasks.base import Task, TaskKinematics, select_axes
 
@@ -69,6 +70,11 @@ class OrientationTask(Task):
         model.register_frame(frame)
         self.frame_name = frame
         self.R_FB = np.eye(3) if R_FB is None else np.asarray(R_FB, dtype=float)
+        if self.R_FB.shape != (3, 3) or not (
+            np.allclose(self.R_FB @ self.R_FB.T, np.eye(3), atol=1e-6)
+            and np.linalg.det(self.R_FB) > 0
+        ):
+            raise InvalidInputError(f"task {name!r}: R_FB={R_FB!r} is not a rotation matrix")
         super().__init__(
             name=name,
             model=model,
@@ -100,6 +106,11 @@ class OrientationTask(Task):
 
     def calc_error(self, kinematics, reference):
         quat, w_ref, dw_ref = self.split_reference(reference)
+        if not np.linalg.norm(quat) > 1e-9:
+            raise InvalidInputError(
+                f"task {self.get_name()!r}: the reference quaternion {quat!r} (input port "
+                f"'reference' or desired value) has zero norm"
+            )
         rows = self.rows
         e = rotation_error(quaternion_to_matrix(quat), kinematics.value)
         return e[rows], (w_ref - kinematics.velocity)[rows], dw_ref[rows]

@@ -79,7 +79,7 @@ from collections.abc import Collection, Sequence
 from ocra_drake.exceptions import TaskSetError
 from ocra_drake.taskset.document import _task_elements
 from ocra_drake.taskset.robot_check import _Lines, _Robot
-from ocra_drake.taskset.spec import SourceLocation, TaskSet, TaskSpec
+from ocra_drake.taskset.spec import RESERVED_TASK_NAMES, SourceLocation, TaskSet, TaskSpec
 from ocra_drake.taskset.task_element import _TaskReader
 from ocra_drake.taskset.task_types import LEGACY_TASK_TYPES
 
@@ -209,6 +209,14 @@ class _SetState:
 
     def add(self, spec: TaskSpec, lines: _Lines, written_name: str) -> None:
         """Checks that ``spec`` has a new name and fits the robot; keeps it."""
+        if spec.name in RESERVED_TASK_NAMES:
+            raise TaskSetError(
+                f"task name {spec.name!r} is reserved for a system of the controller; "
+                f"reserved names: {', '.join(RESERVED_TASK_NAMES)}",
+                file=spec.source.file,
+                line=spec.source.line,
+                task=spec.name,
+            )
         first = self.seen.get(spec.name)
         if first is not None:
             raise TaskSetError(

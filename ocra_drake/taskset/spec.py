@@ -25,6 +25,10 @@ TASK_TYPES = (
     "PointContact",
 )
 
+#: Names of the systems the server adds itself: a task or contact may not use
+#: them (system names and port suffixes must be unique in a Diagram).
+RESERVED_TASK_NAMES = ("robot_model", "WeightedController", "EquationOfMotion", "TorqueLimits")
+
 #: Task types that ocra_drake can build today. The others are parsed and
 #: reported as not yet supported.
 SUPPORTED_TASK_TYPES = ("CoM", "Cartesian", "Orientation", "FullPosture", "PointContact")
