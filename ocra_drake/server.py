@@ -44,14 +44,35 @@ def _fail(spec: TaskSpec, reason: str) -> TaskSetError:
 
 
 def _posture_arguments(spec: TaskSpec, model: RobotModel) -> dict:
-    """Per-joint weights and desired positions of a FullPosture spec, in τ order."""
+    """Per-joint weights and desired positions of a FullPosture spec, in τ order.
+
+    ``<weights>`` has one value per listed ``<joint>`` when joints are listed,
+    else one per robot joint; listed joints override the task weight and
+    desired value for themselves only.
+    """
     na = model.na
-    base_weight = 1.0 if spec.weight is None else spec.weight
-    weight = np.full(na, base_weight)
+    indices = []
+    for joint in spec.joints:
+        if joint.name is not None:
+            try:
+                indices.append(model.actuated_index(joint.name))
+            except ModelError as e:
+                raise _fail(spec, str(e)) from None
+        elif 0 <= joint.index < na:
+            indices.append(joint.index)
+        else:
+            raise _fail(spec, f"joint index {joint.index} out of range 0..{na - 1}")
+    weight = np.full(na, 1.0 if spec.weight is None else spec.weight)
     if spec.joint_weights is not None:
-        weight = np.asarray(spec.joint_weights, dtype=float).reshape(-1)
-        if weight.size != na:
-            raise _fail(spec, f"<weights> has {weight.size} values, the robot has {na} joints")
+        given = np.asarray(spec.joint_weights, dtype=float).reshape(-1)
+        expected = len(indices) if indices else na
+        if given.size != expected:
+            what = f"{expected} listed joints" if indices else f"{na} robot joints"
+            raise _fail(spec, f"<weights> has {given.size} values for {what}")
+        if indices:
+            weight[indices] = given
+        else:
+            weight = given
     desired = None
     if spec.desired is not None:
         desired = np.asarray(spec.desired.values, dtype=float)
@@ -61,16 +82,7 @@ def _posture_arguments(spec: TaskSpec, model: RobotModel) -> dict:
                 f"<desired> has {desired.size} values, the robot has {na} "
                 f"joints: {list(model.actuated_joint_names)}",
             )
-    for joint in spec.joints:
-        if joint.name is not None:
-            try:
-                i = model.actuated_index(joint.name)
-            except ModelError as e:
-                raise _fail(spec, str(e)) from None
-        else:
-            i = joint.index
-            if not 0 <= i < na:
-                raise _fail(spec, f"joint index {i} out of range 0..{na - 1}")
+    for i, joint in zip(indices, spec.joints, strict=True):
         if joint.weight is not None:
             weight[i] = joint.weight
         if joint.desired is not None:

@@ -278,3 +278,28 @@ def test_reserved_task_names_are_refused_with_file_and_line(icub_plant):
     text = '<task name="TorqueLimits" type="CoM">\n<params kp="1"/></task>'
     with pytest.raises(TaskSetError, match=r"res.xml:1: task 'TorqueLimits': .*reserved"):
         parse_taskset_string(text, file="res.xml")
+
+
+def test_full_posture_joint_list_weights_and_desired(icub_plant, standing_q):
+    from ocra_drake.taskset import parse_taskset_string
+
+    taskset = parse_taskset_string(
+        '<task name="posture" type="FullPosture"><params kp="4" weight="0.5"/>'
+        '<joints><joint name="l_knee"/><joint name="torso_pitch" des="0.2"/></joints>'
+        "<weights>2 3</weights></task>",
+        file="fp.xml",
+    )
+    wbc = WholeBodyController(plant=icub_plant, taskset=taskset)
+    posture = wbc.tasks["posture"]
+    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    context = initialized_context(wbc, rest)
+    objective = posture.objective_output.Eval(wbc.GetSubsystemContext(posture, context))
+    names = list(wbc.model.actuated_joint_names)
+    knee, torso = names.index("l_knee"), names.index("torso_pitch")
+    assert objective.weight[knee] == 2.0 and objective.weight[torso] == 3.0
+    others = np.delete(objective.weight, [knee, torso])
+    assert np.all(others == 0.5)
+    # At rest, b = kp (q_des - q): only torso_pitch has a desired away from the start.
+    q_torso = standing_q[icub_plant.GetJointByName("torso_pitch").position_start()]
+    assert objective.b[torso] == pytest.approx(4 * (0.2 - q_torso))
+    assert np.allclose(np.delete(objective.b, torso), 0.0)
