@@ -31,7 +31,7 @@ from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 from ocra_drake.robots.icub import icub_standing_positions, make_icub_control_plant
 from ocra_drake.server import WholeBodyController
-from ocra_drake.taskset import TASKSETS_DIR, read_taskset
+from ocra_drake.taskset import TASKSETS_DIR, read_taskset, robot_names
 
 DEFAULT_TASKSET = TASKSETS_DIR / "standing.xml"
 
@@ -51,8 +51,12 @@ def run_benchmark(
     """Times ``ticks`` controller ticks and returns the figures (see module doc)."""
     if ticks < 1:
         raise InvalidInputError(f"ticks={ticks!r}: expected >= 1")
+    if warmup < 0:
+        raise InvalidInputError(f"warmup={warmup!r}: expected >= 0")
     plant = make_icub_control_plant()
-    wbc = WholeBodyController(plant=plant, taskset=read_taskset(*taskset_paths), solver=solver)
+    frames, joints = robot_names(plant)
+    taskset = read_taskset(*taskset_paths, frames=frames, joints=joints)
+    wbc = WholeBodyController(plant=plant, taskset=taskset, solver=solver)
     controller = wbc.controller
     context = wbc.CreateDefaultContext()
     ctrl_context = wbc.GetSubsystemContext(controller, context)
@@ -123,7 +127,7 @@ def main(argv=None) -> int:
         result = run_benchmark(
             args.taskset, ticks=args.ticks, warmup=args.warmup, solver=args.solver
         )
-    except (OcraDrakeError, ValueError, FileNotFoundError) as e:
+    except (OcraDrakeError, ValueError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     t, s = result["tick_us"], result["split_us"]
@@ -140,7 +144,11 @@ def main(argv=None) -> int:
     if result["qp_failures"]:
         print(f"  QP failures: {result['qp_failures']}")
     if args.json:
-        Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+        try:
+            Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+        except OSError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
     return 0
 
 

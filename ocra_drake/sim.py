@@ -11,7 +11,8 @@ contact; the controller (:class:`~ocra_drake.server.WholeBodyController`)
 runs on a separate control plant without geometry, at ``--rate`` Hz. At the
 end it prints a summary table; ``--json`` writes the same figures
 (see :class:`SimReport`). The exit status is 0 when the run completed and the
-robot did not fall, 1 otherwise.
+robot did not fall, 1 when it fell or the run stopped early, 2 on bad input
+(the message names the file, option or field).
 """
 
 import argparse
@@ -36,7 +37,7 @@ from ocra_drake.robots.icub import (
     make_icub_control_plant,
 )
 from ocra_drake.server import WholeBodyController
-from ocra_drake.taskset import read_taskset
+from ocra_drake.taskset import read_taskset, robot_names
 
 #: A fall: the base lower than this fraction of its start height.
 FALL_HEIGHT_FRACTION = 0.7
@@ -82,12 +83,27 @@ class SimScenario:
             )
         if not self.taskset:
             raise InvalidInputError("taskset: at least one task-set file is required")
+        if self.control_rate_hz * self.time_step > 1.0 + 1e-9:
+            raise InvalidInputError(
+                f"control_rate_hz={self.control_rate_hz!r}: faster than the simulation step "
+                f"({1.0 / self.time_step:g} Hz for time_step={self.time_step!r}); the "
+                f"controller would solve the same state several times"
+            )
+        if not (np.isfinite(self.settle_time) and self.settle_time >= 0):
+            raise InvalidInputError(f"settle_time={self.settle_time!r}: expected >= 0 s")
 
 
 def load_scenario(path: str | Path) -> SimScenario:
     """Reads a scenario YAML file into a :class:`SimScenario` (paths made absolute)."""
     path = Path(path)
-    scenario = yaml_load_typed(schema=SimScenario, filename=str(path))
+    if not path.is_file():
+        raise FileNotFoundError(f"scenario file not found: {path}")
+    try:
+        scenario = yaml_load_typed(schema=SimScenario, filename=str(path))
+    except (RuntimeError, ValueError, TypeError, KeyError) as e:
+        raise InvalidInputError(
+            f"{path}: {e} (fields: {[f.name for f in dataclasses.fields(SimScenario)]})"
+        ) from None
     scenario.taskset = [
         str((path.parent / p).resolve()) if not Path(p).is_absolute() else p
         for p in scenario.taskset
@@ -241,12 +257,14 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
     Returns:
         (diagram, plant, controller, model_instance).
     """
-    taskset = read_taskset(*scenario.taskset)
+    control_plant = make_icub_control_plant()
+    frames, joints = robot_names(control_plant)
+    taskset = read_taskset(*scenario.taskset, frames=frames, joints=joints)
     builder = DiagramBuilder()
     sim = add_icub_simulation(builder, time_step=scenario.time_step)
     controller = builder.AddSystem(
         WholeBodyController(
-            plant=make_icub_control_plant(),
+            plant=control_plant,
             taskset=taskset,
             period=1.0 / scenario.control_rate_hz,
             solver=scenario.solver,
@@ -416,8 +434,13 @@ def main(argv=None) -> int:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     try:
-        if len(args.file) == 1 and args.file[0].endswith((".yaml", ".yml")):
-            scenario = load_scenario(args.file[0])
+        scenarios = [f for f in args.file if f.endswith((".yaml", ".yml"))]
+        if scenarios and len(args.file) > 1:
+            raise InvalidInputError(
+                f"give either one scenario file or task-set files, not both: {args.file}"
+            )
+        if scenarios:
+            scenario = load_scenario(scenarios[0])
         else:
             scenario = SimScenario(taskset=list(args.file))
         if args.duration is not None:
@@ -429,6 +452,9 @@ def main(argv=None) -> int:
         for f in scenario.taskset:
             if not Path(f).is_file():
                 raise FileNotFoundError(f"task-set file not found: {f}")
+        for option, out in (("--json", args.json), ("--html", args.html)):
+            if out is not None:
+                _check_writable(option, Path(out))
         meshcat = None
         if args.meshcat or args.html:
             from pydrake.geometry import StartMeshcat
@@ -437,16 +463,28 @@ def main(argv=None) -> int:
         report = run_simulation(
             scenario, meshcat=meshcat, progress=not args.no_progress, realtime_rate=args.realtime
         )
-    except (OcraDrakeError, ValueError, FileNotFoundError, RuntimeError) as e:
+    except (OcraDrakeError, ValueError, OSError, RuntimeError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     print(format_summary(report))
-    if args.json:
-        Path(args.json).write_text(report.to_json() + "\n")
-    if args.html and meshcat is not None:
-        Path(args.html).write_text(meshcat.StaticHtml())
-        print(f"  replay            {args.html}")
+    try:
+        if args.json:
+            Path(args.json).write_text(report.to_json() + "\n")
+        if args.html and meshcat is not None:
+            Path(args.html).write_text(meshcat.StaticHtml())
+            print(f"  replay            {args.html}")
+    except OSError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     return 0 if report.ok else 1
+
+
+def _check_writable(option: str, path: Path) -> None:
+    """Refuses an output path before a long run rather than after it."""
+    if path.is_dir():
+        raise InvalidInputError(f"{option} {path}: is a directory, expected a file name")
+    if not path.parent.is_dir():
+        raise InvalidInputError(f"{option} {path}: folder {path.parent} does not exist")
 
 
 if __name__ == "__main__":

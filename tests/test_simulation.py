@@ -124,3 +124,35 @@ def test_unsupported_task_types_are_refused_by_the_server(icub_plant):
     )
     with pytest.raises(TaskSetError, match=r"pose.xml:1: task 'pose': .*not yet supported"):
         WholeBodyController(plant=icub_plant, taskset=taskset)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--json", "/nonexistent/folder/r.json"], "folder /nonexistent/folder does not exist"),
+        (["--rate", "5000"], "faster than the simulation step"),
+        (["--rate", "0"], "control_rate_hz=0.0"),
+        (["--duration", "-1"], "duration=-1.0"),
+        ([str(REPO / "diagrams" / "standing.yaml")], "either one scenario file"),
+    ],
+)
+def test_cli_refuses_bad_options_before_running(args, message, capsys):
+    assert main([str(TASKSETS / "standing.xml"), *args, "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_cli_names_the_scenario_file_on_a_bad_field(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("durration: 3\n")
+    assert main([str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and "durration" in err and "duration" in err
+
+
+def test_bad_solver_options_are_refused_at_construction():
+    from ocra_drake.controllers.solvers import DrakeProgramBackend
+    from ocra_drake.exceptions import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match="eps_abss"):
+        DrakeProgramBackend("osqp", {"eps_abss": 1e-3})

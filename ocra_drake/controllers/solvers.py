@@ -76,6 +76,19 @@ class DrakeProgramBackend(QpBackend):
         for key, value in {**defaults, **(options or {})}.items():
             self._options.SetOption(self._solver.solver_id(), key, value)
         self._prog = None
+        if options:
+            self._check_options(options)
+
+    def _check_options(self, options: dict) -> None:
+        """Solves a one-variable QP so that a bad option fails here, not at the first tick."""
+        prog = MathematicalProgram()
+        x = prog.NewContinuousVariables(1)
+        prog.AddQuadraticCost([[1.0]], [0.0], x, is_convex=True)
+        prog.AddLinearConstraint([[1.0]], [1.0], [2.0], x)  # active: no polish notice
+        try:
+            self._solver.Solve(prog, None, self._options)
+        except RuntimeError as e:
+            raise InvalidInputError(f"solver_options={options!r} for {self.name}: {e}") from None
 
     def _build(self, qp: QpMatrices) -> None:
         prog = MathematicalProgram()
