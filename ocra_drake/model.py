@@ -113,6 +113,7 @@ class RobotModel:
                 self._com_rows = slice(start + 3, start + 6)
         self._point_sets: dict[str, _PointSet] = {}
         self._frames: list[str] = []
+        self._motion_frames: list[str] = []
 
     # ----- lookups ---------------------------------------------------------------------------
     def frame(self, name: str):
@@ -180,6 +181,13 @@ class RobotModel:
                 return frame_name, i
         points.points.append(p_FP)
         return frame_name, len(points.points) - 1
+
+    def register_frame_motion(self, frame_name: str) -> str:
+        """Registers a frame whose pose and angular velocity are needed each tick."""
+        self.frame(frame_name)
+        if frame_name not in self._motion_frames:
+            self._motion_frames.append(frame_name)
+        return frame_name
 
     def register_frame(self, frame_name: str) -> str:
         """Registers a frame whose orientation kinematics tasks need each tick."""
@@ -307,6 +315,8 @@ class RobotState:
                 self.point_kinematics((frame_name, 0))
         for frame_name in self.model._frames:
             self.frame_kinematics(frame_name)
+        for frame_name in self.model._motion_frames:
+            self.frame_motion(frame_name)
 
     # ----- dynamics ---------------------------------------------------------------------------
     def mass_matrix(self) -> np.ndarray:

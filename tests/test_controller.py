@@ -137,6 +137,8 @@ def test_failed_qp_falls_back_to_a_safe_command(icub_plant, standing_q):
         status = tick(wbc, context, rest)
         assert not status.success and status.mode == ControlMode.HOLD
         assert status.solver_result != "kSolutionFound"
+        assert np.all(np.isnan(wbc.GetOutputPort("accelerations").Eval(context)))
+        assert np.all(np.isnan(wbc.GetOutputPort("contact_forces").Eval(context)))
         np.testing.assert_array_equal(wbc.GetOutputPort("torques").Eval(context), good_tau)
     status = tick(wbc, context, rest)
     assert status.mode == ControlMode.DAMPED_GRAVITY
@@ -303,3 +305,119 @@ def test_full_posture_joint_list_weights_and_desired(icub_plant, standing_q):
     q_torso = standing_q[icub_plant.GetJointByName("torso_pitch").position_start()]
     assert objective.b[torso] == pytest.approx(4 * (0.2 - q_torso))
     assert np.allclose(np.delete(objective.b, torso), 0.0)
+
+
+def test_contact_forces_stay_in_a_binding_friction_cone(icub_plant, standing_q):
+    """With μ = 0.05 and a CoM pushed sideways, the cone binds: every force is
+    inside the linearized cone (with its margin), and on its boundary somewhere."""
+    from ocra_drake.constraints import friction_cone_rows
+
+    wbc = make_controller(icub_plant)
+    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    context = initialized_context(wbc, rest)
+    for contact in wbc.contacts.values():
+        contact.set_friction(wbc.GetMutableSubsystemContext(contact, context), mu=0.05)
+    com = wbc.tasks["ComTask"]
+    com_context = wbc.GetMutableSubsystemContext(com, context)
+    com_context.get_mutable_discrete_state(0).get_mutable_value()[1] += 0.05
+    assert tick(wbc, context, rest).success
+    _, _, forces = solution(wbc, context)
+    robot_state = wbc.controller.robot_state_input.Eval(
+        wbc.GetSubsystemContext(wbc.controller, context)
+    )
+    slack = []
+    for name, contact in wbc.contacts.items():
+        mu, margin = contact.friction(wbc.GetSubsystemContext(contact, context))
+        assert mu == 0.05
+        frame = wbc.model.plant.GetFrameByName(contact.frame_name)
+        R_WC = frame.CalcRotationMatrixInWorld(robot_state.context).matrix() @ contact.R_FC
+        f = forces[name]
+        G = friction_cone_rows(R_WC, mu, contact.num_facets)
+        assert np.all(G @ f <= -margin + 1e-5), name
+        normal = -R_WC[:, 2]
+        f_n = normal @ f
+        assert np.linalg.norm(f - f_n * normal) <= mu * f_n + 1e-6, name
+        slack.append(np.max(G @ f + margin))
+    assert max(slack) > -1e-4  # some facet is active: the cone really binds
+    lateral = sum(forces.values())[1]
+    assert abs(lateral) <= 0.05 * wbc.model.total_mass * 9.81 * 1.001 + 1e-6
+
+
+def test_deactivated_task_stops_shaping_the_solution(icub_plant, standing_q):
+    wbc = make_controller(icub_plant)
+    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    context = initialized_context(wbc, rest)
+    torso = wbc.tasks["TorsoOrientationTask"]
+    torso_context = wbc.GetMutableSubsystemContext(torso, context)
+    torso.set_weight(torso_context, 1.0)
+    # Ask for a 0.1 rad yaw of the torso: a reference it can partly follow.
+    from pydrake.common.eigen_geometry import Quaternion
+    from pydrake.math import RotationMatrix
+
+    held = torso_context.get_mutable_discrete_state(0).get_mutable_value()
+    R = RotationMatrix.MakeZRotation(0.1) @ RotationMatrix(Quaternion(held[:4]))
+    held[:4] = R.ToQuaternion().wxyz()
+
+    def residual():
+        assert tick(wbc, context, rest).success
+        objective = torso.objective_output.Eval(torso_context)
+        dv = wbc.GetOutputPort("accelerations").Eval(context)
+        return np.linalg.norm(objective.A["dv"] @ dv - objective.b)
+
+    active = residual()
+    torso.set_active(torso_context, False)
+    inactive = residual()
+    assert inactive > 2 * active + 1e-3
+
+
+def test_deactivated_contacts_carry_no_force(icub_plant, standing_q):
+    wbc = make_controller(icub_plant)
+    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    context = initialized_context(wbc, rest)
+    left = [c for c in wbc.contacts.values() if c.frame_name == "l_sole"]
+    for contact in left:
+        contact.set_active(wbc.GetMutableSubsystemContext(contact, context), False)
+    assert tick(wbc, context, rest).success
+    dv, tau, forces = solution(wbc, context)
+    for contact in left:
+        np.testing.assert_allclose(forces[contact.get_name()], 0.0, atol=1e-6)
+    right_total = sum(f for n, f in forces.items() if "Right" in n)
+    assert right_total[2] > 0.5 * wbc.model.total_mass * 9.81
+    robot_state = wbc.controller.robot_state_input.Eval(
+        wbc.GetSubsystemContext(wbc.controller, context)
+    )
+    residual = EquationOfMotion.residual(robot_state, dv, tau, forces, list(wbc.contacts.values()))
+    # On one foot with the CoM between the feet the robot must tip: OSQP's
+    # polish does not always succeed there, so its accuracy is eps-level.
+    assert np.abs(residual).max() < 1e-4
+
+
+def test_orientation_pd_pulls_toward_the_desired_rotation(icub_plant, standing_q):
+    from pydrake.math import RotationMatrix
+
+    from ocra_drake.model import RobotModel, RobotModelSystem
+    from ocra_drake.tasks import OrientationTask
+
+    model = RobotModel(icub_plant)
+    probe = icub_plant.CreateDefaultContext()
+    icub_plant.SetPositions(probe, standing_q)
+    R_FB = RotationMatrix.MakeXRotation(0.3)
+    R_WF = icub_plant.GetFrameByName("torso").CalcRotationMatrixInWorld(probe)
+    desired = (RotationMatrix.MakeZRotation(0.1) @ R_WF @ R_FB).ToQuaternion().wxyz()
+    task = OrientationTask(
+        name="torso", model=model, frame="torso", R_FB=R_FB.matrix(), kp=9.0, desired=desired
+    )
+    builder = DiagramBuilder()
+    model_system = builder.AddSystem(RobotModelSystem(model=model))
+    builder.AddSystem(task)
+    builder.Connect(model_system.robot_state_output, task.robot_state_input)
+    builder.ExportInput(model_system.state_input, "state")
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    diagram.GetInputPort("state").FixValue(context, rest)
+    diagram.ExecuteInitializationEvents(context)
+    task_context = diagram.GetSubsystemContext(task, context)
+    objective = task.objective_output.Eval(task_context)
+    # At rest: b = kp · log(R_WD R_WBᵀ) = kp · 0.1 · z_W.
+    np.testing.assert_allclose(objective.b, [0.0, 0.0, 0.9], atol=1e-9)

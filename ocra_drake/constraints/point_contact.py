@@ -109,9 +109,10 @@ class PointContact(Constraint):
             BasicVector([1.0 if active else 0.0, self.mu, self.margin])
         )
         self._lower_cone = np.full(self.num_facets, -_INF)
-        # G_C depends on mu only: recomputed when the mu parameter changes.
-        self._cone_mu = None
-        self._G_C = None
+        # G_C depends on mu only; the constructor's mu is precomputed (a
+        # Context whose mu parameter differs gets its rows computed per tick).
+        self._G_C_default = friction_cone_rows_in_contact_frame(self.mu, self.num_facets)
+        model.register_frame_motion(frame)
         self._free3 = (np.full(3, -_INF), np.full(3, _INF))
         self._eye3 = np.eye(3)
 
@@ -152,10 +153,12 @@ class PointContact(Constraint):
         R_WF, p_WFo, w_WF = robot_state.frame_motion(self.frame_name)
         r = point.p_WP - p_WFo
         active, mu, margin = self._params(context)
-        if mu != self._cone_mu:
-            self._cone_mu = mu
-            self._G_C = friction_cone_rows_in_contact_frame(mu, self.num_facets)
-        G = self._G_C @ (R_WF @ self.R_FC).T
+        G_C = (
+            self._G_C_default
+            if mu == self.mu
+            else friction_cone_rows_in_contact_frame(mu, self.num_facets)
+        )
+        G = G_C @ (R_WF @ self.R_FC).T
         fb = self.force_block
         if active > 0.5:
             cone = LinearConstraint(

@@ -46,6 +46,11 @@ class FallbackPolicy:
     τ = −τ_g(q)[actuated] − ``damping``·q̇ (N·m), until a QP solves again.
     Torques are always clipped to the actuator limits.
 
+    The gravity term is that of the free-floating model: it carries each
+    limb's weight as if it hung from the base, so it slows a failing robot
+    down and keeps it bounded and limp, but it does not hold a standing
+    robot up (its legs would need the support forces).
+
     Attributes:
         hold_ticks: Ticks the last good torques are held.
         damping: Joint damping of the gravity-compensation command, N·m·s/rad.
@@ -120,9 +125,9 @@ class WeightedController(LeafSystem):
 
     - ``torques`` (na, N·m, actuator order): the command, always within the
       actuator limits;
-    - ``accelerations`` (nv): the QP's ν̇;
+    - ``accelerations`` (nv): the QP's ν̇ (NaN after a failed QP);
     - ``contact_forces`` (3 per contact, N, world axes, force on the robot),
-      in the order of :attr:`contact_names`;
+      in the order of :attr:`contact_names` (NaN after a failed QP);
     - ``status``: abstract :class:`ControllerStatus`;
     - ``solve_time`` (1, s): wall time of the last solve.
 
@@ -274,9 +279,10 @@ class WeightedController(LeafSystem):
                 mode = ControlMode.DAMPED_GRAVITY
                 tau = np.clip(self.damped_gravity_torques(robot_state), lo, hi)
             # Warm-starting from a failed iterate does not help: restart cold.
-            discrete_state.get_mutable_vector(self._x_index).SetFromVector(
-                np.full(layout.num_variables, np.nan)
-            )
+            # No QP solution this tick: accelerations and forces read NaN.
+            for index in (self._x_index, self._dv_index, self._f_index):
+                vector = discrete_state.get_mutable_vector(index)
+                vector.SetFromVector(np.full(vector.size(), np.nan))
         discrete_state.get_mutable_vector(self._tau_index).SetFromVector(tau)
         info[_I_MODE] = mode
         info[_I_SUCCESS] = 1.0 if solution.success else 0.0
