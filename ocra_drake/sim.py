@@ -3,7 +3,7 @@
 Usage::
 
     python -m ocra_drake.sim tasksets/standing.xml [--duration 5] [--rate 1000]
-        [--solver osqp|clarabel] [--meshcat] [--html FILE] [--json FILE]
+        [--solver osqp|clarabel] [--meshcat] [--html FILE] [--json FILE] [--plot FILE]
     python -m ocra_drake.sim diagrams/standing.yaml      # a scenario file
 
 The simulation plant is a discrete (1 ms) MultibodyPlant of iCub with ground
@@ -152,13 +152,18 @@ class SimReport:
     settle_time_s: float
     tasks: dict = field(default_factory=dict)
     error: str | None = None
+    #: The sampled time series (not part of the JSON).
+    series: "SimSeries | None" = field(default=None, repr=False, compare=False)
 
     @property
     def ok(self) -> bool:
         return self.completed and not self.fell
 
     def to_json(self) -> str:
-        return json.dumps(dataclasses.asdict(self), indent=2, allow_nan=False, default=float)
+        fields = {
+            f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "series"
+        }
+        return json.dumps(fields, indent=2, allow_nan=False, default=float)
 
 
 class _Monitor:
@@ -175,6 +180,8 @@ class _Monitor:
         self.limits = controller.model.torque_max
         self.errors = {name: [] for name in controller.tasks}
         self.times: list[float] = []
+        self.torque_ratios: list[float] = []
+        self.base_heights: list[float] = []
         self.tick_times: list[float] = []
         self.last_tick = 0
         self.max_torque_ratio = 0.0
@@ -198,7 +205,8 @@ class _Monitor:
             self.tick_times.append(status.tick_time)
         self.qp_failures = status.total_failures
         tau = self.controller.GetOutputPort("torques").Eval(ctrl_context)
-        self.max_torque_ratio = max(self.max_torque_ratio, float(np.max(np.abs(tau) / self.limits)))
+        torque_ratio = float(np.max(np.abs(tau) / self.limits))
+        self.max_torque_ratio = max(self.max_torque_ratio, torque_ratio)
 
         z = self.base.EvalPoseInWorld(plant_context).translation()[2]
         p_soles = np.array(
@@ -229,6 +237,8 @@ class _Monitor:
                 self.min_normal_force = min(self.min_normal_force, normal[body])
 
         self.times.append(t)
+        self.torque_ratios.append(torque_ratio)
+        self.base_heights.append(float(z))
         for name, task in self.controller.tasks.items():
             task_context = diagram.GetSubsystemContext(task, root_context)
             self.errors[name].append(float(np.linalg.norm(task.calc_task_error(task_context))))
@@ -279,6 +289,47 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
         MeshcatVisualizer.AddToBuilder(builder, sim.scene_graph, meshcat)
     diagram = builder.Build()
     return diagram, plant, controller, instance
+
+
+@dataclass
+class SimSeries:
+    """Time series sampled after every simulator step (for plots).
+
+    Attributes:
+        time: (n,) s. task_errors: task name → (n,) error norms, m or rad.
+        torque_ratio: (n,) max over joints of |τ|/limit. base_height: (n,) m.
+    """
+
+    time: np.ndarray
+    task_errors: dict
+    torque_ratio: np.ndarray
+    base_height: np.ndarray
+
+
+def plot_series(series: SimSeries, path: str | Path, *, title: str = "") -> None:
+    """Writes a PNG with the task errors, the torque ratio and the base height over time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 8), height_ratios=[2, 1, 1])
+    for name, errors in series.task_errors.items():
+        axes[0].semilogy(series.time, np.maximum(errors, 1e-9), label=name)
+    axes[0].set_ylabel("task error (m or rad)")
+    axes[0].legend(fontsize="small")
+    axes[0].set_title(title)
+    axes[1].plot(series.time, series.torque_ratio)
+    axes[1].axhline(1.0, color="r", linewidth=0.8)
+    axes[1].set_ylabel("max |τ|/limit")
+    axes[2].plot(series.time, series.base_height)
+    axes[2].set_ylabel("base height (m)")
+    axes[2].set_xlabel("time (s)")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 def run_simulation(
@@ -355,6 +406,12 @@ def run_simulation(
         settle_time_s=scenario.settle_time,
         tasks={k: dataclasses.asdict(v) for k, v in monitor.task_reports().items()},
         error=error,
+        series=SimSeries(
+            time=np.array(monitor.times),
+            task_errors={k: np.array(v) for k, v in monitor.errors.items()},
+            torque_ratio=np.array(monitor.torque_ratios),
+            base_height=np.array(monitor.base_heights),
+        ),
     )
 
 
@@ -425,6 +482,9 @@ def main(argv=None) -> int:
     parser.add_argument("--html", metavar="FILE", help="write a self-contained replay (HTML)")
     parser.add_argument("--json", metavar="FILE", help="write the report as JSON")
     parser.add_argument(
+        "--plot", metavar="FILE", help="write a PNG of task errors, torque ratio, base height"
+    )
+    parser.add_argument(
         "--realtime",
         type=float,
         default=0.0,
@@ -452,7 +512,7 @@ def main(argv=None) -> int:
         for f in scenario.taskset:
             if not Path(f).is_file():
                 raise FileNotFoundError(f"task-set file not found: {f}")
-        for option, out in (("--json", args.json), ("--html", args.html)):
+        for option, out in (("--json", args.json), ("--html", args.html), ("--plot", args.plot)):
             if out is not None:
                 _check_writable(option, Path(out))
         meshcat = None
@@ -473,6 +533,11 @@ def main(argv=None) -> int:
         if args.html and meshcat is not None:
             Path(args.html).write_text(meshcat.StaticHtml())
             print(f"  replay            {args.html}")
+        if args.plot and report.series is not None:
+            plot_series(
+                report.series, args.plot, title=" ".join(Path(f).name for f in report.taskset)
+            )
+            print(f"  plot              {args.plot}")
     except OSError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -69,10 +69,21 @@ def test_without_contacts_the_robot_falls_and_the_run_says_so(tmp_path):
 
 def test_cli_writes_the_report(tmp_path, capsys):
     out = tmp_path / "s.json"
+    plot = tmp_path / "s.png"
     code = main(
-        [str(TASKSETS / "standing.xml"), "--duration", "0.2", "--json", str(out), "--no-progress"]
+        [
+            str(TASKSETS / "standing.xml"),
+            "--duration",
+            "0.2",
+            "--json",
+            str(out),
+            "--plot",
+            str(plot),
+            "--no-progress",
+        ]
     )
     assert code == 0
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     report = json.loads(out.read_text())
     for key in (
         "duration_s",

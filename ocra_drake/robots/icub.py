@@ -76,8 +76,8 @@ ICUB_SOLE_CONTACT_POINTS = MappingProxyType(
     {
         # Bottom points [m] of the 4 contact spheres of each sole, in the sole frame
         # (front-left, front-right, back-left, back-right). They lie on the sole plane
-        # z = 0. Written by models/icub/generate_model.py; a test checks them against
-        # the collision geometry of the URDF.
+        # z = 0. Copied from the sphere positions that models/icub/generate_model.py
+        # writes into the URDF; a test checks them against its collision geometry.
         "l_sole": np.array(
             [
                 [0.1009, 0.0358, 0.0],

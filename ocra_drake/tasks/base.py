@@ -38,8 +38,8 @@ class TaskKinematics:
     """The current value of a task and its first-order terms.
 
     Attributes:
-        value: The task value ξ in the representation of its reference
-            (position (3,), quaternion wxyz (4,), joint positions (n,)).
+        value: The task value ξ: a position (3,) in m, a rotation matrix
+            R_WB (3, 3), or joint positions (n,) in rad.
         velocity: (m,) task velocity J ν.
         J: (m, nv) Jacobian with respect to ν.
         Jdot_v: (m,) drift J̇ν.

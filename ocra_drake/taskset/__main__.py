@@ -24,33 +24,11 @@ from ocra_drake.taskset.spec import TaskSet, TaskSpec
 ROBOTS = ("icub", "none")
 
 
-def _upstream_icub_plant():
-    """iCub as the upstream icub-models package ships it (no SceneGraph)."""
-    import icub_models
-    from pydrake.multibody.parsing import Parser
-    from pydrake.multibody.plant import MultibodyPlant
-
-    plant = MultibodyPlant(0.0)
-    Parser(plant).AddModels(icub_models.get_model_file("iCubGazeboV2_5"))
-    plant.Finalize()
-    return plant
-
-
 def icub_names() -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """Frame and joint names of iCub, from ``ocra_drake.robots.icub`` if it
-    provides ``make_icub_control_plant``, else from the upstream model."""
-    try:
-        from ocra_drake.robots.icub import make_icub_control_plant
-    except ImportError as e:
-        # Only the robot module itself being absent (or not providing the
-        # factory yet) selects the fallback; its own broken imports propagate.
-        if e.name not in ("ocra_drake.robots", "ocra_drake.robots.icub"):
-            raise
-        return robot_names(_upstream_icub_plant())
-    plant = make_icub_control_plant()
-    if isinstance(plant, tuple):
-        plant = plant[0]
-    return robot_names(plant)
+    """Frame and joint names of ocra_drake's iCub model (joints in actuator order)."""
+    from ocra_drake.robots.icub import make_icub_control_plant
+
+    return robot_names(make_icub_control_plant())
 
 
 def _g(x: float) -> str:

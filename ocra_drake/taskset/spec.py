@@ -84,8 +84,11 @@ class Desired:
 class JointSpec:
     """One ``<joint>`` child of a posture task's ``<joints>``.
 
-    Exactly one of ``name`` and ``index`` is set. ``index`` counts OCRA's
-    joint order (the robot's actuated joints, in model order).
+    Exactly one of ``name`` and ``index`` is set. ``index`` counts the
+    robot's actuated joints in actuator order (the controller's τ order,
+    listed with their indices by ``python -m ocra_drake.taskset`` when an
+    index or name is wrong). For iCub this is not the order of OCRA's
+    25-joint iCub, where indices 0-2 were the torso.
     """
 
     name: str | None = None
