@@ -76,7 +76,7 @@ from __future__ import annotations
 import os
 from collections.abc import Collection, Sequence
 
-from ocra_drake.exceptions import TaskSetError
+from ocra_drake.exceptions import InvalidInputError, TaskSetError
 from ocra_drake.taskset.document import _task_elements
 from ocra_drake.taskset.robot_check import _Lines, _Robot
 from ocra_drake.taskset.spec import RESERVED_TASK_NAMES, SourceLocation, TaskSet, TaskSpec
@@ -111,7 +111,7 @@ def read_taskset(
         OSError: A file cannot be read.
     """
     if not paths:
-        raise TypeError("read_taskset() needs at least one file")
+        raise InvalidInputError("read_taskset() needs at least one file")
     state = _SetState(frames, joints)
     files = []
     for path in paths:
