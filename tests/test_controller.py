@@ -421,3 +421,59 @@ def test_orientation_pd_pulls_toward_the_desired_rotation(icub_plant, standing_q
     objective = task.objective_output.Eval(task_context)
     # At rest: b = kp · log(R_WD R_WBᵀ) = kp · 0.1 · z_W.
     np.testing.assert_allclose(objective.b, [0.0, 0.0, 0.9], atol=1e-9)
+
+
+def test_fixed_base_robot_controller_matches_forward_dynamics(rng):
+    """iCub with its root welded to the world (OCRA's fixed-base case): the CoM
+    terms take Drake's general path, and the QP's ν̇ is what Drake's forward
+    dynamics gives for the torques sent."""
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    from ocra_drake.model import RobotModel, RobotState
+    from ocra_drake.robots.icub import add_icub
+    from ocra_drake.taskset import parse_taskset_string
+
+    plant = MultibodyPlant(0.0)
+    add_icub(plant)
+    plant.WeldFrames(
+        plant.world_frame(), plant.GetFrameByName("root_link"), RigidTransform([0, 0, 0.6])
+    )
+    plant.Finalize()
+    assert plant.num_velocities() == plant.num_actuated_dofs() == 32
+    model = RobotModel(plant)
+    assert not model.is_floating
+
+    q = rng.uniform(-0.3, 0.3, size=32)
+    v = rng.normal(scale=0.5, size=32)
+    state = RobotState(model)
+    state.set_state(np.concatenate([q, v]))
+    _, J, Jdot_v = state.com()
+    W, kv = plant.world_frame(), JacobianWrtVariable.kV
+    np.testing.assert_allclose(
+        J, plant.CalcJacobianCenterOfMassTranslationalVelocity(state.context, kv, W, W)
+    )
+    np.testing.assert_allclose(
+        Jdot_v, plant.CalcBiasCenterOfMassTranslationalAcceleration(state.context, kv, W, W)
+    )
+
+    taskset = parse_taskset_string(
+        '<task name="posture" type="FullPosture"><params kp="5" weight="0.01"/></task>'
+        '<task name="hand" type="Cartesian"><segment>l_hand</segment>'
+        '<params kp="40" weight="1"/><desired relative="true" x="0.05"/></task>'
+        '<task name="com" type="CoM"><params kp="10" weight="0.1"/></task>',
+        file="fixed.xml",
+    )
+    wbc = WholeBodyController(plant=plant, taskset=taskset)
+    context = initialized_context(wbc, np.concatenate([q, np.zeros(32)]))
+    state_x = np.concatenate([q, v])
+    assert tick(wbc, context, state_x).success
+    dv, tau, forces = solution(wbc, context)
+    assert forces == {}
+    plant_context = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(plant_context, state_x)
+    plant.get_actuation_input_port().FixValue(plant_context, tau)
+    vdot = plant.EvalTimeDerivatives(plant_context).CopyToVector()[32:]
+    np.testing.assert_allclose(dv, vdot, atol=1e-5 * max(1.0, np.abs(vdot).max()))
+    assert np.abs(vdot).max() > 0.1
