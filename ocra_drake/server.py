@@ -193,6 +193,7 @@ class WholeBodyController(Diagram):
 
     Attributes:
         model: The :class:`RobotModel`.
+        taskset: The task set it was built from.
         tasks: Task name → task system.
         contacts: Contact name → :class:`PointContact`.
         controller: The :class:`WeightedController`.
@@ -213,6 +214,7 @@ class WholeBodyController(Diagram):
         super().__init__()
         model = RobotModel(plant)
         self.model = model
+        self.taskset = taskset
         builder = DiagramBuilder()
         model_system = builder.AddNamedSystem("robot_model", RobotModelSystem(model=model))
         self.tasks: dict[str, Task] = {}

@@ -152,6 +152,8 @@ class SimReport:
     settle_time_s: float
     tasks: dict = field(default_factory=dict)
     error: str | None = None
+    #: Task-set warnings and start-up diagnostics, one message each.
+    warnings: list = field(default_factory=list)
     #: The sampled time series (not part of the JSON).
     series: "SimSeries | None" = field(default=None, repr=False, compare=False)
 
@@ -261,6 +263,30 @@ class _Monitor:
         return out
 
 
+#: A contact point higher than this above the ground at the start is reported.
+CONTACT_HEIGHT_WARNING = 0.01
+
+
+def _floating_contact_warnings(controller, plant, plant_context) -> list[str]:
+    """Warns about contacts of the task set that do not touch the ground at the start.
+
+    The controller treats every active contact as a support; one that is in
+    the air (e.g. OCRA's thigh contacts of a sitting demo, on a standing
+    robot) makes it push on nothing.
+    """
+    messages = []
+    for name, contact in controller.contacts.items():
+        X_WF = plant.GetFrameByName(contact.frame_name).CalcPoseInWorld(plant_context)
+        height = X_WF.multiply(contact.p_FC)[2]
+        if height > CONTACT_HEIGHT_WARNING:
+            spec = controller.taskset.by_name(name)
+            messages.append(
+                f"{spec.source}: warning: task {name!r}: this contact point is {height:.3f} m "
+                f"above the ground at the start, but the controller treats it as a support"
+            )
+    return messages
+
+
 def build_simulation(scenario: SimScenario, *, meshcat=None):
     """Builds the simulation Diagram: iCub plant + ground, and the controller.
 
@@ -347,6 +373,9 @@ def run_simulation(
     root = simulator.get_mutable_context()
     plant_context = diagram.GetMutableSubsystemContext(plant, root)
     plant.SetPositions(plant_context, instance, icub_standing_positions(plant, instance))
+    # A ContactSet's expanded contacts share their warnings: report each once.
+    warnings = list(dict.fromkeys(w for spec in controller.taskset for w in spec.warnings))
+    warnings += _floating_contact_warnings(controller, plant, plant_context)
     monitor = _Monitor(diagram, plant, controller, instance, scenario.settle_time)
     simulator.set_monitor(monitor)
     simulator.set_target_realtime_rate(realtime_rate)
@@ -406,6 +435,7 @@ def run_simulation(
         settle_time_s=scenario.settle_time,
         tasks={k: dataclasses.asdict(v) for k, v in monitor.task_reports().items()},
         error=error,
+        warnings=warnings,
         series=SimSeries(
             time=np.array(monitor.times),
             task_errors={k: np.array(v) for k, v in monitor.errors.items()},
@@ -526,6 +556,8 @@ def main(argv=None) -> int:
     except (OcraDrakeError, ValueError, OSError, RuntimeError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    for warning in report.warnings:
+        print(warning, file=sys.stderr)
     print(format_summary(report))
     try:
         if args.json:

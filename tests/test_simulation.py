@@ -167,3 +167,21 @@ def test_bad_solver_options_are_refused_at_construction():
 
     with pytest.raises(InvalidInputError, match="eps_abss"):
         DrakeProgramBackend("osqp", {"eps_abss": 1e-3})
+
+
+def test_a_contact_in_the_air_is_reported_at_the_start(tmp_path, capsys):
+    xml = tmp_path / "thigh.xml"
+    text = (
+        (TASKSETS / "standing.xml")
+        .read_text()
+        .replace(
+            "</taskSet>",
+            '<task name="ThighContact" type="PointContact"><segment>l_upper_leg</segment>'
+            '<params mu="1" margin="0"/></task>\n</taskSet>',
+        )
+    )
+    xml.write_text(text)
+    main([str(xml), "--duration", "0.05", "--no-progress"])
+    err = capsys.readouterr().err
+    assert "task 'ThighContact'" in err and "above the ground" in err
+    assert f"{xml}:" in err

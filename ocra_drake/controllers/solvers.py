@@ -129,7 +129,10 @@ _OSQP_DEFAULTS = {
     "eps_rel": 1e-6,
     "adaptive_rho_interval": 25,
     "polishing": 1,
-    "max_iter": 10000,
+    # Warm solves take 25-250 iterations, a cold first one ~650 and one with
+    # many binding torque limits over 2000; an infeasible QP spends ~15 ms
+    # reaching 4000 (~40 ms for 10000) before the fallback takes over.
+    "max_iter": 4000,
     "verbose": 0,
 }
 _CLARABEL_DEFAULTS = {"verbose": False}
