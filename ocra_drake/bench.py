@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ocra_drake.cli import check_output_path
 from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 from ocra_drake.robots.icub import icub_standing_positions, make_icub_control_plant
@@ -124,6 +125,8 @@ def main(argv=None) -> int:
     parser.add_argument("--json", metavar="FILE", help="write the figures as JSON")
     args = parser.parse_args(argv)
     try:
+        if args.json:
+            check_output_path("--json", args.json)
         result = run_benchmark(
             args.taskset, ticks=args.ticks, warmup=args.warmup, solver=args.solver
         )

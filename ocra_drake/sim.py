@@ -24,10 +24,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import yaml
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 
+from ocra_drake.cli import check_output_path
 from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 from ocra_drake.robots.icub import (
@@ -37,7 +39,7 @@ from ocra_drake.robots.icub import (
     make_icub_control_plant,
 )
 from ocra_drake.server import WholeBodyController
-from ocra_drake.taskset import read_taskset, robot_names
+from ocra_drake.taskset import TASKSETS_DIR, read_taskset, robot_names
 
 #: A fall: the base lower than this fraction of its start height.
 FALL_HEIGHT_FRACTION = 0.7
@@ -62,7 +64,7 @@ class SimScenario:
             (``max_error_after_settle``), s.
     """
 
-    taskset: list[str] = field(default_factory=lambda: ["tasksets/standing.xml"])
+    taskset: list[str] = field(default_factory=lambda: [str(TASKSETS_DIR / "standing.xml")])
     duration: float = 5.0
     control_rate_hz: float = 1000.0
     solver: str = "osqp"
@@ -98,12 +100,18 @@ def load_scenario(path: str | Path) -> SimScenario:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"scenario file not found: {path}")
+    fields = [f.name for f in dataclasses.fields(SimScenario)]
     try:
-        scenario = yaml_load_typed(schema=SimScenario, filename=str(path))
-    except (RuntimeError, ValueError, TypeError, KeyError) as e:
-        raise InvalidInputError(
-            f"{path}: {e} (fields: {[f.name for f in dataclasses.fields(SimScenario)]})"
-        ) from None
+        raw = yaml.safe_load(path.read_text()) or {}
+        if not isinstance(raw, dict):
+            raise InvalidInputError(f"expected a mapping of fields, got {raw!r}")
+        # One task set may be written as a plain string (the schema's loader
+        # would otherwise read it one character at a time).
+        if isinstance(raw.get("taskset"), str):
+            raw["taskset"] = [raw["taskset"]]
+        scenario = yaml_load_typed(schema=SimScenario, data=yaml.safe_dump(raw))
+    except (RuntimeError, ValueError, TypeError, KeyError, yaml.YAMLError) as e:
+        raise InvalidInputError(f"{path}: {e} (fields: {fields})") from None
     scenario.taskset = [
         str((path.parent / p).resolve()) if not Path(p).is_absolute() else p
         for p in scenario.taskset
@@ -354,14 +362,23 @@ def plot_series(series: SimSeries, path: str | Path, *, title: str = "") -> None
     for ax in axes:
         ax.grid(True, alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=100, format="png")
     plt.close(fig)
 
 
 def run_simulation(
-    scenario: SimScenario, *, meshcat=None, progress: bool = True, realtime_rate: float = 0.0
+    scenario: SimScenario,
+    *,
+    meshcat=None,
+    progress: bool = True,
+    realtime_rate: float = 0.0,
+    warn=None,
 ) -> SimReport:
     """Runs one scenario and returns its report (the robot starts standing at rest).
+
+    ``warn``, when given, is called with each warning (task-set warnings, a
+    contact in the air) before the simulation starts; the report lists them
+    too.
 
     Raises:
         TaskSetError: for a bad task set (file, line, task, valid choices).
@@ -376,6 +393,8 @@ def run_simulation(
     # A ContactSet's expanded contacts share their warnings: report each once.
     warnings = list(dict.fromkeys(w for spec in controller.taskset for w in spec.warnings))
     warnings += _floating_contact_warnings(controller, plant, plant_context)
+    for message in warnings if warn is not None else ():
+        warn(message)
     monitor = _Monitor(diagram, plant, controller, instance, scenario.settle_time)
     simulator.set_monitor(monitor)
     simulator.set_target_realtime_rate(realtime_rate)
@@ -467,6 +486,7 @@ def format_summary(report: SimReport) -> str:
         else ("FELL: " + str(report.fall_reason) if report.fell else "FAILED: " + str(report.error))
     )
     ct = report.controller_time_ms
+    ticks = max(1, round(report.simulated_s * report.control_rate_hz))
     lines = [
         f"ocra_drake.sim  {' '.join(report.taskset)}",
         f"  result            {verdict}",
@@ -474,7 +494,8 @@ def format_summary(report: SimReport) -> str:
         f"(real-time factor {report.real_time_factor:.2f}, wall {report.wall_time_s:.1f} s)",
         f"  controller        {report.control_rate_hz:g} Hz, {report.solver}, "
         f"tick median {ct['median']:.3f} ms, p99 {ct['p99']:.3f} ms, max {ct['max']:.3f} ms",
-        f"  QP failures       {report.qp_failures}",
+        f"  QP failures       {report.qp_failures}"
+        + (f" ({report.qp_failures / ticks:.0%} of {ticks} ticks)" if report.qp_failures else ""),
         f"  max |τ|/limit     {report.max_torque_ratio:.3f}",
         f"  min foot normal   {report.min_normal_force_n:.1f} N",
         f"  max foot slip     {report.max_foot_slip_m * 1e3:.3f} mm",
@@ -542,22 +563,28 @@ def main(argv=None) -> int:
         for f in scenario.taskset:
             if not Path(f).is_file():
                 raise FileNotFoundError(f"task-set file not found: {f}")
-        for option, out in (("--json", args.json), ("--html", args.html), ("--plot", args.plot)):
+        for option, out, suffix in (
+            ("--json", args.json, None),
+            ("--html", args.html, None),
+            ("--plot", args.plot, ".png"),
+        ):
             if out is not None:
-                _check_writable(option, Path(out))
+                check_output_path(option, out, suffix=suffix)
         meshcat = None
         if args.meshcat or args.html:
             from pydrake.geometry import StartMeshcat
 
             meshcat = StartMeshcat()
         report = run_simulation(
-            scenario, meshcat=meshcat, progress=not args.no_progress, realtime_rate=args.realtime
+            scenario,
+            meshcat=meshcat,
+            progress=not args.no_progress,
+            realtime_rate=args.realtime,
+            warn=lambda message: print(message, file=sys.stderr),
         )
     except (OcraDrakeError, ValueError, OSError, RuntimeError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    for warning in report.warnings:
-        print(warning, file=sys.stderr)
     print(format_summary(report))
     try:
         if args.json:
@@ -574,14 +601,6 @@ def main(argv=None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     return 0 if report.ok else 1
-
-
-def _check_writable(option: str, path: Path) -> None:
-    """Refuses an output path before a long run rather than after it."""
-    if path.is_dir():
-        raise InvalidInputError(f"{option} {path}: is a directory, expected a file name")
-    if not path.parent.is_dir():
-        raise InvalidInputError(f"{option} {path}: folder {path.parent} does not exist")
 
 
 if __name__ == "__main__":

@@ -160,6 +160,8 @@ def test_failed_qp_falls_back_to_a_safe_command(icub_plant, standing_q):
     status = tick(wbc, context, rest)
     assert status.success and status.mode == ControlMode.QP and status.consecutive_failures == 0
     assert status.solver_result == "kSolutionFound"
+    assert np.all(np.isfinite(wbc.GetOutputPort("accelerations").Eval(context)))
+    assert np.all(np.isfinite(wbc.GetOutputPort("contact_forces").Eval(context)))
 
 
 def test_nan_state_is_refused_naming_the_port(icub_plant, standing_q):
@@ -477,3 +479,17 @@ def test_fixed_base_robot_controller_matches_forward_dynamics(rng):
     vdot = plant.EvalTimeDerivatives(plant_context).CopyToVector()[32:]
     np.testing.assert_allclose(dv, vdot, atol=1e-5 * max(1.0, np.abs(vdot).max()))
     assert np.abs(vdot).max() > 0.1
+
+
+def test_bad_solver_options_are_refused_when_the_controller_is_built(icub_plant):
+    with pytest.raises(InvalidInputError, match="eps_abss"):
+        make_controller(icub_plant, solver_options={"eps_abss": 1e-3})
+
+
+def test_outputs_read_nan_before_the_first_tick(icub_plant, standing_q):
+    wbc = make_controller(icub_plant)
+    context = initialized_context(
+        wbc, np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    )
+    assert np.all(np.isnan(wbc.GetOutputPort("accelerations").Eval(context)))
+    assert np.all(wbc.GetOutputPort("torques").Eval(context) == 0.0)

@@ -181,7 +181,36 @@ def test_a_contact_in_the_air_is_reported_at_the_start(tmp_path, capsys):
         )
     )
     xml.write_text(text)
-    main([str(xml), "--duration", "0.05", "--no-progress"])
+    out = tmp_path / "r.json"
+    main([str(xml), "--duration", "0.05", "--no-progress", "--json", str(out)])
     err = capsys.readouterr().err
     assert "task 'ThighContact'" in err and "above the ground" in err
     assert f"{xml}:" in err
+    warnings = json.loads(out.read_text())["warnings"]
+    assert len(warnings) == 1 and "ThighContact" in warnings[0]
+
+
+def test_scenario_yaml_syntax_errors_and_a_scalar_taskset(tmp_path, capsys):
+    broken = tmp_path / "broken.yaml"
+    broken.write_text(": : :\n")
+    assert main([str(broken)]) == 2
+    err = capsys.readouterr().err
+    assert str(broken) in err and "Traceback" not in err
+    scalar = tmp_path / "scalar.yaml"
+    scalar.write_text(f"taskset: {TASKSETS / 'standing.xml'}\nduration: 0.1\n")
+    assert load_scenario(scalar).taskset == [str(TASKSETS / "standing.xml")]
+    no_taskset = tmp_path / "default.yaml"
+    no_taskset.write_text("duration: 0.1\n")
+    assert load_scenario(no_taskset).taskset == [str(TASKSETS / "standing.xml")]
+
+
+def test_plot_needs_a_png_name(capsys):
+    assert main([str(TASKSETS / "standing.xml"), "--plot", "/tmp/x.svg", "--no-progress"]) == 2
+    assert "expected a .png file name" in capsys.readouterr().err
+
+
+def test_bench_refuses_a_bad_json_path_before_running(capsys):
+    from ocra_drake.bench import main as bench_main
+
+    assert bench_main(["--json", "/nonexistent/folder/b.json"]) == 2
+    assert "folder /nonexistent/folder does not exist" in capsys.readouterr().err

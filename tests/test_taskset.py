@@ -64,9 +64,7 @@ def assert_error(err: TaskSetError, line: int, task: str | None, *fragments: str
 
 @pytest.fixture(scope="module")
 def icub():
-    """(frames, joints) of iCub: the robot module's plant, else the upstream model."""
-    pytest.importorskip("pydrake")
-    pytest.importorskip("icub_models")
+    """(frames, joints) of ocra_drake's iCub model."""
     from ocra_drake.taskset.__main__ import icub_names
 
     return icub_names()

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, NumericParameterIndex, ValueProducer
 
 from ocra_drake.constraints.base import Constraint
 from ocra_drake.exceptions import InvalidInputError
@@ -109,9 +110,15 @@ class PointContact(Constraint):
             BasicVector([1.0 if active else 0.0, self.mu, self.margin])
         )
         self._lower_cone = np.full(self.num_facets, -_INF)
-        # G_C depends on mu only; the constructor's mu is precomputed (a
-        # Context whose mu parameter differs gets its rows computed per tick).
-        self._G_C_default = friction_cone_rows_in_contact_frame(self.mu, self.num_facets)
+        # G_C depends on the mu parameter only: a per-Context cache entry.
+        self._cone_rows_cache = self.DeclareCacheEntry(
+            "friction_cone_rows_in_contact_frame",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(np.zeros((self.num_facets, 3))),
+                calc=self._calc_cone_rows,
+            ),
+            {self.numeric_parameter_ticket(NumericParameterIndex(self._params_index))},
+        )
         model.register_frame_motion(frame)
         self._free3 = (np.full(3, -_INF), np.full(3, _INF))
         self._eye3 = np.eye(3)
@@ -147,18 +154,18 @@ class PointContact(Constraint):
         p = self._params(context)
         return float(p[1]), float(p[2])
 
+    def _calc_cone_rows(self, context, value) -> None:
+        value.set_value(
+            friction_cone_rows_in_contact_frame(self._params(context)[1], self.num_facets)
+        )
+
     def calc_constraints(self, context, robot_state):
         name = self.get_name()
         point = robot_state.point_kinematics(self.point_key)
         R_WF, p_WFo, w_WF = robot_state.frame_motion(self.frame_name)
         r = point.p_WP - p_WFo
-        active, mu, margin = self._params(context)
-        G_C = (
-            self._G_C_default
-            if mu == self.mu
-            else friction_cone_rows_in_contact_frame(mu, self.num_facets)
-        )
-        G = G_C @ (R_WF @ self.R_FC).T
+        active, _, margin = self._params(context)  # mu enters through the cone rows
+        G = self._cone_rows_cache.Eval(context) @ (R_WF @ self.R_FC).T
         fb = self.force_block
         if active > 0.5:
             cone = LinearConstraint(

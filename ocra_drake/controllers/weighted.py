@@ -18,7 +18,7 @@ from pydrake.solvers import SolutionResult
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
 from ocra_drake.controllers.qp import QpAssembler, Regularization, VariableLayout
-from ocra_drake.controllers.solvers import SOLVERS, make_backend
+from ocra_drake.controllers.solvers import make_backend
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.model import RobotModel
 from ocra_drake.terms import DV, TAU
@@ -161,8 +161,9 @@ class WeightedController(LeafSystem):
         super().__init__()
         if not (np.isfinite(period) and period > 0):
             raise InvalidInputError(f"period={period!r}: expected a positive number of seconds")
-        if solver not in SOLVERS:
-            raise InvalidInputError(f"solver={solver!r}: valid choices are {SOLVERS}")
+        # Builds one backend now so that a bad solver or option fails here,
+        # not when the first Context allocates its workspace.
+        make_backend(solver, solver_options)
         self.set_name("WeightedController")
         self.model = model
         self.period = float(period)
@@ -192,8 +193,9 @@ class WeightedController(LeafSystem):
             for name in self.constraint_names
         }
         self._tau_index = self.DeclareDiscreteState(model.na)
-        self._dv_index = self.DeclareDiscreteState(model.nv)
-        self._f_index = self.DeclareDiscreteState(3 * len(self.contact_names))
+        # No solution before the first tick: accelerations and forces read NaN.
+        self._dv_index = self.DeclareDiscreteState(np.full(model.nv, np.nan))
+        self._f_index = self.DeclareDiscreteState(np.full(3 * len(self.contact_names), np.nan))
         self._x_index = self.DeclareDiscreteState(np.full(n, np.nan))
         self._good_tau_index = self.DeclareDiscreteState(model.na)
         self._info_index = self.DeclareDiscreteState(_INFO_SIZE)
