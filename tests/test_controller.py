@@ -9,7 +9,7 @@ from conftest import TASKSETS
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from ocra_drake.constraints import EquationOfMotion
+from ocra_drake.constraints import EquationOfMotion, friction_cone_rows
 from ocra_drake.controllers.weighted import ControlMode
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.server import WholeBodyController
@@ -25,6 +25,11 @@ def perturbed_state(plant, standing_q, rng, *, joint_noise=0.01, velocity_noise=
     for joint in wbc_joints:
         v[joint.velocity_start()] = rng.normal(scale=velocity_noise)
     return np.concatenate([q, v])
+
+
+def at_rest(plant, q):
+    """The state [q; 0] of a robot at rest at q."""
+    return np.concatenate([q, np.zeros(plant.num_velocities())])
 
 
 def make_controller(plant, taskset="standing.xml", **kwargs):
@@ -60,7 +65,7 @@ def solved(request, icub_plant, standing_q):
     """A controller ticked at a perturbed, moving state (per solver)."""
     rng = np.random.default_rng(7)
     wbc = make_controller(icub_plant, solver=request.param)
-    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    rest = at_rest(icub_plant, standing_q)
     context = initialized_context(wbc, rest)
     state = perturbed_state(icub_plant, standing_q, rng)
     status = tick(wbc, context, state)
@@ -98,13 +103,15 @@ def test_contact_forces_stay_inside_their_friction_cones(solved):
         f_t = np.linalg.norm(f - f_n * normal)
         assert f_n > 0, name
         assert f_t <= contact.mu * f_n + 1e-6, name
-        # Inscribed linearized cone with the margin: strictly inside the exact cone.
-        assert f_t <= contact.mu * np.cos(np.pi / contact.num_facets) * f_n + 1e-6
+        # The linearized cone itself, with its margin (inscribed in the exact cone).
+        mu, margin = contact.friction(wbc.GetSubsystemContext(contact, context))
+        G = friction_cone_rows(R_WC, mu, contact.num_facets)
+        assert np.all(G @ f <= -margin + 1e-6), name
 
 
 def test_torques_respect_the_limits_when_they_bind(icub_plant, standing_q):
     wbc = make_controller(icub_plant)
-    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    rest = at_rest(icub_plant, standing_q)
     context = initialized_context(wbc, rest)
     # Ask the posture task for violent wrist motions: 0.5 rad away, kp = 400.
     posture = wbc.tasks["FullPosture"]
@@ -125,7 +132,7 @@ def test_torques_respect_the_limits_when_they_bind(icub_plant, standing_q):
 
 def test_failed_qp_falls_back_to_a_safe_command(icub_plant, standing_q):
     wbc = make_controller(icub_plant)
-    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    rest = at_rest(icub_plant, standing_q)
     context = initialized_context(wbc, rest)
     assert tick(wbc, context, rest).success
     good_tau = wbc.GetOutputPort("torques").Eval(context).copy()
@@ -166,7 +173,7 @@ def test_failed_qp_falls_back_to_a_safe_command(icub_plant, standing_q):
 
 def test_nan_state_is_refused_naming_the_port(icub_plant, standing_q):
     wbc = make_controller(icub_plant)
-    state = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    state = at_rest(icub_plant, standing_q)
     context = initialized_context(wbc, state)
     state[3] = np.nan
     with pytest.raises(InvalidInputError, match="state input"):
@@ -199,7 +206,7 @@ def test_connected_reference_drives_the_com_task(icub_plant, standing_q):
 
 def test_task_deactivation_removes_its_term(icub_plant, standing_q):
     wbc = make_controller(icub_plant)
-    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    rest = at_rest(icub_plant, standing_q)
     context = initialized_context(wbc, rest)
     task = wbc.tasks["TorsoOrientationTask"]
     task_context = wbc.GetMutableSubsystemContext(task, context)
@@ -230,7 +237,7 @@ def test_qp_accelerations_match_drake_forward_dynamics(icub_plant, standing_q, r
         file="free.xml",
     )
     wbc = WholeBodyController(plant=icub_plant, taskset=taskset)
-    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    rest = at_rest(icub_plant, standing_q)
     context = initialized_context(wbc, rest)
     state = perturbed_state(icub_plant, standing_q, rng, joint_noise=0.05, velocity_noise=0.5)
     assert tick(wbc, context, state).success
@@ -251,7 +258,7 @@ def test_zero_reference_quaternion_is_refused_naming_the_port(icub_plant, standi
     builder.Connect(source.get_output_port(), wbc.GetInputPort("reference_TorsoOrientationTask"))
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
-    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    rest = at_rest(icub_plant, standing_q)
     wbc.GetInputPort("state").FixValue(diagram.GetMutableSubsystemContext(wbc, context), rest)
     task = wbc.tasks["TorsoOrientationTask"]
     with pytest.raises(InvalidInputError, match=r"TorsoOrientationTask.*'reference'.*zero norm"):
@@ -295,7 +302,7 @@ def test_full_posture_joint_list_weights_and_desired(icub_plant, standing_q):
     )
     wbc = WholeBodyController(plant=icub_plant, taskset=taskset)
     posture = wbc.tasks["posture"]
-    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    rest = at_rest(icub_plant, standing_q)
     context = initialized_context(wbc, rest)
     objective = posture.objective_output.Eval(wbc.GetSubsystemContext(posture, context))
     names = list(wbc.model.actuated_joint_names)
@@ -312,10 +319,8 @@ def test_full_posture_joint_list_weights_and_desired(icub_plant, standing_q):
 def test_contact_forces_stay_in_a_binding_friction_cone(icub_plant, standing_q):
     """With μ = 0.05 and a CoM pushed sideways, the cone binds: every force is
     inside the linearized cone (with its margin), and on its boundary somewhere."""
-    from ocra_drake.constraints import friction_cone_rows
-
     wbc = make_controller(icub_plant)
-    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    rest = at_rest(icub_plant, standing_q)
     context = initialized_context(wbc, rest)
     for contact in wbc.contacts.values():
         contact.set_friction(wbc.GetMutableSubsystemContext(contact, context), mu=0.05)
@@ -347,7 +352,7 @@ def test_contact_forces_stay_in_a_binding_friction_cone(icub_plant, standing_q):
 
 def test_deactivated_task_stops_shaping_the_solution(icub_plant, standing_q):
     wbc = make_controller(icub_plant)
-    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    rest = at_rest(icub_plant, standing_q)
     context = initialized_context(wbc, rest)
     torso = wbc.tasks["TorsoOrientationTask"]
     torso_context = wbc.GetMutableSubsystemContext(torso, context)
@@ -374,7 +379,7 @@ def test_deactivated_task_stops_shaping_the_solution(icub_plant, standing_q):
 
 def test_deactivated_contacts_carry_no_force(icub_plant, standing_q):
     wbc = make_controller(icub_plant)
-    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    rest = at_rest(icub_plant, standing_q)
     context = initialized_context(wbc, rest)
     left = [c for c in wbc.contacts.values() if c.frame_name == "l_sole"]
     for contact in left:
@@ -416,7 +421,7 @@ def test_orientation_pd_pulls_toward_the_desired_rotation(icub_plant, standing_q
     builder.ExportInput(model_system.state_input, "state")
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
-    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    rest = at_rest(icub_plant, standing_q)
     diagram.GetInputPort("state").FixValue(context, rest)
     diagram.ExecuteInitializationEvents(context)
     task_context = diagram.GetSubsystemContext(task, context)
@@ -488,8 +493,6 @@ def test_bad_solver_options_are_refused_when_the_controller_is_built(icub_plant)
 
 def test_outputs_read_nan_before_the_first_tick(icub_plant, standing_q):
     wbc = make_controller(icub_plant)
-    context = initialized_context(
-        wbc, np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
-    )
+    context = initialized_context(wbc, at_rest(icub_plant, standing_q))
     assert np.all(np.isnan(wbc.GetOutputPort("accelerations").Eval(context)))
     assert np.all(wbc.GetOutputPort("torques").Eval(context) == 0.0)
