@@ -27,42 +27,19 @@ class FullPostureTask(Task):
     Args:
         name: Task name.
         model: Shared robot model.
-        kp, kd: Gain(s), scalar or (na,).
-        weight: Scalar or (na,) per-joint weights.
-        level, active: as for other tasks.
-        desired: (na,) desired joint positions (NaN: start value), or None.
+        **task_args: the other arguments of :class:`~ocra_drake.tasks.base.Task`:
+            kp, kd (scalar or (na,)), weight (scalar or (na,) per joint), level,
+            active, desired ((na,) joint positions, NaN: start value),
+            desired_relative.
     """
 
-    def __init__(
-        self,
-        *,
-        name="FullPosture",
-        model: RobotModel,
-        kp,
-        kd=None,
-        weight=1.0,
-        level=0,
-        active=True,
-        desired=None,
-        desired_relative=False,
-    ):
+    def __init__(self, *, name: str = "FullPosture", model: RobotModel, **task_args):
         na = model.na
         self._J = np.zeros((na, model.nv))
         self._J[np.arange(na), model.actuated_velocity_indices] = 1.0
         self._zeros = np.zeros(na)
         super().__init__(
-            name=name,
-            model=model,
-            num_rows=na,
-            value_size=na,
-            rate_size=na,
-            kp=kp,
-            kd=kd,
-            weight=weight,
-            level=level,
-            active=active,
-            desired=desired,
-            desired_relative=desired_relative,
+            name=name, model=model, num_rows=na, value_size=na, rate_size=na, **task_args
         )
 
     def calc_kinematics(self, robot_state: RobotState) -> TaskKinematics:
