@@ -88,7 +88,7 @@ def run_benchmark(
     qp = (
         controller._workspace.get_mutable_cache_entry_value(ctrl_context)
         .GetMutableValueOrThrow()
-        .assembler._qp
+        .assembler.qp
     )
     equal = qp.lower == qp.upper
     bounded = ~equal & (np.isfinite(qp.lower) | np.isfinite(qp.upper))

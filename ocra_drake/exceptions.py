@@ -1,4 +1,9 @@
-"""One exception hierarchy for ocra_drake, each carrying its diagnostics."""
+"""One exception hierarchy for ocra_drake, each carrying its diagnostics.
+
+Every error the library raises on purpose derives from :class:`OcraDrakeError`;
+those about bad input are also ``ValueError`` so that callers catching the
+standard exception keep working.
+"""
 
 from __future__ import annotations
 
@@ -8,23 +13,53 @@ class OcraDrakeError(Exception):
 
 
 class TaskSetError(OcraDrakeError, ValueError):
-    """A task-set file is malformed or names something the robot lacks.
+    """A task-set entry (file or configuration) is malformed or names something the robot lacks.
 
     Attributes:
-        file: Path of the task-set file (or ``"<string>"``).
+        file: Path of the task-set file (``"<string>"`` for parsed text), or
+            None for a configuration built in Python.
         line: 1-based line of the offending element, or None.
         task: Name of the task concerned, or None.
         reason: What is wrong, including the valid choices.
     """
 
-    def __init__(self, reason: str, *, file: str, line: int | None = None, task: str | None = None):
+    def __init__(
+        self, reason: str, *, file: str | None, line: int | None = None, task: str | None = None
+    ):
         self.file = file
         self.line = line
         self.task = task
         self.reason = reason
-        where = f"{file}:{line}" if line is not None else file
+        where = ""
+        if file is not None:
+            where = f"{file}:{line}:" if line is not None else f"{file}:"
         who = f" task {task!r}:" if task is not None else ""
-        super().__init__(f"{where}:{who} {reason}")
+        super().__init__(f"{where}{who} {reason}".strip())
+
+
+class ConfigError(TaskSetError):
+    """A task or constraint configuration has a bad field value.
+
+    Raised by the configuration dataclasses of :mod:`ocra_drake.tasks` and
+    :mod:`ocra_drake.constraints`; the message names the field, the bad value
+    and the valid range, and the file and line when the configuration was
+    read from a task set.
+
+    Attributes:
+        field: Name of the configuration field concerned, or None.
+    """
+
+    def __init__(
+        self,
+        reason: str,
+        *,
+        file: str | None = None,
+        line: int | None = None,
+        task: str | None = None,
+        field: str | None = None,
+    ):
+        self.field = field
+        super().__init__(reason, file=file, line=line, task=task)
 
 
 class ModelError(OcraDrakeError, ValueError):

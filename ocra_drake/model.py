@@ -1,13 +1,21 @@
 """The robot model shared by every task and constraint of a controller.
 
-:class:`RobotModel` holds what does not change while the robot moves: the
-control plant, the base kind, the actuation matrix, the limits, frame and
-joint lookups. :class:`RobotModelSystem` is the Drake system that, once per
-control tick, copies the plant state from its input into a plant Context
-owned by its own output value (one per system Context, never shared through
-``self``), and hands that :class:`RobotState` to the tasks. A
-:class:`RobotState` computes the expensive terms (mass matrix, bias, point
-Jacobians) lazily, at most once per tick, whoever asks first.
+- :class:`RobotModel` holds what does not change while the robot moves: the
+  control plant, the base kind, the actuation matrix, the limits, frame and
+  joint lookups. It is complete and frozen once constructed.
+- :class:`Requirements` is what a task or constraint declares, when it is
+  built, that it will read each tick (dynamics, CoM, points, frames,
+  centroidal momentum).
+- :class:`RobotState` is one tick's state and every requested quantity, as
+  plain read-only arrays: readers never modify it, and a copy (e.g. by
+  ``FixValue``) keeps q, ν and every quantity.
+- :class:`RobotModelSystem` is the Drake system that, once per tick, sets a
+  plant Context (a per-Context cache entry of its own) from the measured
+  state and computes the union of the declared requirements into a
+  :class:`RobotState` on its ``robot_state`` output.
+
+:func:`calc_robot_state` computes a :class:`RobotState` without a Diagram,
+e.g. to evaluate a task term in a test.
 
 Notation: Drake's monogram notation, e.g. ``p_WP`` is the position of point P
 in the world W, ``J_WP`` its translational Jacobian with respect to ν.
@@ -16,21 +24,24 @@ in the world W, ``J_WP`` its translational Jacobian with respect to ν.
 from __future__ import annotations
 
 import difflib
-from dataclasses import dataclass
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import JacobianWrtVariable
-from pydrake.systems.framework import LeafSystem
+from pydrake.multibody.tree import BodyIndex, FrameIndex, JacobianWrtVariable, JointIndex
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from ocra_drake.exceptions import InvalidInputError, ModelError
+from ocra_drake.rotations import skew
 
 _KV = JacobianWrtVariable.kV
 
 
 class RobotModel:
-    """Static facts about a robot, from a finalized control plant.
+    """Static facts about a robot, from a finalized control plant (frozen).
 
     The plant must be finalized, hold one robot (floating or fixed base)
     and have one actuator per actuated joint with a finite effort limit. It
@@ -58,9 +69,9 @@ class RobotModel:
         self.nv = plant.num_velocities()
         self.na = plant.num_actuated_dofs()
         #: Actuation matrix B (nv × na): generalized force = B τ.
-        self.B = plant.MakeActuationMatrix()
-        self.torque_max = np.asarray(plant.GetEffortUpperLimits(), dtype=float)
-        self.torque_min = np.asarray(plant.GetEffortLowerLimits(), dtype=float)
+        self.B = _frozen(plant.MakeActuationMatrix())
+        self.torque_max = _frozen(plant.GetEffortUpperLimits())
+        self.torque_min = _frozen(plant.GetEffortLowerLimits())
         actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()]
         bad = [
             a.name()
@@ -69,51 +80,71 @@ class RobotModel:
         ]
         if bad:
             raise ModelError(f"actuators without a finite effort limit: {bad!r}")
+        multi = [a.joint().name() for a in actuators if a.joint().num_velocities() != 1]
+        if multi:
+            raise ModelError(f"actuated joints must have one degree of freedom: {multi!r}")
         #: Actuated joint names, in actuator (= τ) order.
         self.actuated_joint_names = tuple(a.joint().name() for a in actuators)
         #: Velocity index of each actuated joint, in τ order.
-        self.actuated_velocity_indices = np.array(
+        self.actuated_velocity_indices = _frozen(
             [a.joint().velocity_start() for a in actuators], dtype=int
         )
-        self.actuated_position_indices = np.array(
+        self.actuated_position_indices = _frozen(
             [a.joint().position_start() for a in actuators], dtype=int
         )
-        self.position_lower = np.asarray(plant.GetPositionLowerLimits())
-        self.position_upper = np.asarray(plant.GetPositionUpperLimits())
-        self.velocity_lower = np.asarray(plant.GetVelocityLowerLimits())
-        self.velocity_upper = np.asarray(plant.GetVelocityUpperLimits())
+        self.position_lower = _frozen(plant.GetPositionLowerLimits())
+        self.position_upper = _frozen(plant.GetPositionUpperLimits())
+        self.velocity_lower = _frozen(plant.GetVelocityLowerLimits())
+        self.velocity_upper = _frozen(plant.GetVelocityUpperLimits())
         self.world_frame = plant.world_frame()
-        #: Joint viscous damping per velocity, N·m·s/rad (Drake applies it in
-        #: simulation but leaves it out of CalcBiasTerm, so n adds it).
-        self.damping = np.zeros(self.nv)
+        damping = np.zeros(self.nv)
         for i in plant.GetJointIndices():
             joint = plant.get_joint(i)
             if joint.num_velocities() > 0:
                 start = joint.velocity_start()
-                self.damping[start : start + joint.num_velocities()] = (
-                    joint.default_damping_vector()
-                )
-        self.total_mass = plant.CalcTotalMass(plant.CreateDefaultContext())
+                damping[start : start + joint.num_velocities()] = joint.default_damping_vector()
+        #: Joint viscous damping per velocity, N·m·s/rad (Drake applies it in
+        #: simulation but leaves it out of CalcBiasTerm, so n adds it).
+        self.damping = _frozen(damping)
+        default_context = plant.CreateDefaultContext()
+        self.total_mass = float(plant.CalcTotalMass(default_context))
 
         floating = sorted(plant.GetFloatingBaseBodies())
         self.is_floating = len(floating) > 0
         self.base_body = plant.get_body(floating[0]) if len(floating) == 1 else None
+        #: The base body's frame name (floating base), else None.
+        self.base_frame_name = (
+            None if self.base_body is None else self.base_body.body_frame().name()
+        )
         # With one free root whose joint velocities are [ω_WB; v_WB] in W and a
-        # single tree, rows 3:6 of M and of C(q,ν)ν are the total linear
-        # momentum map and its drift: J_WCom = M[3:6]/m and J̇ν = (Cν)[3:6]/m.
-        # That makes the CoM terms O(1) extra instead of O(bodies²).
-        self._com_rows = None
-        if self.base_body is not None and len(floating) == 1:
+        # single tree, rows of M and of C(q,ν)ν are the total momentum about the
+        # base origin and its drift: J_WCom = M[lin]/m and J̇ν = (Cν)[lin]/m.
+        # That makes the CoM and centroidal terms O(1) extra instead of O(bodies²).
+        self._base_rows = None
+        if self.base_body is not None:
             joint = _free_joint_of(plant, self.base_body)
             one_tree = joint is not None and plant.num_bodies() - 1 == len(
                 plant.GetBodiesKinematicallyAffectedBy([joint.index()])
             )
             if one_tree:
                 start = joint.velocity_start()
-                self._com_rows = slice(start + 3, start + 6)
-        self._point_sets: dict[str, _PointSet] = {}
-        self._frames: list[str] = []
-        self._motion_frames: list[str] = []
+                self._base_rows = (slice(start, start + 3), slice(start + 3, start + 6))
+        self._frame_names = tuple(
+            sorted({plant.get_frame(FrameIndex(i)).name() for i in range(plant.num_frames())})
+        )
+        self._body_names = tuple(
+            sorted(plant.get_body(BodyIndex(i)).name() for i in range(1, plant.num_bodies()))
+        )
+        self._frozen = True
+
+    def __setattr__(self, name, value):
+        if getattr(self, "_frozen", False):
+            raise AttributeError(f"RobotModel is frozen: cannot set {name!r}")
+        super().__setattr__(name, value)
+
+    def __deepcopy__(self, memo):
+        # Frozen, so sharing it is copying it.
+        return self
 
     # ----- lookups ---------------------------------------------------------------------------
     def frame(self, name: str):
@@ -123,27 +154,21 @@ class RobotModel:
             ModelError: naming the valid frames.
         """
         if not self.plant.HasFrameNamed(name):
-            names = self.frame_names()
-            close = difflib.get_close_matches(name, names, n=5, cutoff=0.5)
-            bodies = self.body_names()
+            close = difflib.get_close_matches(name, self._frame_names, n=5, cutoff=0.5)
             hint = f"did you mean {close}? " if close else ""
             raise ModelError(
-                f"no frame {name!r} in the robot; {hint}body frames: {bodies} "
-                f"({len(names)} frames in all, listed by RobotModel.frame_names())"
+                f"no frame {name!r} in the robot; {hint}body frames: {list(self._body_names)} "
+                f"({len(self._frame_names)} frames in all, listed by RobotModel.frame_names())"
             )
         return self.plant.GetFrameByName(name)
 
     def body_names(self) -> list[str]:
         """Names of the robot's bodies (each is also a frame name), sorted."""
-        from pydrake.multibody.tree import BodyIndex
-
-        plant = self.plant
-        return sorted(plant.get_body(BodyIndex(i)).name() for i in range(1, plant.num_bodies()))
+        return list(self._body_names)
 
     def frame_names(self) -> list[str]:
         """All frame names of the plant, sorted."""
-        plant = self.plant
-        return sorted({plant.get_frame(i).name() for i in _frame_indices(plant)})
+        return list(self._frame_names)
 
     def actuated_index(self, joint_name: str) -> int:
         """Index in τ of the actuated joint called ``joint_name``.
@@ -159,58 +184,19 @@ class RobotModel:
                 f"{list(self.actuated_joint_names)}"
             ) from None
 
-    # ----- batched point kinematics ----------------------------------------------------------
-    def register_point(self, frame_name: str, p_FP: np.ndarray) -> tuple[str, int]:
-        """Registers a point fixed in a frame whose kinematics tasks need each tick.
-
-        All points registered on one frame are computed together (one
-        Jacobian and one bias call per frame and tick).
-
-        Args:
-            frame_name: The frame F the point is fixed in.
-            p_FP: (3,) position of P in F, m.
-
-        Returns:
-            A key for :meth:`RobotState.point_kinematics`.
-        """
-        self.frame(frame_name)
-        p_FP = np.asarray(p_FP, dtype=float).reshape(3)
-        points = self._point_sets.setdefault(frame_name, _PointSet(frame_name, []))
-        for i, p in enumerate(points.points):
-            if np.array_equal(p, p_FP):
-                return frame_name, i
-        points.points.append(p_FP)
-        return frame_name, len(points.points) - 1
-
-    def register_frame_motion(self, frame_name: str) -> str:
-        """Registers a frame whose pose and angular velocity are needed each tick."""
-        self.frame(frame_name)
-        if frame_name not in self._motion_frames:
-            self._motion_frames.append(frame_name)
-        return frame_name
-
-    def register_frame(self, frame_name: str) -> str:
-        """Registers a frame whose orientation kinematics tasks need each tick."""
-        self.frame(frame_name)
-        if frame_name not in self._frames:
-            self._frames.append(frame_name)
-        return frame_name
-
-    def __deepcopy__(self, memo):
-        # A RobotModel is immutable after construction (apart from point
-        # registration, which happens at build time): share it.
-        return self
+    def check_requirements(self, requirements: Requirements) -> None:
+        """Raises ModelError naming a requested frame the robot lacks."""
+        for name in {*requirements.frames, *(f for f, _ in requirements.points)}:
+            self.frame(name)
 
 
-def _frame_indices(plant):
-    from pydrake.multibody.tree import FrameIndex
-
-    return [FrameIndex(i) for i in range(plant.num_frames())]
+def _frozen(values, dtype=float) -> np.ndarray:
+    array = np.array(values, dtype=dtype)
+    array.setflags(write=False)
+    return array
 
 
 def _free_joint_of(plant, body):
-    from pydrake.multibody.tree import JointIndex
-
     for i in range(plant.num_joints()):
         joint = plant.get_joint(JointIndex(i))
         if joint.child_body().index() == body.index() and joint.type_name() in (
@@ -221,212 +207,214 @@ def _free_joint_of(plant, body):
     return None
 
 
-@dataclass
-class _PointSet:
-    frame_name: str
-    points: list
+# ----- requirements ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Requirements:
+    """The kinematic and dynamic quantities a term reads each tick.
+
+    Declared by every task and constraint when it is built; the model
+    system computes their union once per tick.
+
+    Attributes:
+        dynamics: M(q), C(q,ν)ν, τ_g(q) and n(q,ν).
+        com: The CoM position, Jacobian and drift.
+        centroidal: The centroidal angular momentum, its Jacobian and drift.
+        points: (frame name, (x, y, z) in that frame, m) of points whose
+            translational kinematics are read (with the frame's angular
+            velocity).
+        frames: Frames whose pose, spatial velocity, spatial Jacobian and
+            spatial bias acceleration are read.
+    """
+
+    dynamics: bool = False
+    com: bool = False
+    centroidal: bool = False
+    points: tuple[tuple[str, tuple[float, float, float]], ...] = ()
+    frames: tuple[str, ...] = ()
+
+    @staticmethod
+    def point(frame: str, p_FP) -> tuple[str, tuple[float, float, float]]:
+        """The key of the point p_FP (m) fixed in ``frame``, as a hashable tuple."""
+        p = np.asarray(p_FP, dtype=float).reshape(3)
+        if not np.all(np.isfinite(p)):
+            raise InvalidInputError(f"point {p_FP!r} in frame {frame!r}: must be finite")
+        return frame, (float(p[0]), float(p[1]), float(p[2]))
+
+    @staticmethod
+    def union(items: Iterable[Requirements]) -> Requirements:
+        """The requirements of several terms together (points and frames without repeats)."""
+        items = list(items)
+        points = tuple(dict.fromkeys(p for r in items for p in r.points))
+        frames = tuple(dict.fromkeys(f for r in items for f in r.frames))
+        return Requirements(
+            dynamics=any(r.dynamics for r in items),
+            com=any(r.com for r in items),
+            centroidal=any(r.centroidal for r in items),
+            points=points,
+            frames=frames,
+        )
 
 
 @dataclass(frozen=True)
 class PointKinematics:
-    """Kinematics of one point P fixed in a frame, in the world frame.
+    """Kinematics of one point P fixed in a frame F, in the world frame.
 
     Attributes:
         p_WP: (3,) position, m.
         v_WP: (3,) velocity, m/s.
         J_WP: (3, nv) translational Jacobian with respect to ν.
         Jdot_v: (3,) bias acceleration J̇ν, m/s².
+        w_WF: (3,) angular velocity of the frame (and of its body), rad/s.
+        R_WF: (3, 3) orientation of the frame.
     """
 
     p_WP: np.ndarray
     v_WP: np.ndarray
     J_WP: np.ndarray
     Jdot_v: np.ndarray
+    w_WF: np.ndarray
+    R_WF: np.ndarray
 
 
 @dataclass(frozen=True)
 class FrameKinematics:
-    """Orientation kinematics of a frame F in the world.
+    """Pose and spatial kinematics of a frame F in the world (angular rows first).
 
     Attributes:
-        R_WF: (3, 3) rotation matrix.
+        R_WF: (3, 3) orientation.
+        p_WF: (3,) position of the origin, m.
         w_WF: (3,) angular velocity, rad/s.
-        J_w: (3, nv) angular-velocity Jacobian with respect to ν.
-        Jdot_v: (3,) angular bias acceleration, rad/s².
+        v_WF: (3,) velocity of the origin, m/s.
+        J: (6, nv) spatial velocity Jacobian [J_ω; J_v] with respect to ν.
+        Jdot_v: (6,) spatial bias acceleration [α_bias; a_bias].
     """
 
     R_WF: np.ndarray
+    p_WF: np.ndarray
     w_WF: np.ndarray
-    J_w: np.ndarray
+    v_WF: np.ndarray
+    J: np.ndarray
     Jdot_v: np.ndarray
 
 
-class RobotState:
-    """The robot's state at one control tick, with lazily cached dynamics terms.
+@dataclass(frozen=True)
+class ComKinematics:
+    """The robot's center of mass in the world.
 
-    Obtained from :class:`RobotModelSystem`'s ``robot_state`` output. Do not
-    keep it across ticks: the next tick overwrites it.
+    Attributes:
+        p_WCom: (3,) position, m. v_WCom: (3,) velocity, m/s.
+        J: (3, nv) Jacobian. Jdot_v: (3,) drift, m/s².
+    """
+
+    p_WCom: np.ndarray
+    v_WCom: np.ndarray
+    J: np.ndarray
+    Jdot_v: np.ndarray
+
+
+@dataclass(frozen=True)
+class CentroidalKinematics:
+    """The centroidal angular momentum k (about the CoM, world axes).
+
+    Attributes:
+        k: (3,) angular momentum, N·m·s.
+        A: (3, nv) its Jacobian (k = A ν).
+        Adot_v: (3,) drift, N·m (k̇ = A ν̇ + Adot_v).
+    """
+
+    k: np.ndarray
+    A: np.ndarray
+    Adot_v: np.ndarray
+
+
+@dataclass(frozen=True)
+class RobotState:
+    """The robot's state at one tick and every quantity requested of it (read-only).
+
+    Obtained from :class:`RobotModelSystem`'s ``robot_state`` output or from
+    :func:`calc_robot_state`. Reading a quantity that no term requested
+    raises :class:`~ocra_drake.exceptions.InvalidInputError` naming the
+    :class:`Requirements` field to set.
 
     Attributes:
         model: The :class:`RobotModel`.
-        context: The plant Context holding this tick's q and ν.
         q: (nq,) positions. v: (nv,) velocities.
     """
 
-    def __init__(self, model: RobotModel):
-        self.model = model
-        self.context = model.plant.CreateDefaultContext()
-        self.q = model.plant.GetPositions(self.context)
-        self.v = model.plant.GetVelocities(self.context)
-        self.tick = -1
-        self._cache: dict = {}
+    model: RobotModel
+    q: np.ndarray
+    v: np.ndarray
+    requirements: Requirements
+    _dynamics: tuple | None = field(default=None, repr=False)
+    _com: ComKinematics | None = field(default=None, repr=False)
+    _centroidal: CentroidalKinematics | None = field(default=None, repr=False)
+    _points: MappingProxyType = field(default_factory=lambda: MappingProxyType({}), repr=False)
+    _frames: MappingProxyType = field(default_factory=lambda: MappingProxyType({}), repr=False)
 
     def __deepcopy__(self, memo):
-        # Each Context of the model system gets its own plant Context.
-        return RobotState(self.model)
+        # Every array is read-only: a copy may share them.
+        return self
 
-    def set_state(self, x: np.ndarray) -> None:
-        """Sets q and ν from the plant state vector x = [q; ν] and clears the cache."""
-        model = self.model
-        if x.shape != (model.nq + model.nv,):
-            raise InvalidInputError(
-                f"state input has size {x.shape[0]}, expected nq + nv = {model.nq + model.nv}"
-            )
-        if not np.all(np.isfinite(x)):
-            raise InvalidInputError(f"state input contains NaN or inf: {x!r}")
-        model.plant.SetPositionsAndVelocities(self.context, x)
-        self.q = x[: model.nq].copy()
-        self.v = x[model.nq :].copy()
-        self.tick += 1
-        self._cache.clear()
-
-    def precompute(self) -> None:
-        """Computes every term the registered tasks and constraints will ask for.
-
-        Calling it is optional (everything is computed lazily); the
-        controller calls it first so that its timing separates the model
-        update from the task terms.
-        """
-        self.nonlinear_terms()
-        self.mass_matrix()
-        self.com()
-        for frame_name, points in self.model._point_sets.items():
-            if points.points:
-                self.point_kinematics((frame_name, 0))
-        for frame_name in self.model._frames:
-            self.frame_kinematics(frame_name)
-        for frame_name in self.model._motion_frames:
-            self.frame_motion(frame_name)
+    def _missing(self, what: str, field_name: str):
+        return InvalidInputError(
+            f"robot state: {what} was not requested; a term that reads it must declare "
+            f"Requirements({field_name}=...)"
+        )
 
     # ----- dynamics ---------------------------------------------------------------------------
+    def _dyn(self):
+        if self._dynamics is None:
+            raise self._missing("the dynamics (M, C(q,ν)ν, τ_g)", "dynamics")
+        return self._dynamics
+
+    @property
     def mass_matrix(self) -> np.ndarray:
         """M(q), (nv, nv)."""
-        M = self._cache.get("M")
-        if M is None:
-            M = self._cache["M"] = self.model.plant.CalcMassMatrix(self.context)
-        return M
+        return self._dyn()[0]
 
+    @property
     def coriolis(self) -> np.ndarray:
         """C(q, ν)ν, (nv,) (no gravity)."""
-        c = self._cache.get("Cv")
-        if c is None:
-            c = self._cache["Cv"] = self.model.plant.CalcBiasTerm(self.context)
-        return c
+        return self._dyn()[1]
 
+    @property
     def gravity_force(self) -> np.ndarray:
-        """τ_g(q), the generalized gravity force, (nv,) (Drake sign: M ν̇ + Cν = τ_g + ...)."""
-        g = self._cache.get("tau_g")
-        if g is None:
-            g = self._cache["tau_g"] = self.model.plant.CalcGravityGeneralizedForces(self.context)
-        return g
+        """τ_g(q), the generalized gravity force, (nv,) (M ν̇ + Cν = τ_g + …)."""
+        return self._dyn()[2]
 
+    @property
     def nonlinear_terms(self) -> np.ndarray:
-        """n(q, ν) = C(q, ν)ν − τ_g(q) + D ν, so that M ν̇ + n = B τ + Σ Jᵀ f.
-
-        D is the joints' viscous damping (:attr:`RobotModel.damping`).
-        """
-        n = self._cache.get("n")
-        if n is None:
-            n = self._cache["n"] = (
-                self.coriolis() - self.gravity_force() + self.model.damping * self.v
-            )
-        return n
+        """n(q, ν) = C(q, ν)ν − τ_g(q) + D ν, so that M ν̇ + n = B τ + Σ Jᵀ f."""
+        return self._dyn()[3]
 
     # ----- kinematics -------------------------------------------------------------------------
-    def com(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Returns (p_WCom (3,), J_WCom (3, nv), J̇ν (3,)) of the whole robot."""
-        cached = self._cache.get("com")
-        if cached is not None:
-            return cached
-        model, plant, ctx = self.model, self.model.plant, self.context
-        p_WCom = plant.CalcCenterOfMassPositionInWorld(ctx)
-        rows = model._com_rows
-        if rows is not None:
-            J = self.mass_matrix()[rows, :] / model.total_mass
-            Jdot_v = self.coriolis()[rows] / model.total_mass
-        else:
-            W = model.world_frame
-            J = plant.CalcJacobianCenterOfMassTranslationalVelocity(ctx, _KV, W, W)
-            Jdot_v = plant.CalcBiasCenterOfMassTranslationalAcceleration(ctx, _KV, W, W)
-        cached = self._cache["com"] = (p_WCom, J, Jdot_v)
-        return cached
+    @property
+    def com(self) -> ComKinematics:
+        """The center of mass (requested with ``Requirements(com=True)``)."""
+        if self._com is None:
+            raise self._missing("the CoM", "com")
+        return self._com
 
-    def point_kinematics(self, key: tuple[str, int]) -> PointKinematics:
-        """Kinematics of a point registered with :meth:`RobotModel.register_point`."""
-        frame_name, i = key
-        per_frame = self._cache.get(("points", frame_name))
-        if per_frame is None:
-            per_frame = self._cache[("points", frame_name)] = self._calc_points(frame_name)
-        return per_frame[i]
+    @property
+    def centroidal(self) -> CentroidalKinematics:
+        """The centroidal angular momentum (``Requirements(centroidal=True)``)."""
+        if self._centroidal is None:
+            raise self._missing("the centroidal momentum", "centroidal")
+        return self._centroidal
 
-    def _calc_points(self, frame_name: str) -> list[PointKinematics]:
-        model, plant, ctx = self.model, self.model.plant, self.context
-        frame = plant.GetFrameByName(frame_name)
-        W = model.world_frame
-        p_FP = np.array(model._point_sets[frame_name].points).T  # (3, n)
-        n = p_FP.shape[1]
-        X_WF = frame.CalcPoseInWorld(ctx)
-        p_WP = X_WF.multiply(p_FP)
-        J = plant.CalcJacobianTranslationalVelocity(ctx, _KV, frame, p_FP, W, W)
-        Jdot_v = plant.CalcBiasTranslationalAcceleration(ctx, _KV, frame, p_FP, W, W)
-        v = J @ self.v
-        return [
-            PointKinematics(
-                p_WP=p_WP[:, k].copy(),
-                v_WP=v[3 * k : 3 * k + 3],
-                J_WP=J[3 * k : 3 * k + 3],
-                Jdot_v=Jdot_v[:, k].copy(),
-            )
-            for k in range(n)
-        ]
+    def point(self, key: tuple[str, tuple[float, float, float]]) -> PointKinematics:
+        """The kinematics of a point, by its key :meth:`Requirements.point`."""
+        try:
+            return self._points[key]
+        except KeyError:
+            raise self._missing(f"point {key!r}", "points") from None
 
-    def frame_motion(self, frame_name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(R_WF (3, 3), p_WFo (3,), ω_WF (3,)) of a frame, cached per tick."""
-        cached = self._cache.get(("motion", frame_name))
-        if cached is None:
-            frame = self.model.plant.GetFrameByName(frame_name)
-            X_WF = frame.CalcPoseInWorld(self.context)
-            w_WF = frame.CalcSpatialVelocityInWorld(self.context).rotational()
-            cached = (X_WF.rotation().matrix(), X_WF.translation(), w_WF)
-            self._cache[("motion", frame_name)] = cached
-        return cached
-
-    def frame_kinematics(self, frame_name: str) -> FrameKinematics:
-        """Orientation kinematics of a frame (cached per tick)."""
-        cached = self._cache.get(("frame", frame_name))
-        if cached is not None:
-            return cached
-        model, plant, ctx = self.model, self.model.plant, self.context
-        frame = plant.GetFrameByName(frame_name)
-        W = model.world_frame
-        R_WF = frame.CalcRotationMatrixInWorld(ctx).matrix()
-        J_w = plant.CalcJacobianAngularVelocity(ctx, _KV, frame, W, W)
-        bias = plant.CalcBiasSpatialAcceleration(ctx, _KV, frame, np.zeros(3), W, W)
-        cached = FrameKinematics(
-            R_WF=R_WF, w_WF=J_w @ self.v, J_w=J_w, Jdot_v=np.asarray(bias.rotational())
-        )
-        self._cache[("frame", frame_name)] = cached
-        return cached
+    def frame(self, name: str) -> FrameKinematics:
+        """The kinematics of a frame requested in ``Requirements(frames=...)``."""
+        try:
+            return self._frames[name]
+        except KeyError:
+            raise self._missing(f"frame {name!r}", "frames") from None
 
     @property
     def actuated_q(self) -> np.ndarray:
@@ -439,8 +427,187 @@ class RobotState:
         return self.v[self.model.actuated_velocity_indices]
 
 
+def _ro(array) -> np.ndarray:
+    array = np.asarray(array)
+    array.setflags(write=False)
+    return array
+
+
+def calc_robot_state(
+    model: RobotModel,
+    requirements: Requirements,
+    x: np.ndarray,
+    plant_context=None,
+) -> RobotState:
+    """Computes a :class:`RobotState` at the plant state x = [q; ν].
+
+    Args:
+        model: The robot model.
+        requirements: What to compute.
+        x: (nq + nv,) plant state.
+        plant_context: A Context of ``model.plant`` to compute in (it is
+            overwritten); None makes a new one.
+
+    Raises:
+        InvalidInputError: for a wrongly sized or non-finite state.
+    """
+    plant = model.plant
+    x = np.asarray(x, dtype=float)
+    if x.shape != (model.nq + model.nv,):
+        raise InvalidInputError(
+            f"state input has size {x.reshape(-1).shape[0]}, expected nq + nv = "
+            f"{model.nq + model.nv}"
+        )
+    if not np.all(np.isfinite(x)):
+        bad = np.flatnonzero(~np.isfinite(x))
+        raise InvalidInputError(f"state input contains NaN or inf at indices {bad.tolist()}")
+    ctx = plant.CreateDefaultContext() if plant_context is None else plant_context
+    plant.SetPositionsAndVelocities(ctx, x)
+    q, v = _ro(x[: model.nq].copy()), _ro(x[model.nq :].copy())
+    req = requirements
+    W = model.world_frame
+    need_dynamics = req.dynamics or (model._base_rows is not None and (req.com or req.centroidal))
+    dynamics = None
+    if need_dynamics:
+        M = plant.CalcMassMatrix(ctx)
+        Cv = plant.CalcBiasTerm(ctx)
+        tau_g = plant.CalcGravityGeneralizedForces(ctx)
+        n = Cv - tau_g + model.damping * v
+        dynamics = (_ro(M), _ro(Cv), _ro(tau_g), _ro(n))
+    com = None
+    if req.com or req.centroidal:
+        p_WCom = plant.CalcCenterOfMassPositionInWorld(ctx)
+        if model._base_rows is not None:
+            lin = model._base_rows[1]
+            J = dynamics[0][lin, :] / model.total_mass
+            Jdot_v = dynamics[1][lin] / model.total_mass
+        else:
+            J = plant.CalcJacobianCenterOfMassTranslationalVelocity(ctx, _KV, W, W)
+            Jdot_v = plant.CalcBiasCenterOfMassTranslationalAcceleration(ctx, _KV, W, W)
+        com = ComKinematics(_ro(p_WCom), _ro(J @ v), _ro(J), _ro(Jdot_v))
+    centroidal = None
+    if req.centroidal:
+        centroidal = _centroidal(model, ctx, dynamics, com, v)
+    points = {}
+    by_frame: dict[str, list] = {}
+    for key in req.points:
+        by_frame.setdefault(key[0], []).append(key)
+    for frame_name, keys in by_frame.items():
+        frame = plant.GetFrameByName(frame_name)
+        p_FP = np.array([k[1] for k in keys]).T  # (3, n)
+        X_WF = frame.CalcPoseInWorld(ctx)
+        p_WP = X_WF.multiply(p_FP)
+        J = plant.CalcJacobianTranslationalVelocity(ctx, _KV, frame, p_FP, W, W)
+        Jdot_v = plant.CalcBiasTranslationalAcceleration(ctx, _KV, frame, p_FP, W, W)
+        w_WF = _ro(frame.CalcSpatialVelocityInWorld(ctx).rotational())
+        R_WF = _ro(X_WF.rotation().matrix())
+        velocities = J @ v
+        for k, key in enumerate(keys):
+            points[key] = PointKinematics(
+                p_WP=_ro(p_WP[:, k].copy()),
+                v_WP=_ro(velocities[3 * k : 3 * k + 3]),
+                J_WP=_ro(J[3 * k : 3 * k + 3]),
+                Jdot_v=_ro(Jdot_v[:, k].copy()),
+                w_WF=w_WF,
+                R_WF=R_WF,
+            )
+    frames = {}
+    for frame_name in req.frames:
+        frame = plant.GetFrameByName(frame_name)
+        X_WF = frame.CalcPoseInWorld(ctx)
+        J = plant.CalcJacobianSpatialVelocity(ctx, _KV, frame, np.zeros(3), W, W)
+        bias = plant.CalcBiasSpatialAcceleration(ctx, _KV, frame, np.zeros(3), W, W)
+        V = J @ v
+        frames[frame_name] = FrameKinematics(
+            R_WF=_ro(X_WF.rotation().matrix()),
+            p_WF=_ro(X_WF.translation().copy()),
+            w_WF=_ro(V[:3]),
+            v_WF=_ro(V[3:]),
+            J=_ro(J),
+            Jdot_v=_ro(bias.get_coeffs().copy()),
+        )
+    return RobotState(
+        model=model,
+        q=q,
+        v=v,
+        requirements=req,
+        _dynamics=dynamics if req.dynamics else None,
+        _com=com if req.com else None,
+        _centroidal=centroidal,
+        _points=MappingProxyType(points),
+        _frames=MappingProxyType(frames),
+    )
+
+
+def _centroidal(model, ctx, dynamics, com: ComKinematics, v) -> CentroidalKinematics:
+    """k_G = A ν and its drift.
+
+    Floating base (one tree, base velocities [ω_WB; v_WB] in W): the base rows
+    of M ν are the momentum about the base origin Bo, so with r = p_WBo − p_WG,
+    A = M_ang + [r]× M_lin and, from Newton–Euler about a moving point,
+    k̇_G = (Mν̇ + Cν)_ang + r × (Mν̇ + Cν)_lin, i.e. Adot_v = Cν_ang + r × Cν_lin.
+    Otherwise: the sum over bodies of I_W ω + m (p − p_G) × v (slower).
+    """
+    if model._base_rows is not None:
+        ang, lin = model._base_rows
+        M, Cv = dynamics[0], dynamics[1]
+        p_WBo = model.base_body.EvalPoseInWorld(ctx).translation()
+        r = p_WBo - com.p_WCom
+        rx = skew(r)
+        A = M[ang, :] + rx @ M[lin, :]
+        Adot_v = Cv[ang] + rx @ Cv[lin]
+        return CentroidalKinematics(_ro(A @ v), _ro(A), _ro(Adot_v))
+    return calc_centroidal_by_bodies(model, ctx, com.p_WCom, v)
+
+
+def calc_centroidal_by_bodies(model, ctx, p_WG, v) -> CentroidalKinematics:
+    """The centroidal angular momentum summed body by body (any robot; O(bodies) calls).
+
+    k = Σ_b I_b,W ω_b + m_b (p_b − p_G) × v_b over body centers of mass b, and
+    k̇ = Σ_b I_b,W α_b + ω_b × I_b,W ω_b + m_b (p_b − p_G) × a_b.
+    """
+    plant = model.plant
+    W = model.world_frame
+    A = np.zeros((3, model.nv))
+    Adot_v = np.zeros(3)
+    for i in range(1, plant.num_bodies()):
+        body = plant.get_body(BodyIndex(i))
+        M_BBo_B = body.CalcSpatialInertiaInBodyFrame(ctx)
+        mass = M_BBo_B.get_mass()
+        if mass <= 0:
+            continue
+        p_BoBcm_B = M_BBo_B.get_com()
+        I_Bcm_B = M_BBo_B.Shift(p_BoBcm_B).CalcRotationalInertia().CopyToFullMatrix3()
+        frame = body.body_frame()
+        R_WB = frame.CalcRotationMatrixInWorld(ctx).matrix()
+        I_W = R_WB @ I_Bcm_B @ R_WB.T
+        J = plant.CalcJacobianSpatialVelocity(ctx, _KV, frame, p_BoBcm_B, W, W)
+        bias = plant.CalcBiasSpatialAcceleration(ctx, _KV, frame, p_BoBcm_B, W, W).get_coeffs()
+        p = frame.CalcPoseInWorld(ctx).multiply(p_BoBcm_B)
+        rx = skew(p - p_WG)
+        w = J[:3] @ v
+        A += I_W @ J[:3] + mass * rx @ J[3:]
+        Adot_v += I_W @ bias[:3] + np.cross(w, I_W @ w) + mass * rx @ bias[3:]
+    return CentroidalKinematics(_ro(A @ v), _ro(A), _ro(Adot_v))
+
+
+# ----- the system ------------------------------------------------------------------------------
+class _PlantScratch:
+    """A plant Context used to compute one tick's quantities (a per-Context cache value).
+
+    It holds nothing that outlives a calculation, so a copy is a new Context.
+    """
+
+    def __init__(self, plant):
+        self.plant = plant
+        self.context = plant.CreateDefaultContext()
+
+    def __deepcopy__(self, memo):
+        return _PlantScratch(self.plant)
+
+
 class RobotModelSystem(LeafSystem):
-    """Sets the control plant's Context from the measured state, once per tick.
+    """Computes, once per tick, every quantity the controller's terms declared.
 
     .. pydrake_system::
 
@@ -450,25 +617,47 @@ class RobotModelSystem(LeafSystem):
         output_ports:
         - robot_state
 
-    ``state`` is the plant state vector [q; ν] (size nq + nv of the control
-    plant). ``robot_state`` is an abstract :class:`RobotState` that every
-    task and constraint reads; it is recomputed only when ``state`` changes.
+    ``state`` is the control plant's state vector [q; ν] (size nq + nv).
+    ``robot_state`` is an abstract, read-only :class:`RobotState`; it is
+    recomputed only when ``state`` changes. The plant Context it is computed
+    in is a cache entry of this system, one per Context.
 
     Args:
         model: The robot model.
+        requirements: The union of what the controller's terms read.
+
+    Raises:
+        ModelError: when a requirement names a frame the robot lacks.
     """
 
-    def __init__(self, *, model: RobotModel):
+    def __init__(self, *, model: RobotModel, requirements: Requirements = Requirements()):
         super().__init__()
+        model.check_requirements(requirements)
         self.model = model
+        self.requirements = requirements
         self.state_input = self.DeclareVectorInputPort("state", model.nq + model.nv)
+        self._scratch = self.DeclareCacheEntry(
+            "plant_scratch_context",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(_PlantScratch(model.plant)),
+                calc=lambda context, value: None,
+            ),
+            {self.nothing_ticket()},
+        )
+        x0 = np.concatenate(
+            [model.plant.GetPositions(model.plant.CreateDefaultContext()), np.zeros(model.nv)]
+        )
         self.robot_state_output = self.DeclareAbstractOutputPort(
             "robot_state",
-            alloc=lambda: AbstractValue.Make(RobotState(model)),
+            alloc=lambda: AbstractValue.Make(calc_robot_state(model, Requirements(), x0)),
             calc=self._calc_robot_state,
             prerequisites_of_calc={self.input_port_ticket(self.state_input.get_index())},
         )
 
     def _calc_robot_state(self, context, output) -> None:
-        robot_state = output.get_mutable_value()
-        robot_state.set_state(self.state_input.Eval(context))
+        scratch = self._scratch.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
+        output.set_value(
+            calc_robot_state(
+                self.model, self.requirements, self.state_input.Eval(context), scratch.context
+            )
+        )

@@ -1,166 +1,63 @@
 """Builds a whole-body controller Diagram from a control plant and a task set.
 
 This is OCRA's "server": it creates the shared robot model, one system per
-task and per constraint, and the QP controller, wires them, and exports
+task, contact and constraint of the task set (each of a type registered in
+:mod:`ocra_drake.registry`), the default constraints the task set does not
+disable (torque limits, joint limits, ...), the model system that computes
+what they all declared, and the QP controller, wires them, and exports
 
 - input ``state``: the plant state [q; ν];
 - input ``reference_<task>``: one per task (optional: a task whose
   reference is not connected holds its desired or initial value);
 - outputs ``torques``, ``accelerations``, ``contact_forces``, ``status``,
-  ``solve_time`` (see :class:`~ocra_drake.controllers.weighted.WeightedController`).
+  ``solve_time`` (see :class:`~ocra_drake.controllers.weighted.WeightedController`)
+  and ``error_<task>`` (each task's error).
 """
 
 from __future__ import annotations
 
-import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
-from pydrake.math import RotationMatrix
+from collections.abc import Iterable
+
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
-from ocra_drake.constraints import EquationOfMotion, PointContact, TorqueLimits
+from ocra_drake import registry
+from ocra_drake.constraints.contact import ContactSystem
+from ocra_drake.constraints.friction_cone import FRICTION_CONES
 from ocra_drake.controllers.qp import Regularization
 from ocra_drake.controllers.weighted import FallbackPolicy, WeightedController
-from ocra_drake.exceptions import ModelError, TaskSetError
-from ocra_drake.model import RobotModel, RobotModelSystem
-from ocra_drake.tasks import CartesianTask, ComTask, FullPostureTask, OrientationTask, Task
-from ocra_drake.taskset.spec import (
-    RESERVED_TASK_NAMES,
-    SUPPORTED_TASK_TYPES,
-    TaskSet,
-    TaskSpec,
-)
+from ocra_drake.exceptions import InvalidInputError, ModelError, TaskSetError
+from ocra_drake.model import Requirements, RobotModel, RobotModelSystem
+from ocra_drake.registry import BuildContext, Kind
+from ocra_drake.tasks.base import TaskSystem
+from ocra_drake.taskset.spec import TaskSet
 
 
-def _rotation(quaternion_wxyz) -> np.ndarray | None:
-    if quaternion_wxyz is None:
-        return None
-    q = np.asarray(quaternion_wxyz, dtype=float)
-    return RotationMatrix(Quaternion(q / np.linalg.norm(q))).matrix()
+def _located(error: Exception, config, fallback_file: str | None) -> TaskSetError:
+    source = config.source
+    return TaskSetError(
+        str(error),
+        file=source.file if source is not None else fallback_file,
+        line=None if source is None else source.line,
+        task=config.name,
+    )
 
 
-def _fail(spec: TaskSpec, reason: str) -> TaskSetError:
-    return TaskSetError(reason, file=spec.source.file, line=spec.source.line, task=spec.name)
-
-
-def _posture_arguments(spec: TaskSpec, model: RobotModel) -> dict:
-    """Per-joint weights and desired positions of a FullPosture spec, in τ order.
-
-    ``<weights>`` has one value per listed ``<joint>`` when joints are listed,
-    else one per robot joint; listed joints override the task weight and
-    desired value for themselves only.
-    """
-    na = model.na
-    indices = []
-    for joint in spec.joints:
-        if joint.name is not None:
-            try:
-                indices.append(model.actuated_index(joint.name))
-            except ModelError as e:
-                raise _fail(spec, str(e)) from None
-        elif 0 <= joint.index < na:
-            indices.append(joint.index)
-        else:
-            raise _fail(spec, f"joint index {joint.index} out of range 0..{na - 1}")
-    weight = np.full(na, 1.0 if spec.weight is None else spec.weight)
-    if spec.joint_weights is not None:
-        given = np.asarray(spec.joint_weights, dtype=float).reshape(-1)
-        expected = len(indices) if indices else na
-        if given.size != expected:
-            what = f"{expected} listed joints" if indices else f"{na} robot joints"
-            raise _fail(spec, f"<weights> has {given.size} values for {what}")
-        if indices:
-            weight[indices] = given
-        else:
-            weight = given
-    desired = None
-    if spec.desired is not None:
-        desired = np.asarray(spec.desired.values, dtype=float)
-        if desired.size != na:
-            raise _fail(
-                spec,
-                f"<desired> has {desired.size} values, the robot has {na} "
-                f"joints: {list(model.actuated_joint_names)}",
-            )
-    for i, joint in zip(indices, spec.joints, strict=True):
-        if joint.weight is not None:
-            weight[i] = joint.weight
-        if joint.desired is not None:
-            if desired is None:
-                desired = np.full(na, np.nan)
-            desired[i] = joint.desired
-    return {
-        "weight": weight,
-        "desired": desired,
-        "desired_relative": bool(spec.desired is not None and spec.desired.relative),
-    }
-
-
-def make_task(spec: TaskSpec, model: RobotModel) -> Task | PointContact:
-    """Creates the task or contact system described by one task-set entry.
+def make_system(config, model: RobotModel, build: BuildContext | None = None):
+    """Creates the system of one configuration (any registered type).
 
     Raises:
-        TaskSetError: naming the file and line of the entry, for an
-            unsupported type, a missing gain, or a frame or joint the robot
-            lacks (with the valid choices).
+        TaskSetError: naming the file and line of the entry when it was read
+            from a task set, for a frame or joint the robot lacks or a value
+            the robot cannot take (with the valid choices).
     """
-    if spec.name in RESERVED_TASK_NAMES:
-        raise _fail(
-            spec,
-            f"task name {spec.name!r} is reserved for a system of the "
-            f"controller; reserved names: {', '.join(RESERVED_TASK_NAMES)}",
-        )
-    if spec.type not in SUPPORTED_TASK_TYPES:
-        raise _fail(
-            spec,
-            f"task type {spec.type!r} is not yet supported by ocra_drake "
-            f"(supported: {', '.join(SUPPORTED_TASK_TYPES)})",
-        )
+    info = registry.type_of_config(config)
     try:
-        if spec.type == "PointContact":
-            offset = spec.offset
-            return PointContact(
-                name=spec.name,
-                model=model,
-                frame=spec.segment,
-                p_FC=np.zeros(3) if offset is None else offset.position,
-                R_FC=None if offset is None else _rotation(offset.quaternion),
-                mu=1.0 if spec.mu is None else spec.mu,
-                margin=0.0 if spec.margin is None else spec.margin,
-            )
-        if spec.kp is None:
-            raise _fail(spec, "params 'kp' is required for this task type")
-        common = {
-            "name": spec.name,
-            "model": model,
-            "kp": spec.kp,
-            "kd": spec.kd,
-            "level": spec.hierarchy_level,
-        }
-        if spec.type == "FullPosture":
-            return FullPostureTask(**common, **_posture_arguments(spec, model))
-        relative = bool(spec.desired is not None and spec.desired.relative)
-        operational = {
-            **common,
-            "weight": 1.0 if spec.weight is None else spec.weight,
-            "axes": spec.axes,
-            "desired": None if spec.desired is None else spec.desired.values,
-        }
-        if spec.type == "CoM":
-            return ComTask(**operational, desired_relative=relative)
-        if spec.type == "Cartesian":
-            p_FP = np.zeros(3) if spec.offset is None else spec.offset.position
-            return CartesianTask(
-                **operational, frame=spec.segment, p_FP=p_FP, desired_relative=relative
-            )
-        if relative:
-            raise _fail(spec, "relative desired orientations are not supported")
-        R_FB = None if spec.offset is None else _rotation(spec.offset.quaternion)
-        return OrientationTask(**operational, frame=spec.segment, R_FB=R_FB)
+        return info.system(model=model, config=config, build=build)
+    except TaskSetError:
+        raise
     except (ModelError, ValueError) as e:
-        if isinstance(e, TaskSetError):
-            raise
-        raise _fail(spec, str(e)) from None
+        raise _located(e, config, None) from None
 
 
 class WholeBodyController(Diagram):
@@ -178,16 +75,26 @@ class WholeBodyController(Diagram):
         - contact_forces
         - status
         - solve_time
+        - error_<task> (one per task)
 
     Args:
         plant: A finalized control plant (kinematics and dynamics only; a
             plant without SceneGraph is fastest). Its state layout is the
             ``state`` input's.
-        taskset: The tasks and contacts.
+        taskset: The tasks, contacts and constraints: a
+            :class:`~ocra_drake.taskset.spec.TaskSet` (read from files) or
+            an iterable of configurations.
         period: Control period, s.
         solver: "osqp" or "clarabel".
         solver_options: Extra solver options.
-        torque_limit_scale: Fraction of the effort limits the QP may use.
+        torque_limit_scale: Fraction of the effort limits the controller may
+            use (QP, output clip and fallback alike).
+        friction_cone: "linear" or "exact" for every contact, or None to keep
+            each contact's own setting.
+        joint_limits: False leaves out the default joint position and
+            velocity limit constraints (for comparisons; a task set may also
+            disable each with ``<constraint type="..."><params
+            enabled="false"/></constraint>``).
         regularization: QP regularization.
         fallback: The safe command on QP failure.
 
@@ -195,7 +102,8 @@ class WholeBodyController(Diagram):
         model: The :class:`RobotModel`.
         taskset: The task set it was built from.
         tasks: Task name → task system.
-        contacts: Contact name → :class:`PointContact`.
+        contacts: Contact name → contact system.
+        constraints: Constraint name → constraint system (contacts excluded).
         controller: The :class:`WeightedController`.
     """
 
@@ -203,43 +111,77 @@ class WholeBodyController(Diagram):
         self,
         *,
         plant: MultibodyPlant,
-        taskset: TaskSet,
+        taskset: TaskSet | Iterable,
         period: float = 1e-3,
         solver: str = "osqp",
         solver_options: dict | None = None,
         torque_limit_scale: float = 1.0,
+        friction_cone: str | None = None,
+        joint_limits: bool = True,
         regularization: Regularization = Regularization(),
         fallback: FallbackPolicy = FallbackPolicy(),
     ):
         super().__init__()
+        if not isinstance(taskset, TaskSet):
+            taskset = TaskSet.from_configs(list(taskset))
+        if friction_cone is not None and friction_cone not in FRICTION_CONES:
+            raise InvalidInputError(
+                f"friction_cone={friction_cone!r}: valid choices are {FRICTION_CONES} or None"
+            )
+        if not (0 < torque_limit_scale <= 1):
+            raise InvalidInputError(
+                f"torque_limit_scale={torque_limit_scale!r}: expected a fraction in (0, 1]"
+            )
         model = RobotModel(plant)
         self.model = model
         self.taskset = taskset
-        builder = DiagramBuilder()
-        model_system = builder.AddNamedSystem("robot_model", RobotModelSystem(model=model))
-        self.tasks: dict[str, Task] = {}
-        self.contacts: dict[str, PointContact] = {}
-        for spec in taskset:
-            system = make_task(spec, model)
-            (self.contacts if isinstance(system, PointContact) else self.tasks)[spec.name] = system
+        file = ", ".join(taskset.files) or None
+        by_kind = {kind: [] for kind in Kind}
+        for config in taskset.configs:
+            by_kind[registry.type_of_config(config).kind].append(config)
+
+        build = BuildContext(
+            period=period, torque_limit_scale=torque_limit_scale, friction_cone=friction_cone
+        )
+        self.contacts: dict[str, ContactSystem] = {}
+        for config in by_kind[Kind.CONTACT]:
+            self.contacts[config.name] = make_system(config, model, build)
+        build = BuildContext(
+            period=period,
+            torque_limit_scale=torque_limit_scale,
+            friction_cone=friction_cone,
+            contacts=dict(self.contacts),
+        )
+        self.tasks: dict[str, TaskSystem] = {}
+        for config in by_kind[Kind.TASK]:
+            self.tasks[config.name] = make_system(config, model, build)
         if not self.tasks:
-            raise TaskSetError(
-                "the task set has no task to optimize (only contacts)",
-                file=", ".join(taskset.files) or "<taskset>",
-            )
-        eom = EquationOfMotion(model=model, contacts=list(self.contacts.values()))
-        limits = TorqueLimits(model=model, scale=torque_limit_scale)
-        constraints = [eom, limits, *self.contacts.values()]
+            raise TaskSetError("the task set has no task to optimize (only contacts)", file=file)
+        self.constraints = {}
+        for config in self._constraint_configs(by_kind[Kind.CONSTRAINT], joint_limits):
+            self.constraints[config.name] = make_system(config, model, build)
+
+        constraint_systems = [*self.constraints.values(), *self.contacts.values()]
         controller = WeightedController(
             model=model,
             task_names=list(self.tasks),
-            constraints=constraints,
+            constraints=constraint_systems,
             period=period,
             solver=solver,
             solver_options=solver_options,
             regularization=regularization,
             fallback=fallback,
+            torque_limit_scale=torque_limit_scale,
         )
+        terms = [s.term for s in (*self.tasks.values(), *constraint_systems)]
+        requirements = Requirements.union(
+            [controller.requirements, *(t.requirements for t in terms)]
+        )
+        builder = DiagramBuilder()
+        model_system = builder.AddNamedSystem(
+            "robot_model", RobotModelSystem(model=model, requirements=requirements)
+        )
+        self.model_system = model_system
         self.controller = builder.AddSystem(controller)
         builder.ExportInput(model_system.state_input, "state")
         robot_state = model_system.robot_state_output
@@ -249,13 +191,65 @@ class WholeBodyController(Diagram):
             builder.Connect(robot_state, task.robot_state_input)
             builder.Connect(task.objective_output, controller.objective_inputs[name])
             builder.ExportInput(task.reference_input, f"reference_{name}")
-        for c in constraints:
-            builder.AddSystem(c)
-            builder.Connect(robot_state, c.robot_state_input)
-            builder.Connect(c.constraints_output, controller.constraint_inputs[c.get_name()])
+        for system in constraint_systems:
+            builder.AddSystem(system)
+            builder.Connect(robot_state, system.robot_state_input)
+            builder.Connect(
+                system.constraints_output, controller.constraint_inputs[system.get_name()]
+            )
+        for system in self.constraints.values():
+            for contact_name, port in getattr(system, "jacobian_inputs", {}).items():
+                builder.Connect(self.contacts[contact_name].jacobian_output, port)
         for port in ("torques", "accelerations", "contact_forces", "status", "solve_time"):
             builder.ExportOutput(controller.GetOutputPort(port), port)
+        for name, task in self.tasks.items():
+            builder.ExportOutput(task.error_output, f"error_{name}")
         builder.BuildInto(self)
         self.set_name("WholeBodyController")
-        self.equation_of_motion = eom
-        self.torque_limits = limits
+
+    def _constraint_configs(self, given: list, joint_limits: bool) -> list:
+        """The task set's constraints plus the default ones it does not configure."""
+        configured = {registry.type_of_config(c).name: c for c in given}
+        configs = []
+        for info in registry.types():
+            if info.kind is not Kind.CONSTRAINT:
+                continue
+            config = configured.pop(info.name, None)
+            if config is None:
+                if not info.default:
+                    continue
+                config = info.config(name=info.name)
+            if not config.enabled:
+                continue
+            if not joint_limits and getattr(config, "joint_limit", False):
+                continue
+            configs.append(config)
+        return configs
+
+    # ----- run-time parameters ---------------------------------------------------------------
+    def _system(self, name: str):
+        for group in (self.tasks, self.contacts, self.constraints):
+            if name in group:
+                return group[name]
+        names = [*self.tasks, *self.contacts, *self.constraints]
+        raise InvalidInputError(f"no task, contact or constraint {name!r}; names: {names}")
+
+    def parameter_names(self) -> dict[str, tuple[str, ...]]:
+        """Every system's run-time parameter names (system name → names)."""
+        return {
+            name: system.parameters.names
+            for group in (self.tasks, self.contacts, self.constraints)
+            for name, system in group.items()
+        }
+
+    def get_parameter(self, context, system: str, name: str):
+        """The value in effect of run-time parameter ``name`` of task, contact or
+        constraint ``system``, in this controller's ``context``."""
+        s = self._system(system)
+        return s.get_parameter(self.GetSubsystemContext(s, context), name)
+
+    def set_parameter(self, context, system: str, name: str, value) -> None:
+        """Sets run-time parameter ``name`` of ``system`` in this controller's ``context``
+        (e.g. inside a running Simulator; see :mod:`ocra_drake.parameters`)."""
+        s = self._system(system)
+        s.set_parameter(self.GetMutableSubsystemContext(s, context), name, value)

@@ -1,32 +1,63 @@
 """The values that travel on the wires between tasks, constraints and the controller.
 
 The controller's decision variable is x = [ν̇; τ; f_1; …; f_k] (full
-problem). Each part is a *block* named by a string:
+problem). Each part is a *block* named by a :class:`Block` key:
 
-- ``"dv"``: generalized accelerations ν̇ (nv), rad/s² or m/s²;
-- ``"tau"``: actuator torques τ (na, actuator order), N·m;
-- ``"f:NAME"``: force (3, world frame, N) applied **on the robot** by the
-  environment at point contact NAME.
+- :data:`DV`: generalized accelerations ν̇ (nv), rad/s² or m/s²;
+- :data:`TAU`: actuator torques τ (na, actuator order), N·m;
+- ``force_block(NAME)``: the force variables of contact NAME (a point
+  contact: 3, the force on the robot in world axes, N; a planar contact: 3
+  per corner).
 
 An :class:`Objective` is a weighted least-squares term over some blocks, a
 :class:`LinearConstraint` a two-sided linear constraint (equality when
-``lower == upper``). Both have a fixed number of rows for the life of a
-controller: activation changes numbers (weights, bounds), never shapes.
+``lower == upper``), a :class:`ConeConstraint` a second-order cone. Every
+constraint system declares its rows when the controller is built
+(:class:`RowBlock`); activation changes numbers (weights, bounds), never
+shapes.
 """
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass, field
 
 import numpy as np
 
-DV = "dv"
-TAU = "tau"
+
+class BlockKind(enum.Enum):
+    """What a block of the decision variable holds."""
+
+    ACCELERATION = "dv"
+    TORQUE = "tau"
+    FORCE = "f"
 
 
-def force_block(contact_name: str) -> str:
-    """Name of the force block of the point contact ``contact_name``."""
-    return f"f:{contact_name}"
+@dataclass(frozen=True)
+class Block:
+    """The key of one block of the decision variable x.
+
+    Attributes:
+        kind: What the block holds.
+        contact: For a force block, the name of its contact; else "".
+    """
+
+    kind: BlockKind
+    contact: str = ""
+
+    def __str__(self) -> str:
+        return f"f:{self.contact}" if self.kind is BlockKind.FORCE else self.kind.value
+
+
+#: Generalized accelerations ν̇.
+DV = Block(BlockKind.ACCELERATION)
+#: Actuator torques τ.
+TAU = Block(BlockKind.TORQUE)
+
+
+def force_block(contact_name: str) -> Block:
+    """The force block of the contact called ``contact_name``."""
+    return Block(BlockKind.FORCE, contact_name)
 
 
 @dataclass
@@ -35,15 +66,15 @@ class Objective:
 
     Attributes:
         name: Task name.
-        A: Block name → (m, block size) matrix.
+        A: Block → (m, block size) matrix.
         b: (m,) target.
-        weight: (m,) non-negative weights (a scalar weight is broadcast).
+        weight: (m,) non-negative weights.
         level: Hierarchy level (0 is the highest priority).
         active: False removes the term from the problem (weights act as 0).
     """
 
     name: str
-    A: dict[str, np.ndarray]
+    A: dict[Block, np.ndarray]
     b: np.ndarray
     weight: np.ndarray
     level: int = 0
@@ -53,6 +84,13 @@ class Objective:
     def num_rows(self) -> int:
         return self.b.shape[0]
 
+    def residual(self, x_blocks: dict[Block, np.ndarray]) -> np.ndarray:
+        """Σ A_b x_b − b for the given block values (for checks and reports)."""
+        r = -self.b.copy()
+        for block, A in self.A.items():
+            r += A @ x_blocks[block]
+        return r
+
 
 @dataclass
 class LinearConstraint:
@@ -60,35 +98,85 @@ class LinearConstraint:
 
     Attributes:
         name: Constraint name.
-        A: Block name → (m, block size) matrix.
+        A: Block → (m, block size) matrix.
         lower, upper: (m,) bounds; ±inf for a free side.
-        level: Hierarchy level it belongs to (used by hierarchical
-            controllers; every level carries it in the weighted one).
     """
 
     name: str
-    A: dict[str, np.ndarray]
+    A: dict[Block, np.ndarray]
     lower: np.ndarray
     upper: np.ndarray
-    level: int = 0
 
     @property
     def num_rows(self) -> int:
         return self.lower.shape[0]
 
+
+@dataclass
+class ConeConstraint:
+    """The second-order cone z₀ ≥ ‖(z₁, z₂, …)‖ with z = Σ_blocks A_b x_b + c.
+
+    Attributes:
+        name: Constraint name.
+        A: Block → (k, block size) matrix (k ≥ 2 rows of z).
+        c: (k,) offset.
+    """
+
+    name: str
+    A: dict[Block, np.ndarray]
+    c: np.ndarray
+
     @property
-    def is_equality(self) -> bool:
-        return bool(np.array_equal(self.lower, self.upper))
+    def num_rows(self) -> int:
+        return self.c.shape[0]
+
+
+@dataclass(frozen=True)
+class RowBlock:
+    """The shape of one constraint a system contributes, declared at build time.
+
+    Attributes:
+        name: Constraint name (as in the :class:`LinearConstraint` or
+            :class:`ConeConstraint` it announces).
+        num_rows: Its number of rows.
+        blocks: The blocks its rows may touch.
+        cone: True for a :class:`ConeConstraint`.
+    """
+
+    name: str
+    num_rows: int
+    blocks: tuple[Block, ...]
+    cone: bool = False
 
 
 @dataclass
 class ConstraintSet:
-    """What one constraint system contributes this tick.
+    """What one constraint system contributes this tick, in its declared order.
 
     Attributes:
         name: Name of the contributing system.
-        constraints: Its constraints, in a fixed order with fixed sizes.
+        linear: Its linear constraints (the order and sizes of its
+            declared non-cone :class:`RowBlock`).
+        cones: Its cone constraints (the order and sizes of its declared
+            cone :class:`RowBlock`).
     """
 
     name: str
-    constraints: list[LinearConstraint] = field(default_factory=list)
+    linear: list[LinearConstraint] = field(default_factory=list)
+    cones: list[ConeConstraint] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class ContactJacobian:
+    """How a contact's force variables enter the equation of motion.
+
+    The generalized force the contact applies on the robot is ``Jᵀ f`` with
+    f its force block.
+
+    Attributes:
+        block: The contact's force block.
+        J: (block size, nv) Jacobian, in the units of the force variables.
+    """
+
+    block: Block
+    J: np.ndarray

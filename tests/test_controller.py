@@ -9,11 +9,13 @@ from conftest import TASKSETS
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from ocra_drake.constraints import EquationOfMotion, friction_cone_rows
+from ocra_drake.constraints.equation_of_motion import EquationOfMotionTerm
+from ocra_drake.constraints.friction_cone import cone_rows as friction_cone_rows
 from ocra_drake.controllers.weighted import ControlMode
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.server import WholeBodyController
 from ocra_drake.taskset import read_taskset
+from ocra_drake.terms import DV, force_block
 
 
 def perturbed_state(plant, standing_q, rng, *, joint_noise=0.01, velocity_noise=0.05):
@@ -50,6 +52,27 @@ def initialized_context(wbc, state):
     return context
 
 
+def controller_state(wbc, context):
+    """The robot state the controller read at its last tick."""
+    return wbc.controller.robot_state_input.Eval(wbc.GetSubsystemContext(wbc.controller, context))
+
+
+def eom_residual(wbc, context, dv, tau, forces):
+    """M ν̇ + n − B τ − Σ Jᵀ f of a solution, with the Jacobians the contacts published."""
+    jacobians = [
+        c.jacobian_output.Eval(wbc.GetSubsystemContext(c, context)) for c in wbc.contacts.values()
+    ]
+    by_block = {force_block(name): f for name, f in forces.items()}
+    return EquationOfMotionTerm.residual(
+        controller_state(wbc, context), dv, tau, by_block, jacobians
+    )
+
+
+def contact_rotation(wbc, context, contact):
+    """R_WC of a contact at the controller's last tick."""
+    return contact.term.R_WC(controller_state(wbc, context))
+
+
 def solution(wbc, context):
     forces = wbc.GetOutputPort("contact_forces").Eval(context).reshape(-1, 3)
     names = wbc.controller.contact_names
@@ -76,14 +99,11 @@ def test_equation_of_motion_holds_for_the_solution(solved):
     wbc, context, status = solved
     assert status.success and status.mode == ControlMode.QP
     dv, tau, forces = solution(wbc, context)
-    robot_state = wbc.controller.robot_state_input.Eval(
-        wbc.GetSubsystemContext(wbc.controller, context)
-    )
-    contacts = list(wbc.contacts.values())
-    residual = EquationOfMotion.residual(robot_state, dv, tau, forces, contacts)
+    robot_state = controller_state(wbc, context)
+    residual = eom_residual(wbc, context, dv, tau, forces)
     assert np.abs(residual).max() < 1e-6
     # The check is not vacuous: gravity and the contact forces are large.
-    assert np.abs(robot_state.nonlinear_terms()).max() > 100.0
+    assert np.abs(robot_state.nonlinear_terms).max() > 100.0
     total = sum(forces.values())
     assert total[2] > 0.8 * wbc.model.total_mass * 9.81
 
@@ -91,21 +111,17 @@ def test_equation_of_motion_holds_for_the_solution(solved):
 def test_contact_forces_stay_inside_their_friction_cones(solved):
     wbc, context, _ = solved
     _, _, forces = solution(wbc, context)
-    robot_state = wbc.controller.robot_state_input.Eval(
-        wbc.GetSubsystemContext(wbc.controller, context)
-    )
     for name, contact in wbc.contacts.items():
         f = forces[name]
-        frame = wbc.model.plant.GetFrameByName(contact.frame_name)
-        R_WC = frame.CalcRotationMatrixInWorld(robot_state.context).matrix() @ contact.R_FC
+        R_WC = contact_rotation(wbc, context, contact)
         normal = -R_WC[:, 2]  # z_C points into the ground; the ground pushes along -z_C.
         f_n = normal @ f
         f_t = np.linalg.norm(f - f_n * normal)
         assert f_n > 0, name
-        assert f_t <= contact.mu * f_n + 1e-6, name
+        assert f_t <= contact.config.mu * f_n + 1e-6, name
         # The linearized cone itself, with its margin (inscribed in the exact cone).
         mu, margin = contact.friction(wbc.GetSubsystemContext(contact, context))
-        G = friction_cone_rows(R_WC, mu, contact.num_facets)
+        G = friction_cone_rows(R_WC, mu, contact.config.num_facets)
         assert np.all(G @ f <= -margin + 1e-6), name
 
 
@@ -151,9 +167,7 @@ def test_failed_qp_falls_back_to_a_safe_command(icub_plant, standing_q):
     assert status.mode == ControlMode.DAMPED_GRAVITY
     assert status.total_failures == hold + 1
     tau = wbc.GetOutputPort("torques").Eval(context)
-    robot_state = wbc.controller.robot_state_input.Eval(
-        wbc.GetSubsystemContext(wbc.controller, context)
-    )
+    robot_state = controller_state(wbc, context)
     expected = np.clip(
         wbc.controller.damped_gravity_torques(robot_state),
         wbc.model.torque_min,
@@ -267,10 +281,10 @@ def test_zero_reference_quaternion_is_refused_naming_the_port(icub_plant, standi
 
 def test_assembler_names_a_term_with_nan():
     from ocra_drake.controllers.qp import QpAssembler, VariableLayout
-    from ocra_drake.terms import DV, TAU, ConstraintSet, LinearConstraint, Objective
+    from ocra_drake.terms import TAU, ConstraintSet, LinearConstraint, Objective, RowBlock
 
     layout = VariableLayout({DV: 2, TAU: 1})
-    assembler = QpAssembler(layout)
+    assembler = QpAssembler(layout, [(RowBlock("limits", 1, (TAU,)),)])
     good = ConstraintSet(
         "limits", [LinearConstraint("limits", {TAU: np.eye(1)}, -np.ones(1), np.ones(1))]
     )
@@ -329,17 +343,13 @@ def test_contact_forces_stay_in_a_binding_friction_cone(icub_plant, standing_q):
     com_context.get_mutable_discrete_state(0).get_mutable_value()[1] += 0.05
     assert tick(wbc, context, rest).success
     _, _, forces = solution(wbc, context)
-    robot_state = wbc.controller.robot_state_input.Eval(
-        wbc.GetSubsystemContext(wbc.controller, context)
-    )
     slack = []
     for name, contact in wbc.contacts.items():
         mu, margin = contact.friction(wbc.GetSubsystemContext(contact, context))
         assert mu == 0.05
-        frame = wbc.model.plant.GetFrameByName(contact.frame_name)
-        R_WC = frame.CalcRotationMatrixInWorld(robot_state.context).matrix() @ contact.R_FC
+        R_WC = contact_rotation(wbc, context, contact)
         f = forces[name]
-        G = friction_cone_rows(R_WC, mu, contact.num_facets)
+        G = friction_cone_rows(R_WC, mu, contact.config.num_facets)
         assert np.all(G @ f <= -margin + 1e-5), name
         normal = -R_WC[:, 2]
         f_n = normal @ f
@@ -369,7 +379,7 @@ def test_deactivated_task_stops_shaping_the_solution(icub_plant, standing_q):
         assert tick(wbc, context, rest).success
         objective = torso.objective_output.Eval(torso_context)
         dv = wbc.GetOutputPort("accelerations").Eval(context)
-        return np.linalg.norm(objective.A["dv"] @ dv - objective.b)
+        return np.linalg.norm(objective.A[DV] @ dv - objective.b)
 
     active = residual()
     torso.set_active(torso_context, False)
@@ -390,10 +400,7 @@ def test_deactivated_contacts_carry_no_force(icub_plant, standing_q):
         np.testing.assert_allclose(forces[contact.get_name()], 0.0, atol=1e-6)
     right_total = sum(f for n, f in forces.items() if "Right" in n)
     assert right_total[2] > 0.5 * wbc.model.total_mass * 9.81
-    robot_state = wbc.controller.robot_state_input.Eval(
-        wbc.GetSubsystemContext(wbc.controller, context)
-    )
-    residual = EquationOfMotion.residual(robot_state, dv, tau, forces, list(wbc.contacts.values()))
+    residual = eom_residual(wbc, context, dv, tau, forces)
     # On one foot with the CoM between the feet the robot must tip: OSQP's
     # polish does not always succeed there, so its accuracy is eps-level.
     assert np.abs(residual).max() < 1e-4
@@ -412,10 +419,17 @@ def test_orientation_pd_pulls_toward_the_desired_rotation(icub_plant, standing_q
     R_WF = icub_plant.GetFrameByName("torso").CalcRotationMatrixInWorld(probe)
     desired = (RotationMatrix.MakeZRotation(0.1) @ R_WF @ R_FB).ToQuaternion().wxyz()
     task = OrientationTask(
-        name="torso", model=model, frame="torso", R_FB=R_FB.matrix(), kp=9.0, desired=desired
+        model=model,
+        name="torso",
+        frame="torso",
+        quaternion_FB=R_FB.ToQuaternion().wxyz(),
+        kp=9.0,
+        desired=desired,
     )
     builder = DiagramBuilder()
-    model_system = builder.AddSystem(RobotModelSystem(model=model))
+    model_system = builder.AddSystem(
+        RobotModelSystem(model=model, requirements=task.term.requirements)
+    )
     builder.AddSystem(task)
     builder.Connect(model_system.robot_state_output, task.robot_state_input)
     builder.ExportInput(model_system.state_input, "state")
@@ -438,7 +452,7 @@ def test_fixed_base_robot_controller_matches_forward_dynamics(rng):
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.multibody.tree import JacobianWrtVariable
 
-    from ocra_drake.model import RobotModel, RobotState
+    from ocra_drake.model import Requirements, RobotModel, calc_robot_state
     from ocra_drake.robots.icub import add_icub
     from ocra_drake.taskset import parse_taskset_string
 
@@ -454,15 +468,16 @@ def test_fixed_base_robot_controller_matches_forward_dynamics(rng):
 
     q = rng.uniform(-0.3, 0.3, size=32)
     v = rng.normal(scale=0.5, size=32)
-    state = RobotState(model)
-    state.set_state(np.concatenate([q, v]))
-    _, J, Jdot_v = state.com()
+    state = calc_robot_state(model, Requirements(com=True), np.concatenate([q, v]))
+    J, Jdot_v = state.com.J, state.com.Jdot_v
     W, kv = plant.world_frame(), JacobianWrtVariable.kV
+    drake_context = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(drake_context, np.concatenate([q, v]))
     np.testing.assert_allclose(
-        J, plant.CalcJacobianCenterOfMassTranslationalVelocity(state.context, kv, W, W)
+        J, plant.CalcJacobianCenterOfMassTranslationalVelocity(drake_context, kv, W, W)
     )
     np.testing.assert_allclose(
-        Jdot_v, plant.CalcBiasCenterOfMassTranslationalAcceleration(state.context, kv, W, W)
+        Jdot_v, plant.CalcBiasCenterOfMassTranslationalAcceleration(drake_context, kv, W, W)
     )
 
     taskset = parse_taskset_string(

@@ -8,7 +8,6 @@ import pytest
 from conftest import TASKSETS
 
 from ocra_drake.sim import SimScenario, load_scenario, main, run_simulation
-from ocra_drake.taskset import parse_taskset_string
 
 REPO = TASKSETS.parent
 
@@ -123,18 +122,6 @@ def test_scenario_files_load(tmp_path):
     bad = SimScenario(taskset=["x.xml"], solver="quadprog")
     with pytest.raises(ValueError, match="quadprog"):
         bad.validate()
-
-
-def test_unsupported_task_types_are_refused_by_the_server(icub_plant):
-    from ocra_drake.exceptions import TaskSetError
-    from ocra_drake.server import WholeBodyController
-
-    taskset = parse_taskset_string(
-        '<task name="pose" type="Pose"><segment>l_hand</segment><params kp="10"/></task>',
-        file="pose.xml",
-    )
-    with pytest.raises(TaskSetError, match=r"pose.xml:1: task 'pose': .*not yet supported"):
-        WholeBodyController(plant=icub_plant, taskset=taskset)
 
 
 @pytest.mark.parametrize(

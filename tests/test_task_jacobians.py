@@ -1,8 +1,10 @@
-"""Finite-difference checks of every task's Jacobian and drift term J̇ν.
+"""Finite-difference checks of every acceleration task's Jacobian and drift J̇ν.
 
 Along a path of constant generalized velocity ν (ν̇ = 0) the task velocity
 is J ν and its time derivative is exactly the drift J̇ν, so both are checked
-against central differences along the exactly integrated path.
+against central differences along the exactly integrated path. Every
+registered task type is covered through the example its module declares
+(plus the variants below); a new type is covered as soon as it registers.
 """
 
 from __future__ import annotations
@@ -12,15 +14,55 @@ import pytest
 from pydrake.common.eigen_geometry import AngleAxis, Quaternion
 from pydrake.math import RotationMatrix
 
-from ocra_drake.model import RobotModel, RobotState
-from ocra_drake.tasks import CartesianTask, ComTask, FullPostureTask, OrientationTask
+from ocra_drake import registry
+from ocra_drake.model import Requirements, RobotModel, calc_robot_state
+from ocra_drake.registry import Kind
+from ocra_drake.tasks.base import AccelerationTerm
+from ocra_drake.taskset import parse_taskset_string
 
 H = 1e-5
+
+#: Variants beyond each type's own example: axis subsets, offsets, frames.
+VARIANTS = {
+    "com_xz": '<task name="c" type="CoM"><params kp="1" axes="XZ"/></task>',
+    "hand_offset": '<task name="h" type="Cartesian"><segment>l_hand</segment>'
+    '<offset x="0.05" y="0.01" z="-0.02"/><params kp="1"/></task>',
+    "sole_y": '<task name="s" type="Cartesian"><segment>r_sole</segment>'
+    '<params kp="1" axes="Y"/></task>',
+    "root": '<task name="r" type="Cartesian"><segment>root_link</segment>'
+    '<offset x="0" y="0" z="-0.16"/><params kp="1"/></task>',
+    "hand_rot_offset": '<task name="o" type="Orientation"><segment>r_hand_dh_frame</segment>'
+    '<offset x="0" y="0" z="0" qw="0.988771" qx="0.149438" qy="0" qz="0"/>'
+    '<params kp="1" axes="XY"/></task>',
+}
+
+
+def _config(xml: str):
+    return parse_taskset_string(xml, file="example.xml").configs[0]
+
+
+def acceleration_types():
+    return [
+        t
+        for t in registry.types()
+        if t.kind is Kind.TASK and issubclass(t.system.Term, AccelerationTerm)
+    ]
+
+
+def cases():
+    out = {f"example:{t.name}": t.example for t in acceleration_types()}
+    out.update(VARIANTS)
+    return out
+
+
+CASES = cases()
 
 
 def integrate_constant_velocity(plant, q0, v, t):
     """q(t) for ν(t) = v constant: revolute joints linear, free base exact."""
-    q = q0 + t * plant.MapVelocityToQDot(_context(plant, q0), v)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q0)
+    q = q0 + t * plant.MapVelocityToQDot(context, v)
     body = plant.get_body(sorted(plant.GetFloatingBaseBodies())[0])
     if body.has_quaternion_dofs():
         qs, vs = body.floating_positions_start(), body.floating_velocities_start_in_v()
@@ -37,15 +79,6 @@ def integrate_constant_velocity(plant, q0, v, t):
     return q
 
 
-_CONTEXTS = {}
-
-
-def _context(plant, q):
-    ctx = _CONTEXTS.setdefault(id(plant), plant.CreateDefaultContext())
-    plant.SetPositions(ctx, q)
-    return ctx
-
-
 def random_state(plant, standing_q, rng):
     model_q = standing_q.copy()
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
@@ -55,82 +88,54 @@ def random_state(plant, standing_q, rng):
     return model_q, v
 
 
-def kinematics_at(task, model, q, v):
-    state = RobotState(model)
-    state.set_state(np.concatenate([q, v]))
-    return task.calc_kinematics(state)
-
-
-def value_difference(task, value_plus, value_minus):
-    if isinstance(task, OrientationTask):
-        angle_axis = RotationMatrix(value_plus @ value_minus.T).ToAngleAxis()
-        return angle_axis.angle() * angle_axis.axis()
-    return value_plus - value_minus
-
-
-def make_tasks(model):
-    return [
-        ComTask(name="com", model=model, kp=1.0),
-        ComTask(name="com_xz", model=model, kp=1.0, axes="XZ"),
-        CartesianTask(name="hand", model=model, frame="l_hand", p_FP=[0.05, 0.01, -0.02], kp=1.0),
-        CartesianTask(name="sole_y", model=model, frame="r_sole", kp=1.0, axes="Y"),
-        CartesianTask(name="root", model=model, frame="root_link", p_FP=[0, 0, -0.16], kp=1.0),
-        OrientationTask(name="torso", model=model, frame="torso", kp=1.0),
-        OrientationTask(
-            name="hand_rot_offset",
-            model=model,
-            frame="r_hand_dh_frame",
-            R_FB=RotationMatrix.MakeXRotation(0.3).matrix(),
-            kp=1.0,
-            axes="XY",
-        ),
-        FullPostureTask(name="posture", model=model, kp=1.0),
-    ]
-
-
-TASK_NAMES = ["com", "com_xz", "hand", "sole_y", "root", "torso", "hand_rot_offset", "posture"]
-
-
 @pytest.fixture(scope="module")
 def model(icub_plant):
     return RobotModel(icub_plant)
 
 
-@pytest.fixture(scope="module")
-def tasks(model):
-    return {t.get_name(): t for t in make_tasks(model)}
+def make_term(model, xml):
+    config = _config(xml)
+    info = registry.type_of_config(config)
+    return info.system.Term(config, model, None)
 
 
-@pytest.mark.parametrize("name", TASK_NAMES)
+def kinematics_at(term, model, q, v):
+    state = calc_robot_state(model, term.requirements, np.concatenate([q, v]))
+    return term.kinematics(state)
+
+
+def test_every_acceleration_task_type_is_covered():
+    covered = {_config(xml).__class__ for xml in CASES.values()}
+    assert {t.config for t in acceleration_types()} <= covered
+    assert len(acceleration_types()) >= 4
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
 @pytest.mark.parametrize("trial", range(3))
-def test_jacobian_and_drift_match_finite_differences(name, trial, model, tasks, standing_q):
-    task = tasks[name]
+def test_jacobian_and_drift_match_finite_differences(case, trial, model, standing_q):
+    term = make_term(model, CASES[case])
     plant = model.plant
     rng = np.random.default_rng(100 + trial)
     q, v = random_state(plant, standing_q, rng)
-    kin = kinematics_at(task, model, q, v)
+    kin = kinematics_at(term, model, q, v)
     q_plus = integrate_constant_velocity(plant, q, v, H)
     q_minus = integrate_constant_velocity(plant, q, v, -H)
-    k_plus = kinematics_at(task, model, q_plus, v)
-    k_minus = kinematics_at(task, model, q_minus, v)
+    k_plus = kinematics_at(term, model, q_plus, v)
+    k_minus = kinematics_at(term, model, q_minus, v)
 
-    full_velocity_fd = value_difference(task, k_plus.value, k_minus.value) / (2 * H)
-    rows = getattr(task, "rows", slice(None))
+    full_velocity_fd = term.value_difference(k_plus.value, k_minus.value) / (2 * H)
+    rows = getattr(term, "rows", slice(None))
     velocity_fd = full_velocity_fd[rows]
     scale = max(1.0, np.abs(velocity_fd).max())
     np.testing.assert_allclose(kin.J @ v, velocity_fd, atol=1e-6 * scale)
-    np.testing.assert_allclose(
-        kin.velocity[rows] if kin.velocity.size > kin.J.shape[0] else kin.velocity,
-        velocity_fd,
-        atol=1e-6 * scale,
-    )
+    np.testing.assert_allclose(kin.velocity, velocity_fd, atol=1e-6 * scale)
 
     drift_fd = (k_plus.J @ v - k_minus.J @ v) / (2 * H)
     scale = max(1.0, np.abs(drift_fd).max())
     np.testing.assert_allclose(kin.Jdot_v, drift_fd, atol=1e-5 * scale)
-    # A drift check that cannot fail would be worthless: this one is not zero
-    # for the operational-space tasks.
-    if name != "posture":
+    # A drift check that cannot fail would be worthless: a joint-space task has
+    # no drift, every other one does.
+    if np.abs(kin.J).sum(axis=1).max() > 1.0 + 1e-9 or np.count_nonzero(kin.J) > kin.J.shape[0]:
         assert np.abs(drift_fd).max() > 1e-3
 
 
@@ -140,32 +145,33 @@ def test_com_terms_match_drake(model, standing_q, rng):
 
     plant = model.plant
     q, v = random_state(plant, standing_q, rng)
-    state = RobotState(model)
-    state.set_state(np.concatenate([q, v]))
-    p, J, Jdot_v = state.com()
+    state = calc_robot_state(model, Requirements(com=True), np.concatenate([q, v]))
+    context = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(context, np.concatenate([q, v]))
     W = plant.world_frame()
     kv = JacobianWrtVariable.kV
     np.testing.assert_allclose(
-        J, plant.CalcJacobianCenterOfMassTranslationalVelocity(state.context, kv, W, W), atol=1e-12
+        state.com.J,
+        plant.CalcJacobianCenterOfMassTranslationalVelocity(context, kv, W, W),
+        atol=1e-12,
     )
     np.testing.assert_allclose(
-        Jdot_v,
-        plant.CalcBiasCenterOfMassTranslationalAcceleration(state.context, kv, W, W),
+        state.com.Jdot_v,
+        plant.CalcBiasCenterOfMassTranslationalAcceleration(context, kv, W, W),
         atol=1e-10,
     )
-    np.testing.assert_allclose(p, plant.CalcCenterOfMassPositionInWorld(state.context))
+    np.testing.assert_allclose(state.com.p_WCom, plant.CalcCenterOfMassPositionInWorld(context))
 
 
-def test_point_contact_jacobian(model, standing_q, rng):
-    """The contact point's J and J̇ν (shared with the equation of motion)."""
+def test_point_kinematics_match_finite_differences(model, standing_q, rng):
+    """A contact point's J and J̇ν (the ones the equation of motion uses)."""
     plant = model.plant
-    key = model.register_point("l_sole", np.array([0.06, -0.02, 0.0]))
+    key = Requirements.point("l_sole", [0.06, -0.02, 0.0])
+    requirements = Requirements(points=(key,))
     q, v = random_state(plant, standing_q, rng)
 
     def point(qq):
-        s = RobotState(model)
-        s.set_state(np.concatenate([qq, v]))
-        return s.point_kinematics(key)
+        return calc_robot_state(model, requirements, np.concatenate([qq, v])).point(key)
 
     now, plus, minus = (
         point(q),
@@ -174,3 +180,6 @@ def test_point_contact_jacobian(model, standing_q, rng):
     )
     np.testing.assert_allclose(now.J_WP @ v, (plus.p_WP - minus.p_WP) / (2 * H), atol=1e-6)
     np.testing.assert_allclose(now.Jdot_v, (plus.J_WP @ v - minus.J_WP @ v) / (2 * H), atol=1e-5)
+    # The frame's angular velocity is the rate of its rotation.
+    w_fd = RotationMatrix(plus.R_WF @ minus.R_WF.T).ToAngleAxis()
+    np.testing.assert_allclose(now.w_WF, w_fd.angle() * w_fd.axis() / (2 * H), atol=1e-6)

@@ -25,6 +25,16 @@ from ocra_drake.taskset import (
 )
 from ocra_drake.taskset.__main__ import main
 
+
+def parse(text, **kwargs) -> TaskSet:
+    """Parses without making configurations: these tests are about what files say."""
+    return parse_taskset_string(text, check_values=False, **kwargs)
+
+
+def read(*paths, **kwargs) -> TaskSet:
+    return read_taskset(*paths, check_values=False, **kwargs)
+
+
 DATA = Path(__file__).parent / "data" / "tasksets"
 OCRA_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "ocra-tasksets"
 OCRA_FILES = sorted(OCRA_DIR.glob("*.xml")) if OCRA_DIR.is_dir() else []
@@ -46,7 +56,7 @@ def file_line(path: Path, needle: str, nth: int = 0) -> int:
 
 def parse_error(text: str, **names) -> TaskSetError:
     with pytest.raises(TaskSetError) as info:
-        parse_taskset_string(text, file="errors.xml", **names)
+        parse(text, file="errors.xml", **names)
     return info.value
 
 
@@ -77,7 +87,7 @@ def icub():
 
 def test_no_root_file_with_text_and_attribute_values():
     path = DATA / "noroot.xml"
-    ts = read_taskset(path, frames=FRAMES, joints=JOINTS)
+    ts = read(path, frames=FRAMES, joints=JOINTS)
     assert isinstance(ts, TaskSet)
     assert ts.files == (str(path),)
     assert [t.name for t in ts] == [
@@ -113,14 +123,19 @@ def test_no_root_file_with_text_and_attribute_values():
     np.testing.assert_array_equal(head.desired.values, [0.5, 0.5, -0.5, 0.5])  # w x y z
 
     heel = ts.by_name("Heel")
-    assert (heel.type, heel.segment, heel.mu, heel.margin) == ("PointContact", "l_sole", 0.7, 0.01)
+    assert (heel.type, heel.segment, heel.params.get("mu"), heel.params.get("margin")) == (
+        "PointContact",
+        "l_sole",
+        0.7,
+        0.01,
+    )
     np.testing.assert_array_equal(heel.offset.position, [-0.03, 0.01, 0.0])  # z missing → 0
     np.testing.assert_array_equal(heel.offset.quaternion, [0.0, 1.0, 0.0, 0.0])
 
     toe = ts.by_name("Toe")  # 7 numbers: x y z qw qx qy qz
     np.testing.assert_array_equal(toe.offset.position, [0.08, 0.0, 0.0])
     np.testing.assert_array_equal(toe.offset.quaternion, [0.0, 0.0, 0.0, 1.0])
-    assert toe.margin is None
+    assert "margin" not in toe.params
 
     posture = ts.by_name("Posture")
     assert posture.type == "FullPosture" and posture.desired is None
@@ -130,19 +145,18 @@ def test_no_root_file_with_text_and_attribute_values():
     )
     assert posture.joint_weights is None
     assert [t.name for t in ts.contacts] == ["Heel", "Toe"]
-    assert all(t.supported for t in ts)
 
 
 def test_root_element_latin1_pose_partial_posture_relative():
     path = DATA / "rooted.xml"
     assert "café".encode("latin-1") in path.read_bytes()  # really Latin-1 encoded
-    ts = read_taskset(str(path), frames=FRAMES, joints=[*(f"j{i}" for i in range(20)), "torso_yaw"])
+    ts = read(str(path), frames=FRAMES, joints=[*(f"j{i}" for i in range(20)), "torso_yaw"])
     assert [t.name for t in ts] == ["Waist", "Arms", "Nudge", "Torso"]
     for spec in ts:
         assert spec.source.line == file_line(path, f'name="{spec.name}"')
 
     waist = ts.by_name("Waist")
-    assert waist.type == "Pose" and not waist.supported
+    assert waist.type == "Pose"
     assert waist.hierarchy_level == 1
     np.testing.assert_array_equal(waist.offset.quaternion, [1.0, 0.0, 0.0, 0.0])  # qw=2
     assert len(waist.warnings) == 1
@@ -151,7 +165,7 @@ def test_root_element_latin1_pose_partial_posture_relative():
     np.testing.assert_array_equal(waist.desired.values, [0, 0, 0.6, 1, 0, 0, 0])
 
     arms = ts.by_name("Arms")
-    assert arms.type == "PartialPosture" and not arms.supported
+    assert arms.type == "PartialPosture"
     assert arms.joints == (JointSpec(index=12), JointSpec(index=13), JointSpec(index=14))
     np.testing.assert_array_equal(arms.desired.values, [0.1, -0.1, 0.0])
     assert arms.desired.relative is True
@@ -171,7 +185,7 @@ def test_root_element_latin1_pose_partial_posture_relative():
 
 def test_legacy_names_and_contact_set_expansion():
     path = DATA / "legacy.xml"
-    ts = read_taskset(path)
+    ts = read(path)
     assert [t.name for t in ts] == [
         "Stance_0", "Stance_1", "Stance_2", "OneFoot",
         "Waist", "Reach", "Gaze", "Balance", "Rest", "Neck",
@@ -194,7 +208,7 @@ def test_legacy_names_and_contact_set_expansion():
         file_line(path, 'y="-0.01"'),
     ]
     for s in stance:
-        assert (s.segment, s.mu, s.margin) == ("r_sole", 0.9, 0.02)
+        assert (s.segment, s.params["mu"], s.params["margin"]) == ("r_sole", 0.9, 0.02)
         assert len(s.warnings) == 1 and "usesYarp" in s.warnings[0]
         assert s.warnings[0].startswith(f"{path}:{file_line(path, 'usesYarp')}: warning:")
     np.testing.assert_array_equal(stance[0].offset.position, [0.05, 0.01, 0.0])
@@ -231,7 +245,7 @@ def test_legacy_type_table_covers_ocra_names():
             body = "<segment>l_sole</segment><offset>0 0 0</offset>"
         if current == "PartialPosture":
             body = "<jointIndexes>0</jointIndexes>"
-        ts = parse_taskset_string(f'<task name="t" type="{legacy.upper()}">{body}</task>')
+        ts = parse(f'<task name="t" type="{legacy.upper()}">{body}</task>')
         spec = ts.tasks[0]
         assert spec.type == current and spec.legacy_type == legacy.upper()
 
@@ -243,7 +257,7 @@ def test_legacy_type_table_covers_ocra_names():
 )  # fmt: skip
 def test_axes_normalization(written, stored, warns):
     text = f'<task name="c" type="CoM"><params axes="{written}"/></task>'
-    spec = parse_taskset_string(text).tasks[0]
+    spec = parse(text).tasks[0]
     assert spec.axes == stored
     assert bool(spec.warnings) is warns
     if warns:
@@ -251,10 +265,10 @@ def test_axes_normalization(written, stored, warns):
 
 
 def test_absent_values_are_none():
-    spec = parse_taskset_string('<task name="c" type="CoM"/>').tasks[0]
-    assert (spec.kp, spec.kd, spec.weight, spec.axes, spec.mu, spec.margin) == (None,) * 6
+    spec = parse('<task name="c" type="CoM"/>').tasks[0]
+    assert (spec.kp, spec.kd, spec.weight, spec.axes) == (None,) * 4 and dict(spec.params) == {}
     assert spec.desired is None and spec.offset is None and spec.joints == ()
-    spec = parse_taskset_string('<task name="c" type="CoM"><params kp="4"/></task>').tasks[0]
+    spec = parse('<task name="c" type="CoM"><params kp="4"/></task>').tasks[0]
     assert spec.kp == 4.0 and spec.kd is None  # server: 2*sqrt(kp)
 
 
@@ -267,17 +281,17 @@ def test_bytes_and_declarations_and_comments_keep_lines():
         '<task name="b" type="CoM"/>\n'
     )
     for given in (text, text.encode("utf-8"), b"\xef\xbb\xbf" + text.encode("utf-8")):
-        ts = parse_taskset_string(given, file="x.xml")
+        ts = parse(given, file="x.xml")
         assert [(t.name, t.source.line) for t in ts] == [("a", 4), ("b", 6)]
         assert ts.files == ("x.xml",)
-    utf16 = parse_taskset_string(text.replace("UTF-8", "UTF-16").encode("utf-16"))
+    utf16 = parse(text.replace("UTF-8", "UTF-16").encode("utf-16"))
     assert [t.source.line for t in utf16] == [4, 6]
 
 
 def test_single_task_document_and_any_root_name():
-    assert parse_taskset_string('<task name="a" type="CoM"/>').tasks[0].name == "a"
+    assert parse('<task name="a" type="CoM"/>').tasks[0].name == "a"
     for root in ("tasks", "taskSet"):
-        ts = parse_taskset_string(f'<{root}>\n<task name="a" type="CoM"/>\n</{root}>')
+        ts = parse(f'<{root}>\n<task name="a" type="CoM"/>\n</{root}>')
         assert [(t.name, t.source.line) for t in ts] == [("a", 2)]
 
 
@@ -296,7 +310,7 @@ def test_joint_forms_by_name_index_and_weights():
   <weights>1 1 1 1 2</weights>
 </task>
 </tasks>"""
-    ts = parse_taskset_string(text, joints=JOINTS)
+    ts = parse(text, joints=JOINTS)
     p = ts.by_name("p")
     assert p.joints == (JointSpec(index=4), JointSpec(index=0))
     np.testing.assert_array_equal(p.desired.values, [0.5, -0.5])
@@ -318,7 +332,7 @@ def test_relative_desired_forms():
 <task name="c" type="CoM"><desired relative="false" z="0.5"/></task>
 <task name="d" type="FullPosture"><desired relative="1">0.1 0.2</desired></task>
 </tasks>"""
-    ts = parse_taskset_string(text)
+    ts = parse(text)
     a, b, c, d = ts.tasks
     assert a.desired.relative and b.desired.relative and d.desired.relative
     assert not c.desired.relative
@@ -335,12 +349,15 @@ def test_warnings_for_ignored_things():
   <segment>l_hand</segment>
   <foo/>
 </task>"""
-    spec = parse_taskset_string(text, file="w.xml").tasks[0]
-    assert spec.mu is None and spec.segment is None and spec.kp == 1.0
+    spec = parse(text, file="w.xml").tasks[0]
+    assert "mu" not in spec.params and spec.segment is None and spec.kp == 1.0
     joined = "\n".join(spec.warnings)
     assert "w.xml:1: warning: task 'c': unknown <task> attribute color=\"red\"" in joined
     assert "w.xml:2: warning: task 'c': unknown parameter usesYarp=\"true\" ignored" in joined
-    assert "w.xml:2: warning: task 'c': <params> mu is only used by PointContact" in joined
+    assert (
+        "w.xml:2: warning: task 'c': unknown parameter mu=\"0.5\" ignored (known for CoM: kp, "
+        "kd, weight, hierarchyLevel, axes)" in joined
+    )
     assert "w.xml:3: warning: task 'c': <segment> is not used by CoM tasks" in joined
     assert "w.xml:4: warning: task 'c': unknown element <foo> ignored" in joined
 
@@ -348,7 +365,7 @@ def test_warnings_for_ignored_things():
 def test_several_files_in_order(tmp_path):
     (tmp_path / "a.xml").write_text('<task name="a" type="CoM"/>')
     (tmp_path / "b.xml").write_text('\n<task name="b" type="CoM"/>')
-    ts = read_taskset(tmp_path / "a.xml", tmp_path / "b.xml")
+    ts = read(tmp_path / "a.xml", tmp_path / "b.xml")
     assert [(t.name, Path(t.source.file).name, t.source.line) for t in ts] == [
         ("a", "a.xml", 1),
         ("b", "b.xml", 2),
@@ -396,17 +413,25 @@ def test_error_duplicate_names_across_files(tmp_path):
     (tmp_path / "a.xml").write_text('<task name="a" type="CoM"/>')
     (tmp_path / "b.xml").write_text('\n\n<task name="a" type="CoM"/>')
     with pytest.raises(TaskSetError) as info:
-        read_taskset(tmp_path / "a.xml", tmp_path / "b.xml")
+        read(tmp_path / "a.xml", tmp_path / "b.xml")
     message = str(info.value)
     assert message.startswith(f"{tmp_path / 'b.xml'}:3: task 'a':")
     assert f"first defined at {tmp_path / 'a.xml'}:1" in message
 
 
 def test_error_unknown_type_lists_valid_ones():
+    from ocra_drake import registry
+
     err = parse_error('\n<task name="a" type="Cartesien"/>')
     assert_error(err, 2, "a", "unknown task type 'Cartesien'")
-    for name in (*TASK_TYPES, *LEGACY_TASK_TYPES):
-        assert name in str(err)
+    kinds = (registry.Kind.TASK, registry.Kind.CONTACT)
+    for info in registry.types():
+        for name in (info.name, *info.aliases):
+            assert (name in str(err)) is (info.kind in kinds), name
+    err = parse_error('\n<task name="a" type="TorqueLimits"/>')
+    assert_error(err, 2, "a", "TorqueLimits is a <constraint> type")
+    err = parse_error('\n<constraint type="CoM"/>')
+    assert_error(err, 2, "CoM", "unknown constraint type 'CoM' (CoM is a <task> type)")
 
 
 @pytest.mark.parametrize(
@@ -486,7 +511,14 @@ def test_error_unknown_joint_name_or_index():
      ("1e999", "not a finite")],
 )  # fmt: skip
 def test_error_negative_or_non_finite_params(key, value, fragment):
-    text = '<task name="g" type="PointContact"><segment>l_sole</segment>\n<offset>0 0 0</offset>'
+    if key in ("mu", "margin"):
+        text = (
+            '<task name="g" type="PointContact"><segment>l_sole</segment>\n<offset>0 0 0</offset>'
+        )
+    else:
+        text = '<task name="g" type="CoM">\n'
+    if key == "mu" and value == "-1":
+        fragment = "must be > 0"
     err = parse_error(text + f'\n<params {key}="{value}"/></task>')
     assert_error(err, 3, "g", f"{key}", repr(value), fragment)
 
@@ -542,7 +574,7 @@ def test_error_robot_checks_happen_while_reading_in_file_order():
 
 def test_missing_file_raises_oserror(tmp_path):
     with pytest.raises(FileNotFoundError):
-        read_taskset(tmp_path / "missing.xml")
+        read(tmp_path / "missing.xml")
 
 
 # --------------------------------------------------------------------------
@@ -551,7 +583,7 @@ def test_missing_file_raises_oserror(tmp_path):
 
 
 def test_validate_taskset():
-    ts = read_taskset(DATA / "noroot.xml")
+    ts = read(DATA / "noroot.xml")
     validate_taskset(ts, frames=FRAMES, joints=JOINTS)  # accepted
     validate_taskset(ts, frames=None, joints=None)
     with pytest.raises(TaskSetError) as info:
@@ -584,7 +616,7 @@ def test_robot_names_of_icub(icub):
     assert {"l_knee", "r_knee", "torso_yaw", "l_elbow"} <= set(joints)
     assert len(set(joints)) == len(joints)
     assert not any("fixed_joint" in j or j == "root_link" for j in joints)
-    read_taskset(DATA / "noroot.xml", frames=frames, joints=joints)
+    read(DATA / "noroot.xml", frames=frames, joints=joints)
 
 
 def test_robot_names_follow_joint_index_order():
@@ -614,7 +646,7 @@ def test_robot_names_follow_joint_index_order():
 def test_ocra_file_with_icub_names(path, icub):
     frames, joints = icub
     try:
-        ts = read_taskset(path, frames=frames, joints=joints)
+        ts = read(path, frames=frames, joints=joints)
     except TaskSetError as e:
         assert re.match(rf"{re.escape(str(path))}:\d+: ", str(e)), str(e)
         assert e.line is not None and 1 <= e.line <= len(path.read_text().splitlines())
@@ -634,12 +666,12 @@ def test_ocra_file_without_robot(path):
     its <contactPoint> has 5 numbers."""
     if path.name == "exampleTaskSyntax.xml":
         with pytest.raises(TaskSetError) as info:
-            read_taskset(path)
+            read(path)
         line = file_line(path, "<contactPoint>")
         assert str(info.value).startswith(f"{path}:{line}: task 'contactRightFoot':")
         assert "5 numbers" in str(info.value)
         return
-    ts = read_taskset(path)
+    ts = read(path)
     lines = path.read_text().splitlines()
     assert len(ts) > 0
     for spec in ts:
@@ -655,7 +687,7 @@ def test_ocra_contact_set_expansion():
     path = OCRA_DIR / "debug.xml"
     if not path.exists():
         pytest.skip(f"no {path}")
-    ts = read_taskset(path)
+    ts = read(path)
     left = [t for t in ts if t.name.startswith("contactSetLeftFoot")]
     assert [t.name for t in left] == [f"contactSetLeftFoot_{i}" for i in range(4)]
     first = file_line(path, "<offset")
@@ -675,7 +707,7 @@ def test_cli_prints_one_line_per_task(capsys):
     assert main([*files, "--robot", "none"]) == 0
     out, err = capsys.readouterr()
     lines = out.splitlines()
-    ts = read_taskset(*files)
+    ts = read(*files)
     assert len(lines) == len(ts)
     for line, spec in zip(lines, ts, strict=True):
         assert line.split()[:2] == [spec.name, spec.type]
@@ -685,8 +717,7 @@ def test_cli_prints_one_line_per_task(capsys):
     heel = next(line for line in lines if line.startswith("Heel "))
     assert "segment=l_sole offset=(-0.03,0.01,0)" in heel and "mu=0.7 margin=0.01" in heel
     waist = next(line for line in lines if line.startswith("Waist "))
-    assert waist.endswith("(not yet supported)")
-    assert "(not yet supported)" not in com
+    assert "axes=XYZ" in waist and "[legacy SegPoseTaskManager]" in waist
     # Warnings on stderr, FILE:LINE: warning:, the shared ContactSet one only once.
     legacy = DATA / "legacy.xml"
     yarp = f"{legacy}:{file_line(legacy, 'usesYarp')}: warning: task 'Stance':"
@@ -743,13 +774,12 @@ def test_reader_module_keeps_the_public_names():
     for name in reader.__all__:
         assert getattr(reader, name) is getattr(package, name)
     assert set(reader.__all__) == {
-        "LEGACY_TASK_TYPES", "parse_taskset_string", "read_taskset", "robot_names",
-        "validate_taskset",
+        "parse_taskset_string", "read_taskset", "robot_names", "validate_taskset",
     }  # fmt: skip
 
 
 def test_partial_attribute_values_and_their_warnings():
-    ts = parse_taskset_string(
+    ts = parse(
         '<task name="w" type="Pose">\n'
         "  <segment>root_link</segment>\n"
         '  <offset y="0.1" qx="1" foo="2"/>\n'

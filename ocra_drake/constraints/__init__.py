@@ -1,9 +1,10 @@
-"""Constraints: one file per constraint type, all derived from
-:class:`~ocra_drake.constraints.base.Constraint`."""
+"""Constraints: one module per constraint or contact type (see :mod:`ocra_drake.registry`).
 
-from ocra_drake.constraints.base import Constraint
-from ocra_drake.constraints.equation_of_motion import EquationOfMotion
-from ocra_drake.constraints.point_contact import PointContact, friction_cone_rows
-from ocra_drake.constraints.torque_limits import TorqueLimits
+Every module of this package is imported here, and the public classes it
+defines are available from this package, e.g.
+``from ocra_drake.constraints import PointContact, PointContactConfig``.
+"""
 
-__all__ = ["Constraint", "EquationOfMotion", "PointContact", "TorqueLimits", "friction_cone_rows"]
+from ocra_drake._package import import_all
+
+__all__ = import_all(__name__, __path__, globals())

@@ -1,188 +1,158 @@
-"""Point contact: force variable, linearized Coulomb cone and no-motion constraint."""
+"""Point contact (OCRA's ``PointContact``): a force at a point, its friction cone, no motion."""
 
 from __future__ import annotations
 
-import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, NumericParameterIndex, ValueProducer
+from dataclasses import dataclass
 
-from ocra_drake.constraints.base import Constraint
-from ocra_drake.exceptions import InvalidInputError
-from ocra_drake.model import RobotModel
-from ocra_drake.terms import DV, LinearConstraint, force_block
+import numpy as np
+
+from ocra_drake import registry
+from ocra_drake.constraints.contact import CONTACT_PARAMS, ContactConfig, ContactSystem, ContactTerm
+from ocra_drake.constraints.friction_cone import cone_rows, exact_cone_map
+from ocra_drake.model import Requirements
+from ocra_drake.registry import Kind, XmlRules
+from ocra_drake.rotations import cross
+from ocra_drake.terms import (
+    DV,
+    ConeConstraint,
+    ConstraintSet,
+    ContactJacobian,
+    LinearConstraint,
+    RowBlock,
+)
 
 _INF = np.inf
 
 
-def friction_cone_rows_in_contact_frame(mu: float, num_facets: int) -> np.ndarray:
-    """Rows G_C (num_facets × 3) of the inscribed linearized cone, in contact-frame axes.
+@dataclass(frozen=True, kw_only=True)
+class PointContactConfig(ContactConfig):
+    """A point contact: the point is the origin of the contact frame C (``p_FC`` in F).
 
-    The contact frame C follows OCRA: its z axis points from the robot into
-    the environment, so the force on the robot f pushes along −z_C. Facet i
-    bounds the tangential force along d_i = cos θ_i x_C + sin θ_i y_C by
-    μ cos(π/num_facets) times the normal force −z_C·f (the polygon is
-    inscribed in the exact cone, so it never allows slipping):
-    G_C f_C ≤ −margin.
+    See :class:`~ocra_drake.constraints.contact.ContactConfig` for the fields.
     """
-    theta = 2.0 * np.pi * np.arange(num_facets) / num_facets
-    mu_inscribed = mu * np.cos(np.pi / num_facets)
-    return np.column_stack([np.cos(theta), np.sin(theta), np.full(num_facets, mu_inscribed)])
 
 
-def friction_cone_rows(R_WC: np.ndarray, mu: float, num_facets: int) -> np.ndarray:
-    """The rows of :func:`friction_cone_rows_in_contact_frame` for f in world axes."""
-    return friction_cone_rows_in_contact_frame(mu, num_facets) @ R_WC.T
+class PointContactTerm(ContactTerm):
+    """The force f_C (3, world axes, on the robot) at a point C fixed in frame F.
+
+    When active: f_C in the friction cone (linearized, ``num_facets`` unit
+    rows, G f ≤ −margin; or exact), and no motion of C,
+    J_C ν̇ = ω_F × v_C − J̇_C ν. When inactive: f_C = 0 and C may move.
+    """
+
+    force_size = 3
+
+    def __init__(self, config: PointContactConfig, model, build=None):
+        super().__init__(config, model, build)
+        self.point_key = Requirements.point(config.frame, config.p_FC)
+        self.requirements = Requirements(points=(self.point_key,))
+        name, fb = config.name, self.force_block
+        n = config.num_facets
+        shape = [
+            RowBlock(f"{name}/inactive_force", 3, (fb,)),
+            RowBlock(f"{name}/no_motion", 3, (DV,)),
+        ]
+        if self.exact_cone:
+            shape.append(RowBlock(f"{name}/friction_cone", 3, (fb,), cone=True))
+        else:
+            shape.insert(0, RowBlock(f"{name}/friction_cone", n, (fb,)))
+        self.shape = tuple(shape)
+        self._eye3 = np.eye(3)
+        self._zero3 = np.zeros(3)
+        self._free3 = (np.full(3, -_INF), np.full(3, _INF))
+        self._cone_lower = np.full(n, -_INF)
+        self._cone_free = np.full(n, _INF)
+
+    def R_WC(self, state) -> np.ndarray:
+        """Orientation of the contact frame in the world this tick."""
+        return state.point(self.point_key).R_WF @ self.R_FC
+
+    def no_motion_target(self, state) -> np.ndarray:
+        """ω_F × v_C − J̇_C ν: the acceleration of C that keeps its body's spatial
+        acceleration zero (frame independent)."""
+        point = state.point(self.point_key)
+        return cross(point.w_WF, point.v_WP) - point.Jdot_v
+
+    def jacobian(self, state) -> ContactJacobian:
+        return ContactJacobian(self.force_block, state.point(self.point_key).J_WP)
+
+    def constraints(self, state, params) -> ConstraintSet:
+        name, fb = self.config.name, self.force_block
+        point = state.point(self.point_key)
+        R_WC = point.R_WF @ self.R_FC
+        active = params["active"][0] > 0.0
+        mu, margin = float(params["mu"][0]), float(params["margin"][0])
+        if active:
+            zero = LinearConstraint(f"{name}/inactive_force", {fb: self._eye3}, *self._free3)
+            target = cross(point.w_WF, point.v_WP) - point.Jdot_v
+            no_motion = LinearConstraint(f"{name}/no_motion", {DV: point.J_WP}, target, target)
+        else:
+            zero = LinearConstraint(
+                f"{name}/inactive_force", {fb: self._eye3}, self._zero3, self._zero3
+            )
+            no_motion = LinearConstraint(f"{name}/no_motion", {DV: point.J_WP}, *self._free3)
+        if self.exact_cone:
+            if active:
+                A, c = exact_cone_map(R_WC, mu, margin)
+            else:
+                A, c = np.zeros((3, 3)), np.array([1.0, 0.0, 0.0])
+            return ConstraintSet(
+                name, [zero, no_motion], [ConeConstraint(f"{name}/friction_cone", {fb: A}, c)]
+            )
+        G = cone_rows(R_WC, mu, self.config.num_facets)
+        if active:
+            upper = np.full(self.config.num_facets, -margin)
+            cone = LinearConstraint(f"{name}/friction_cone", {fb: G}, self._cone_lower, upper)
+        else:
+            cone = LinearConstraint(
+                f"{name}/friction_cone", {fb: G}, -self._cone_free, self._cone_free
+            )
+        return ConstraintSet(name, [cone, zero, no_motion])
 
 
-class PointContact(Constraint):
+class PointContact(ContactSystem):
     """A point C fixed in a robot frame F that touches the environment.
-
-    Introduces the force block ``f:NAME`` (the force on the robot at C, world
-    axes, N) and constrains it, when active, to
-
-    - the linearized Coulomb cone (``num_facets`` facets, friction ``mu``,
-      oriented by the contact frame), with ``margin`` N of safety: each
-      facet requires d_i·f_t ≤ μ' f_n − margin;
-    - no motion of C: J_WC ν̇ + J̇_WC ν − ω × (ω × r) = 0, where ω is the
-      angular velocity of F and r = p_WC − p_WFo. Dropping the centripetal
-      term makes this "zero spatial acceleration of F" seen at C: the rows of
-      several contacts on one frame stay consistent with each other when F
-      rotates a little (with the plain J̇ν they are not, and the QP turns
-      infeasible as soon as a foot rocks); for a foot at rest ω = 0 and the
-      two forms agree.
-
-    When inactive, the force is zero and C may move. Activation changes
-    bounds only, never the problem's shape.
 
     .. pydrake_system::
 
         name: PointContact
         input_ports:
         - robot_state
+        - active (optional)
         output_ports:
         - constraints
+        - jacobian
 
-    Args:
-        name: Contact name.
-        model: Shared robot model.
-        frame: Name of the frame F (OCRA's ``segment``).
-        p_FC: (3,) position of C in F, m.
-        R_FC: (3, 3) orientation of the contact frame C in F; its z axis
-            points from the robot into the environment (OCRA's convention;
-            for a sole, downward). Default: z_C = −z_F.
-        mu: Friction coefficient, > 0.
-        margin: Friction cone margin, N, ≥ 0.
-        num_facets: Number of facets of the linearized cone, ≥ 3.
-        active: Initial activation.
+    Introduces the force block ``force_block(NAME)`` (3: the force on the
+    robot at C, world axes, N). See :class:`PointContactTerm`.
     """
 
-    def __init__(
-        self,
-        *,
-        name,
-        model: RobotModel,
-        frame: str,
-        p_FC=(0.0, 0.0, 0.0),
-        R_FC=None,
-        mu: float = 1.0,
-        margin: float = 0.0,
-        num_facets: int = 6,
-        active: bool = True,
-    ):
-        if not (np.isfinite(mu) and mu > 0):
-            raise InvalidInputError(f"contact {name!r}: mu={mu!r}: expected a positive number")
-        if not (np.isfinite(margin) and margin >= 0):
-            raise InvalidInputError(f"contact {name!r}: margin={margin!r}: expected a number >= 0")
-        if int(num_facets) < 3:
-            raise InvalidInputError(f"contact {name!r}: num_facets={num_facets!r}: expected >= 3")
-        self.force_block = force_block(name)
-        self.blocks = {self.force_block: 3}
-        super().__init__(name=name, model=model)
-        self.frame_name = frame
-        self.p_FC = np.asarray(p_FC, dtype=float).reshape(3)
-        self.R_FC = np.diag([1.0, -1.0, -1.0]) if R_FC is None else np.asarray(R_FC, float)
-        self.mu = float(mu)
-        self.margin = float(margin)
-        self.num_facets = int(num_facets)
-        self.point_key = model.register_point(frame, self.p_FC)
-        # Per-Context parameters: [active, mu, margin].
-        self._params_index = self.DeclareNumericParameter(
-            BasicVector([1.0 if active else 0.0, self.mu, self.margin])
-        )
-        self._lower_cone = np.full(self.num_facets, -_INF)
-        # G_C depends on the mu parameter only: a per-Context cache entry.
-        self._cone_rows_cache = self.DeclareCacheEntry(
-            "friction_cone_rows_in_contact_frame",
-            ValueProducer(
-                allocate=lambda: AbstractValue.Make(np.zeros((self.num_facets, 3))),
-                calc=self._calc_cone_rows,
-            ),
-            {self.numeric_parameter_ticket(NumericParameterIndex(self._params_index))},
-        )
-        model.register_frame_motion(frame)
-        self._free3 = (np.full(3, -_INF), np.full(3, _INF))
-        self._eye3 = np.eye(3)
+    Config = PointContactConfig
+    Term = PointContactTerm
 
-    def _params(self, context) -> np.ndarray:
-        return context.get_numeric_parameter(self._params_index).get_value()
+    @property
+    def p_FC(self) -> np.ndarray:
+        return np.asarray(self.config.p_FC)
 
-    def set_active(self, context, active: bool) -> None:
-        """Activates (may push, may not move) or deactivates (no force) the contact."""
-        context.get_mutable_numeric_parameter(self._params_index).SetAtIndex(
-            0, 1.0 if active else 0.0
-        )
+    @property
+    def R_FC(self) -> np.ndarray:
+        return self.term.R_FC
 
-    def is_active(self, context) -> bool:
-        return bool(self._params(context)[0] > 0.5)
 
-    def set_friction(self, context, *, mu: float | None = None, margin: float | None = None):
-        """Changes the friction coefficient and/or the cone margin (N) in this context."""
-        params = context.get_mutable_numeric_parameter(self._params_index)
-        if mu is not None:
-            if not (np.isfinite(mu) and mu > 0):
-                raise InvalidInputError(f"contact {self.get_name()!r}: mu={mu!r}: expected > 0")
-            params.SetAtIndex(1, float(mu))
-        if margin is not None:
-            if not (np.isfinite(margin) and margin >= 0):
-                raise InvalidInputError(
-                    f"contact {self.get_name()!r}: margin={margin!r}: expected >= 0"
-                )
-            params.SetAtIndex(2, float(margin))
-
-    def friction(self, context) -> tuple[float, float]:
-        """(mu, margin in N) in this context."""
-        p = self._params(context)
-        return float(p[1]), float(p[2])
-
-    def _calc_cone_rows(self, context, value) -> None:
-        value.set_value(
-            friction_cone_rows_in_contact_frame(self._params(context)[1], self.num_facets)
-        )
-
-    def calc_constraints(self, context, robot_state):
-        name = self.get_name()
-        point = robot_state.point_kinematics(self.point_key)
-        R_WF, p_WFo, w_WF = robot_state.frame_motion(self.frame_name)
-        r = point.p_WP - p_WFo
-        active, _, margin = self._params(context)  # mu enters through the cone rows
-        G = self._cone_rows_cache.Eval(context) @ (R_WF @ self.R_FC).T
-        fb = self.force_block
-        if active > 0.5:
-            cone = LinearConstraint(
-                f"{name}/friction_cone",
-                {fb: G},
-                self._lower_cone,
-                np.full(self.num_facets, -margin),
-            )
-            zero = LinearConstraint(f"{name}/inactive_force", {fb: self._eye3}, *self._free3)
-            # ω × (ω × r) = ω (ω·r) − r (ω·ω); np.cross costs ~40 µs here.
-            target = w_WF * (w_WF @ r) - r * (w_WF @ w_WF) - point.Jdot_v
-            no_motion = LinearConstraint(f"{name}/no_motion", {DV: point.J_WP}, target, target)
-        else:
-            free = np.full(self.num_facets, _INF)
-            cone = LinearConstraint(f"{name}/friction_cone", {fb: G}, -free, free)
-            zero = LinearConstraint(
-                f"{name}/inactive_force", {fb: self._eye3}, np.zeros(3), np.zeros(3)
-            )
-            no_motion = LinearConstraint(f"{name}/no_motion", {DV: point.J_WP}, *self._free3)
-        return [cone, zero, no_motion]
+INFO = registry.register(
+    registry.TypeInfo(
+        name="PointContact",
+        kind=Kind.CONTACT,
+        config=PointContactConfig,
+        system=PointContact,
+        summary="force at a point, linearized or exact friction cone, no motion while active",
+        xml=XmlRules(params=CONTACT_PARAMS, segment=True),
+        aliases={
+            "ContactTaskManager": registry.AliasRule(),
+            "ContactSetTaskManager": registry.AliasRule(one_per_offset=True),
+        },
+        example='<task name="LeftToe" type="PointContact"><segment>l_sole</segment>'
+        '<params mu="1" margin="0.05"/><offset x="0.06" y="0.02" z="0" qw="0" qx="0.707107" '
+        'qy="0.707107" qz="0"/></task>',
+    )
+)

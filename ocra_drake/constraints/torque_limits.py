@@ -1,17 +1,58 @@
-"""Actuator torque limits τ_min ≤ τ ≤ τ_max."""
+"""Actuator torque limits τ_min ≤ τ ≤ τ_max (OCRA's torque limits, on by default)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from ocra_drake.constraints.base import Constraint
-from ocra_drake.exceptions import InvalidInputError
-from ocra_drake.model import RobotModel
-from ocra_drake.terms import TAU, LinearConstraint
+from ocra_drake import registry
+from ocra_drake.constraints.base import ConstraintConfig, ConstraintSystem, ConstraintTerm
+from ocra_drake.registry import Kind, ParamKind, XmlParam, XmlRules
+from ocra_drake.terms import TAU, ConstraintSet, LinearConstraint, RowBlock
 
 
-class TorqueLimits(Constraint):
-    """Bounds every actuator torque by the model's effort limits.
+@dataclass(frozen=True, kw_only=True)
+class TorqueLimitsConfig(ConstraintConfig):
+    """Torque limits.
+
+    Attributes:
+        scale: Fraction of the actuators' effort limits the controller may
+            use, in (0, 1]; None: the controller's ``torque_limit_scale``.
+    """
+
+    name: str = "TorqueLimits"
+    scale: float | None = None
+
+    def validate(self) -> None:
+        super().validate()
+        if self.scale is not None:
+            self.normalize_rows("scale", minimum=0.0, strict=True, maximum=1.0)
+
+
+class TorqueLimitsTerm(ConstraintTerm):
+    """scale·τ_min ≤ τ ≤ scale·τ_max, from the model's effort limits."""
+
+    def __init__(self, config: TorqueLimitsConfig, model, build=None):
+        super().__init__(config, model, build)
+        scale = config.scale
+        if scale is None:
+            scale = 1.0 if build is None else build.torque_limit_scale
+        self.scale = float(scale)
+        self.lower = scale * model.torque_min
+        self.upper = scale * model.torque_max
+        self.shape = (RowBlock(config.name, model.na, (TAU,)),)
+        self._set = ConstraintSet(
+            config.name,
+            [LinearConstraint(config.name, {TAU: np.eye(model.na)}, self.lower, self.upper)],
+        )
+
+    def constraints(self, state, params) -> ConstraintSet:
+        return self._set
+
+
+class TorqueLimits(ConstraintSystem):
+    """Bounds every actuator torque by (a fraction of) the model's effort limits.
 
     .. pydrake_system::
 
@@ -20,20 +61,23 @@ class TorqueLimits(Constraint):
         - robot_state
         output_ports:
         - constraints
-
-    Args:
-        name: System name.
-        model: Shared robot model (limits from its actuators' effort limits).
-        scale: Fraction of the limits the controller may use, in (0, 1].
     """
 
-    def __init__(self, *, name="TorqueLimits", model: RobotModel, scale: float = 1.0):
-        if not 0.0 < scale <= 1.0:
-            raise InvalidInputError(f"scale={scale!r}: expected a fraction in (0, 1]")
-        super().__init__(name=name, model=model)
-        self.lower = scale * model.torque_min
-        self.upper = scale * model.torque_max
-        self._constraint = LinearConstraint(name, {TAU: np.eye(model.na)}, self.lower, self.upper)
+    Config = TorqueLimitsConfig
+    Term = TorqueLimitsTerm
 
-    def calc_constraints(self, context, robot_state):
-        return [self._constraint]
+
+INFO = registry.register(
+    registry.TypeInfo(
+        name="TorqueLimits",
+        kind=Kind.CONSTRAINT,
+        config=TorqueLimitsConfig,
+        system=TorqueLimits,
+        summary="actuator effort limits, optionally scaled (on by default)",
+        xml=XmlRules(
+            params={"scale": XmlParam(ParamKind.POSITIVE), "enabled": XmlParam(ParamKind.BOOL)}
+        ),
+        default=True,
+        example='<constraint type="TorqueLimits"><params scale="0.8"/></constraint>',
+    )
+)

@@ -2,58 +2,67 @@
 
 The QP has the fixed form
 
-    minimize ½ xᵀ H x + gᵀ x   subject to   lower ≤ A x ≤ upper
+    minimize ½ xᵀ H x + gᵀ x
+    subject to   lower ≤ A x ≤ upper,   z_k = A_k x + c_k ∈ Lorentz cone
 
-(equalities are rows with lower == upper). :class:`QpAssembler` turns one
-tick's objectives and constraints into :class:`QpMatrices`, reusing
-preallocated arrays; solving is the business of a backend
+(equalities are rows with lower == upper). Its shape is declared when the
+controller is built: the variable blocks (:class:`VariableLayout`) and every
+constraint's rows (:class:`~ocra_drake.terms.RowBlock`). :class:`QpAssembler`
+turns one tick's objectives and constraints into :class:`QpMatrices`,
+reusing preallocated arrays; solving is the business of a backend
 (:mod:`ocra_drake.controllers.solvers`), so that assembling and solving can
 be timed and swapped separately.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
-from ocra_drake.terms import DV, TAU, ConstraintSet, Objective
+from ocra_drake.terms import DV, TAU, Block, BlockKind, ConstraintSet, Objective, RowBlock
 
 
 class VariableLayout:
-    """Where each block (``"dv"``, ``"tau"``, ``"f:NAME"``) sits in x.
+    """Where each block sits in x.
 
     Args:
-        blocks: Block name → size, in order.
+        blocks: Block → size, in order (ν̇ first, then τ, then the contacts' forces).
     """
 
-    def __init__(self, blocks: dict[str, int]):
+    def __init__(self, blocks: dict[Block, int]):
         self.sizes = dict(blocks)
-        self.slices: dict[str, slice] = {}
+        self.slices: dict[Block, slice] = {}
         start = 0
-        for name, size in self.sizes.items():
-            self.slices[name] = slice(start, start + size)
+        for block, size in self.sizes.items():
+            self.slices[block] = slice(start, start + size)
             start += size
         self.num_variables = start
 
-    def __getitem__(self, block: str) -> slice:
+    def __getitem__(self, block: Block) -> slice:
         try:
             return self.slices[block]
         except KeyError:
             raise OcraDrakeError(
-                f"unknown variable block {block!r}; blocks are {list(self.slices)}"
+                f"unknown variable block {block}; blocks are {[str(b) for b in self.slices]}"
             ) from None
 
-    def force_blocks(self) -> list[str]:
-        return [b for b in self.slices if b.startswith("f:")]
+    def force_blocks(self) -> list[Block]:
+        return [b for b in self.slices if b.kind is BlockKind.FORCE]
 
 
 @dataclass
 class QpMatrices:
-    """One tick's QP: ½ xᵀHx + gᵀx, lower ≤ A x ≤ upper.
+    """One tick's QP (arrays owned by the assembler, overwritten at the next tick).
 
-    The arrays are owned by the assembler and overwritten at the next tick.
+    Attributes:
+        H, g: The cost ½ xᵀHx + gᵀx.
+        A, lower, upper: The linear constraints.
+        cone_A, cone_c: One (k, n) matrix and (k,) offset per cone constraint.
+        constraint_names, constraint_rows: Name and rows of each linear
+            constraint in A.
+        cone_names: Name of each cone constraint.
     """
 
     H: np.ndarray
@@ -63,6 +72,13 @@ class QpMatrices:
     upper: np.ndarray
     constraint_names: list[str]
     constraint_rows: list[slice]
+    cone_A: list[np.ndarray] = field(default_factory=list)
+    cone_c: list[np.ndarray] = field(default_factory=list)
+    cone_names: list[str] = field(default_factory=list)
+
+    @property
+    def has_cones(self) -> bool:
+        return bool(self.cone_A)
 
 
 @dataclass(frozen=True)
@@ -83,17 +99,21 @@ class Regularization:
 
 
 class QpAssembler:
-    """Stacks objectives and constraints into :class:`QpMatrices`.
-
-    The number of constraint rows is learned from the first tick and must
-    stay the same afterwards.
+    """Stacks objectives and constraints into :class:`QpMatrices` of a declared shape.
 
     Args:
         layout: The variable layout.
+        shapes: For each constraint system, in input order, its declared
+            :class:`~ocra_drake.terms.RowBlock` tuple.
         regularization: Diagonal regularization.
     """
 
-    def __init__(self, layout: VariableLayout, regularization: Regularization = Regularization()):
+    def __init__(
+        self,
+        layout: VariableLayout,
+        shapes: list[tuple[RowBlock, ...]],
+        regularization: Regularization = Regularization(),
+    ):
         self.layout = layout
         n = layout.num_variables
         self._reg = np.zeros(n)
@@ -104,15 +124,41 @@ class QpAssembler:
                 self._reg[sl] = regularization.tau
             else:
                 self._reg[sl] = regularization.force
-        self._H = np.zeros((n, n))
-        self._g = np.zeros(n)
-        self._qp: QpMatrices | None = None
+        self._diag = np.diag_indices(n)
+        names, rows, cone_names, cone_sizes = [], [], [], []
+        start = 0
+        for shape in shapes:
+            for row_block in shape:
+                for block in row_block.blocks:
+                    layout[block]
+                if row_block.cone:
+                    cone_names.append(row_block.name)
+                    cone_sizes.append(row_block.num_rows)
+                else:
+                    names.append(row_block.name)
+                    rows.append(slice(start, start + row_block.num_rows))
+                    start += row_block.num_rows
+        self._linear_counts = [sum(not r.cone for r in s) for s in shapes]
+        self._cone_counts = [sum(r.cone for r in s) for s in shapes]
+        self.qp = QpMatrices(
+            H=np.zeros((n, n)),
+            g=np.zeros(n),
+            A=np.zeros((start, n)),
+            lower=np.zeros(start),
+            upper=np.zeros(start),
+            constraint_names=names,
+            constraint_rows=rows,
+            cone_A=[np.zeros((k, n)) for k in cone_sizes],
+            cone_c=[np.zeros(k) for k in cone_sizes],
+            cone_names=cone_names,
+        )
 
     def objective_terms(self, objectives: list[Objective]) -> tuple[np.ndarray, np.ndarray]:
         """H and g of Σ ‖A x − b‖²_W over the active objectives, plus regularization."""
-        H, g, layout = self._H, self._g, self.layout
+        qp, layout = self.qp, self.layout
+        H, g = qp.H, qp.g
         H[:] = 0.0
-        H[np.diag_indices_from(H)] = self._reg
+        H[self._diag] = self._reg
         g[:] = 0.0
         for obj in objectives:
             if not obj.active:
@@ -133,58 +179,52 @@ class QpAssembler:
                         H[si, layout[bj]] += WAi.T @ Aj
         return H, g
 
-    def _allocate(self, constraint_sets: list[ConstraintSet]) -> QpMatrices:
-        names, rows = [], []
-        start = 0
-        for cset in constraint_sets:
-            for c in cset.constraints:
-                names.append(c.name)
-                rows.append(slice(start, start + c.num_rows))
-                start += c.num_rows
-        n = self.layout.num_variables
-        return QpMatrices(
-            H=self._H,
-            g=self._g,
-            A=np.zeros((start, n)),
-            lower=np.zeros(start),
-            upper=np.zeros(start),
-            constraint_names=names,
-            constraint_rows=rows,
-        )
-
     def assemble(
         self, objectives: list[Objective], constraint_sets: list[ConstraintSet]
     ) -> QpMatrices:
-        """Fills and returns this tick's QP matrices."""
+        """Fills and returns this tick's QP matrices.
+
+        Raises:
+            OcraDrakeError: when a constraint system returned other rows than it declared.
+            InvalidInputError: naming the term whose numbers are NaN or infinite.
+        """
         self.objective_terms(objectives)
-        qp = self._qp
-        if qp is None:
-            qp = self._qp = self._allocate(constraint_sets)
-        layout, A = self.layout, qp.A
-        i = 0
-        for cset in constraint_sets:
-            for c in cset.constraints:
+        qp, layout = self.qp, self.layout
+        A = qp.A
+        i = k = 0
+        for s, cset in enumerate(constraint_sets):
+            linear, cones = cset.linear, cset.cones
+            if len(linear) != self._linear_counts[s] or len(cones) != self._cone_counts[s]:
+                raise OcraDrakeError(
+                    f"constraint system {cset.name!r} returned {len(linear)} linear and "
+                    f"{len(cones)} cone constraints; it declared {self._linear_counts[s]} and "
+                    f"{self._cone_counts[s]}"
+                )
+            for c in linear:
                 sl = qp.constraint_rows[i]
-                if c.name != qp.constraint_names[i] or c.num_rows != sl.stop - sl.start:
-                    raise OcraDrakeError(
-                        f"constraint {c.name!r} changed shape after the first tick "
-                        f"(expected {qp.constraint_names[i]!r} with {sl.stop - sl.start} "
-                        f"rows); activation must change bounds, not sizes"
-                    )
                 A[sl] = 0.0
-                for block, Ab in c.A.items():
-                    A[sl, layout[block]] = Ab
-                qp.lower[sl] = c.lower
-                qp.upper[sl] = c.upper
+                try:
+                    for block, Ab in c.A.items():
+                        A[sl, layout[block]] = Ab
+                    qp.lower[sl] = c.lower
+                    qp.upper[sl] = c.upper
+                except ValueError as e:
+                    raise OcraDrakeError(
+                        f"constraint {c.name!r} does not have its declared shape "
+                        f"({sl.stop - sl.start} rows as {qp.constraint_names[i]!r}): {e}"
+                    ) from None
                 i += 1
-        if i != len(qp.constraint_names):
-            raise OcraDrakeError(
-                f"the number of constraints changed from {len(qp.constraint_names)} to {i}"
-            )
+            for c in cones:
+                cone_A = qp.cone_A[k]
+                cone_A[:] = 0.0
+                for block, Ab in c.A.items():
+                    cone_A[:, layout[block]] = Ab
+                qp.cone_c[k][:] = c.c
+                k += 1
         # Cheap whole-array checks (sums propagate NaN/inf); the slow search for
         # the culprit runs only when one fails.
         if not (
-            np.isfinite(qp.H.sum() + qp.g.sum() + qp.A.sum())
+            np.isfinite(qp.H.sum() + qp.g.sum() + A.sum())
             and not np.isnan(qp.lower).any()
             and not np.isnan(qp.upper).any()
         ):
@@ -197,12 +237,12 @@ def _find_non_finite(objectives: list[Objective], constraint_sets: list[Constrai
     for obj in objectives:
         for what, value in (("b", obj.b), ("weight", obj.weight), *obj.A.items()):
             if not np.all(np.isfinite(value)):
-                return f"task {obj.name!r}: its objective has NaN or inf in {what!r}"
+                return f"task {obj.name!r}: its objective has NaN or inf in {str(what)!r}"
     for cset in constraint_sets:
-        for c in cset.constraints:
+        for c in cset.linear:
             if np.isnan(c.lower).any() or np.isnan(c.upper).any():
                 return f"constraint {c.name!r}: NaN bound"
             for block, value in c.A.items():
                 if not np.all(np.isfinite(value)):
-                    return f"constraint {c.name!r}: NaN or inf in its {block!r} rows"
+                    return f"constraint {c.name!r}: NaN or inf in its {str(block)!r} rows"
     return "the QP has NaN or inf coefficients (regularization or a cost overflow)"

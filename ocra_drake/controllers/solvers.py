@@ -20,6 +20,8 @@ from ocra_drake.exceptions import InvalidInputError
 
 #: Solvers accepted by the ``solver`` options of the controller and CLIs.
 SOLVERS = ("osqp", "clarabel")
+#: Solvers that take second-order cone constraints (the exact friction cone).
+CONE_SOLVERS = ("clarabel",)
 
 
 @dataclass(frozen=True)
@@ -64,9 +66,15 @@ class DrakeProgramBackend(QpBackend):
         InvalidInputError: for an unknown or unavailable solver.
     """
 
-    def __init__(self, solver: str = "osqp", options: dict | None = None):
+    def __init__(self, solver: str = "osqp", options: dict | None = None, *, cones: bool = False):
         if solver not in SOLVERS:
             raise InvalidInputError(f"solver={solver!r}: valid choices are {SOLVERS}")
+        if cones and solver not in CONE_SOLVERS:
+            raise InvalidInputError(
+                f"solver={solver!r} cannot take second-order cones (a contact with "
+                f"friction_cone='exact'); use a solver among {CONE_SOLVERS} or "
+                "friction_cone='linear'"
+            )
         self.name = solver
         self._solver = OsqpSolver() if solver == "osqp" else ClarabelSolver()
         if not self._solver.available():
@@ -96,6 +104,10 @@ class DrakeProgramBackend(QpBackend):
         self._x = prog.NewContinuousVariables(n, "x")
         self._cost = prog.AddQuadraticCost(qp.H, qp.g, self._x, is_convex=True)
         self._constraint = prog.AddLinearConstraint(qp.A, qp.lower, qp.upper, self._x)
+        self._cones = [
+            prog.AddLorentzConeConstraint(A, c, self._x)
+            for A, c in zip(qp.cone_A, qp.cone_c, strict=True)
+        ]
         self._prog = prog
 
     def solve(self, qp: QpMatrices, x_guess: np.ndarray | None) -> QpSolution:
@@ -105,6 +117,8 @@ class DrakeProgramBackend(QpBackend):
         else:
             self._cost.evaluator().UpdateCoefficients(qp.H, qp.g, 0.0, True)
             self._constraint.evaluator().UpdateCoefficients(qp.A, qp.lower, qp.upper)
+            for binding, A, c in zip(self._cones, qp.cone_A, qp.cone_c, strict=True):
+                binding.evaluator().UpdateCoefficients(A, c)
         guess = x_guess if self.name == "osqp" and x_guess is not None else None
         loaded = time.perf_counter()
         result = self._solver.Solve(self._prog, guess, self._options)
@@ -138,6 +152,18 @@ _OSQP_DEFAULTS = {
 _CLARABEL_DEFAULTS = {"verbose": False}
 
 
-def make_backend(solver: str = "osqp", options: dict | None = None) -> QpBackend:
-    """The backend for a solver name (one of :data:`SOLVERS`)."""
-    return DrakeProgramBackend(solver, options)
+def make_backend(
+    solver: str = "osqp", options: dict | None = None, *, cones: bool = False
+) -> QpBackend:
+    """The backend for a solver name (one of :data:`SOLVERS`).
+
+    Args:
+        solver: The solver name.
+        options: Extra solver options.
+        cones: Whether the problem has second-order cone constraints.
+
+    Raises:
+        InvalidInputError: for an unknown solver, a bad option, or cones
+            with a solver that cannot take them.
+    """
+    return DrakeProgramBackend(solver, options, cones=cones)

@@ -20,7 +20,7 @@ from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 from ocra_drake.controllers.qp import QpAssembler, Regularization, VariableLayout
 from ocra_drake.controllers.solvers import make_backend
 from ocra_drake.exceptions import InvalidInputError
-from ocra_drake.model import RobotModel
+from ocra_drake.model import Requirements, RobotModel
 from ocra_drake.terms import DV, TAU
 
 
@@ -44,7 +44,7 @@ class FallbackPolicy:
     On a failed solve the controller first holds the last good torques for
     ``hold_ticks`` ticks, then sends gravity compensation with damping,
     τ = −τ_g(q)[actuated] − ``damping``·q̇ (N·m), until a QP solves again.
-    Torques are always clipped to the actuator limits.
+    Torques are always clipped to the configured (scaled) actuator limits.
 
     The gravity term is that of the free-floating model: it carries each
     limb's weight as if it hung from the base, so it slows a failing robot
@@ -69,8 +69,10 @@ class ControllerStatus:
         success: Whether the last QP solved.
         consecutive_failures: Failed solves in a row.
         total_failures: Failed solves since the start.
-        solve_time: Wall time of the last solve call, s.
-        tick_time: Wall time of the whole last tick (terms, assembly, solve), s.
+        solve_time: Wall time of the last solve call, s (kept outside the
+            Context's state, so that identical Contexts stay identical).
+        tick_time: Wall time of the whole last tick (terms, assembly, solve), s
+            (also outside the state).
         ticks: Number of ticks done.
         solver_result: The solver's result at the last tick (Drake's
             ``SolutionResult`` name, e.g. "kSolutionFound", "kIterationLimit").
@@ -86,21 +88,27 @@ class ControllerStatus:
     solver_result: str = "kSolutionResultNotSet"
 
 
-# Layout of the "info" discrete state group.
-_I_MODE, _I_SUCCESS, _I_CONSEC, _I_TOTAL, _I_SOLVE, _I_TICK, _I_TICKS, _I_HOLD, _I_RESULT = range(9)
-_INFO_SIZE = 9
+# Layout of the "info" discrete state group (no wall-clock times: those live in
+# the workspace, so that two Contexts that went through the same ticks are equal).
+_I_MODE, _I_SUCCESS, _I_CONSEC, _I_TOTAL, _I_TICKS, _I_HOLD, _I_RESULT = range(7)
+_INFO_SIZE = 7
 _TIMING_KEYS = ("model", "tasks", "qp_update", "solve")
 
 
 class _Workspace:
-    """Per-Context solver state: the assembler and backend (a cache entry, never copied)."""
+    """Per-Context solver state: the assembler, the backend and the last tick's
+    timings (a cache entry; a copy starts a fresh solver, whose result depends
+    only on the Context's state)."""
 
-    def __init__(self, layout, regularization, solver, solver_options):
-        self.args = (layout, regularization, solver, solver_options)
-        self.assembler = QpAssembler(layout, regularization)
-        self.backend = make_backend(solver, solver_options)
+    def __init__(self, *args):
+        self.args = args
+        layout, shapes, regularization, solver, solver_options, cones = args
+        self.assembler = QpAssembler(layout, shapes, regularization)
+        self.backend = make_backend(solver, solver_options, cones=cones)
         self.last_split = dict.fromkeys(_TIMING_KEYS, 0.0)
         self.last_status = ""
+        self.solve_time = 0.0
+        self.tick_time = 0.0
 
     def __deepcopy__(self, memo):
         return _Workspace(*self.args)
@@ -137,14 +145,19 @@ class WeightedController(LeafSystem):
     Args:
         model: Shared robot model.
         task_names: Names of the tasks whose objectives it reads.
-        constraints: The constraint systems (their names and the variable
-            blocks they introduce, e.g. contact forces).
+        constraints: The constraint systems (their names, the variable
+            blocks they introduce, e.g. contact forces, and their declared rows).
         period: Control period, s (default 1 ms = 1 kHz).
         solver: "osqp" (default, warm-started) or "clarabel".
         solver_options: Extra solver options.
         regularization: Diagonal regularization of ν̇, τ, f.
         fallback: The safe command used when the QP fails.
+        torque_limit_scale: Fraction of the effort limits the command may
+            use (the output clip and the fallback use the same limits).
     """
+
+    #: What the controller itself reads from the robot state (the fallback's gravity).
+    requirements = Requirements(dynamics=True)
 
     def __init__(
         self,
@@ -157,26 +170,35 @@ class WeightedController(LeafSystem):
         solver_options: dict | None = None,
         regularization: Regularization = Regularization(),
         fallback: FallbackPolicy = FallbackPolicy(),
+        torque_limit_scale: float = 1.0,
     ):
         super().__init__()
         if not (np.isfinite(period) and period > 0):
             raise InvalidInputError(f"period={period!r}: expected a positive number of seconds")
+        if not (np.isfinite(torque_limit_scale) and 0 < torque_limit_scale <= 1):
+            raise InvalidInputError(
+                f"torque_limit_scale={torque_limit_scale!r}: expected a fraction in (0, 1]"
+            )
+        shapes = [tuple(c.shape) for c in constraints]
+        cones = any(r.cone for shape in shapes for r in shape)
         # Builds one backend now so that a bad solver or option fails here,
         # not when the first Context allocates its workspace.
-        make_backend(solver, solver_options)
+        make_backend(solver, solver_options, cones=cones)
         self.set_name("WeightedController")
         self.model = model
         self.period = float(period)
         self.solver = solver
         self.fallback = fallback
+        self.torque_lower = torque_limit_scale * model.torque_min
+        self.torque_upper = torque_limit_scale * model.torque_max
         blocks = {DV: model.nv, TAU: model.na}
         for c in constraints:
             for block, size in c.blocks.items():
                 if block in blocks:
-                    raise InvalidInputError(f"variable block {block!r} declared twice")
+                    raise InvalidInputError(f"variable block {block} declared twice")
                 blocks[block] = size
         self.layout = VariableLayout(blocks)
-        self.contact_names = [b[2:] for b in self.layout.force_blocks()]
+        self.contact_names = [b.contact for b in self.layout.force_blocks()]
         self.task_names = list(task_names)
         self.constraint_names = [c.get_name() for c in constraints]
         n = self.layout.num_variables
@@ -203,7 +225,7 @@ class WeightedController(LeafSystem):
             "qp_workspace",
             ValueProducer(
                 allocate=lambda: AbstractValue.Make(
-                    _Workspace(self.layout, regularization, solver, solver_options)
+                    _Workspace(self.layout, shapes, regularization, solver, solver_options, cones)
                 ),
                 calc=lambda context, value: None,
             ),
@@ -214,19 +236,22 @@ class WeightedController(LeafSystem):
         self.torques_output = self.DeclareStateOutputPort("torques", self._tau_index)
         self.accelerations_output = self.DeclareStateOutputPort("accelerations", self._dv_index)
         self.contact_forces_output = self.DeclareStateOutputPort("contact_forces", self._f_index)
+        # The timings come from the workspace, which the tick writes together
+        # with the info state: the state ticket covers both.
+        timing_tickets = {self.discrete_state_ticket(self._info_index)}
         self.status_output = self.DeclareAbstractOutputPort(
             "status",
             alloc=lambda: AbstractValue.Make(
                 ControllerStatus(ControlMode.NONE, False, 0, 0, 0.0, 0.0, 0)
             ),
             calc=self._calc_status,
-            prerequisites_of_calc={self.discrete_state_ticket(self._info_index)},
+            prerequisites_of_calc=timing_tickets,
         )
         self.solve_time_output = self.DeclareVectorOutputPort(
             "solve_time",
             1,
             self._calc_solve_time,
-            prerequisites_of_calc={self.discrete_state_ticket(self._info_index)},
+            prerequisites_of_calc=timing_tickets,
         )
 
     # ----- the tick --------------------------------------------------------------------------
@@ -234,7 +259,6 @@ class WeightedController(LeafSystem):
         start = time.perf_counter()
         ws = self._workspace.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
         robot_state = self.robot_state_input.Eval(context)
-        robot_state.precompute()
         t_model = time.perf_counter()
         objectives = [port.Eval(context) for port in self.objective_inputs.values()]
         constraint_sets = [port.Eval(context) for port in self.constraint_inputs.values()]
@@ -253,7 +277,7 @@ class WeightedController(LeafSystem):
         ws.last_status = solution.status
 
         info = context.get_discrete_state(self._info_index).get_value().copy()
-        lo, hi = self.model.torque_min, self.model.torque_max
+        lo, hi = self.torque_lower, self.torque_upper
         layout = self.layout
         if solution.success:
             x = solution.x
@@ -263,7 +287,7 @@ class WeightedController(LeafSystem):
             info[_I_HOLD] = 0
             discrete_state.get_mutable_vector(self._x_index).SetFromVector(x)
             discrete_state.get_mutable_vector(self._dv_index).SetFromVector(x[layout[DV]])
-            forces = [x[layout[f"f:{c}"]] for c in self.contact_names]
+            forces = [x[layout[b]] for b in layout.force_blocks()]
             if forces:
                 discrete_state.get_mutable_vector(self._f_index).SetFromVector(
                     np.concatenate(forces)
@@ -288,33 +312,37 @@ class WeightedController(LeafSystem):
         discrete_state.get_mutable_vector(self._tau_index).SetFromVector(tau)
         info[_I_MODE] = mode
         info[_I_SUCCESS] = 1.0 if solution.success else 0.0
-        info[_I_SOLVE] = solution.solve_time
         info[_I_RESULT] = solution.status_code
         info[_I_TICKS] += 1
-        info[_I_TICK] = time.perf_counter() - start
+        ws.solve_time = solution.solve_time
+        ws.tick_time = time.perf_counter() - start
         discrete_state.get_mutable_vector(self._info_index).SetFromVector(info)
         return EventStatus.Succeeded()
 
     def damped_gravity_torques(self, robot_state) -> np.ndarray:
         """The fallback command −τ_g[actuated] − damping·q̇ (before clipping), N·m."""
         model = self.model
-        g = robot_state.gravity_force()[model.actuated_velocity_indices]
+        g = robot_state.gravity_force[model.actuated_velocity_indices]
         return -g - self.fallback.damping * robot_state.actuated_v
 
     # ----- outputs ---------------------------------------------------------------------------
     def _info(self, context) -> np.ndarray:
         return context.get_discrete_state(self._info_index).get_value()
 
+    def _ws(self, context) -> _Workspace:
+        return self._workspace.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
+
     def _calc_status(self, context, output) -> None:
         info = self._info(context)
+        ws = self._ws(context)
         output.set_value(
             ControllerStatus(
                 mode=ControlMode(int(info[_I_MODE])),
                 success=bool(info[_I_SUCCESS]),
                 consecutive_failures=int(info[_I_CONSEC]),
                 total_failures=int(info[_I_TOTAL]),
-                solve_time=float(info[_I_SOLVE]),
-                tick_time=float(info[_I_TICK]),
+                solve_time=ws.solve_time,
+                tick_time=ws.tick_time,
                 ticks=int(info[_I_TICKS]),
                 solver_result=SolutionResult(int(info[_I_RESULT])).name
                 if info[_I_TICKS] > 0
@@ -323,15 +351,13 @@ class WeightedController(LeafSystem):
         )
 
     def _calc_solve_time(self, context, output) -> None:
-        output.SetAtIndex(0, self._info(context)[_I_SOLVE])
+        output.SetAtIndex(0, self._ws(context).solve_time)
 
     def last_timing_split(self, context) -> dict[str, float]:
         """Wall times (s) of the last tick's phases: model (robot state and its
         dynamics terms), tasks (task and constraint outputs), qp_update
         (assembly and coefficient update) and solve."""
-        ws = self._workspace.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
-        return dict(ws.last_split)
+        return dict(self._ws(context).last_split)
 
     def last_solver_status(self, context) -> str:
-        ws = self._workspace.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
-        return ws.last_status
+        return self._ws(context).last_status

@@ -1,17 +1,10 @@
-"""Tasks: one file per task type, all derived from :class:`~ocra_drake.tasks.base.Task`."""
+"""Tasks: one module per task type (see :mod:`ocra_drake.registry`).
 
-from ocra_drake.tasks.base import PositionTask, Task, TaskKinematics
-from ocra_drake.tasks.cartesian import CartesianTask
-from ocra_drake.tasks.com import ComTask
-from ocra_drake.tasks.full_posture import FullPostureTask
-from ocra_drake.tasks.orientation import OrientationTask
+Every module of this package is imported here, and the public classes it
+defines (its configuration, term and system) are available from this
+package, e.g. ``from ocra_drake.tasks import ComTask, ComTaskConfig``.
+"""
 
-__all__ = [
-    "CartesianTask",
-    "ComTask",
-    "FullPostureTask",
-    "OrientationTask",
-    "PositionTask",
-    "Task",
-    "TaskKinematics",
-]
+from ocra_drake._package import import_all
+
+__all__ = import_all(__name__, __path__, globals())

@@ -1,21 +1,27 @@
-"""The base class of every acceleration task.
+"""The base classes of every task: configuration, term and system.
 
-A task is a :class:`~pydrake.systems.framework.LeafSystem` that reads the
-shared :class:`~ocra_drake.model.RobotState` and a reference, and outputs an
-:class:`~ocra_drake.terms.Objective` for the controller: the squared error
-‖J ν̇ + J̇ν − ξ̈_des‖² with the PD law of OCRA (seed eq. 1)
+A task has three parts, each in its type's module:
+
+- a **configuration** (:class:`TaskConfig` or :class:`ServoTaskConfig`), a
+  frozen dataclass checked when made;
+- a **term** (:class:`TaskTerm`), the task's mathematics as a plain object
+  evaluated on a :class:`~ocra_drake.model.RobotState` without a Diagram:
+  its error, Jacobian, drift and control law, and the
+  :class:`~ocra_drake.terms.Objective` it adds to the QP;
+- a **system** (:class:`TaskSystem`), the thin Drake adapter that owns the
+  ports, the run-time parameters and the held reference.
+
+Acceleration tasks (:class:`AccelerationTerm`) minimize ‖J ν̇ + J̇ν − ξ̈_des‖²
+with OCRA's PD law (seed eq. 1)
 
     ξ̈_des = ξ̈_ref + Kp ε + Kd ε̇,     ε = ξ_ref − ξ,
 
-where Kd defaults to 2√Kp (critical damping). Subclasses say how to compute
-the task value ξ, its velocity, J and J̇ν (:meth:`Task.calc_kinematics`)
-and the error ε between a reference and the current value
-(:meth:`Task.calc_error`).
+where Kd defaults to 2√Kp (critical damping).
 
-Reference: the ``reference`` input port carries [ξ_ref; ξ̇_ref; ξ̈_ref]
-(sizes given by the subclass). When it is not connected, the task tracks
-the reference it latched at initialization (Drake initialization event): the
-desired value it was given, or else its own value at the start.
+Reference: a task's ``reference`` input port carries [ξ_ref; ξ̇_ref; ξ̈_ref]
+(sizes given by the term). When it is not connected, the task tracks the
+reference it latched at initialization (a Drake initialization event): its
+desired value, or else its own value at the start.
 """
 
 from __future__ import annotations
@@ -24,23 +30,113 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+from pydrake.systems.framework import EventStatus, LeafSystem
 
+from ocra_drake.config import MAX_WEIGHT, EntryConfig, rows_of
 from ocra_drake.exceptions import InvalidInputError
-from ocra_drake.model import RobotModel, RobotState
+from ocra_drake.model import Requirements, RobotModel, RobotState
+from ocra_drake.parameters import (
+    ParameterSpec,
+    RuntimeParameters,
+    check_flag,
+    check_nonnegative,
+    check_nonnegative_or_nan,
+)
 from ocra_drake.terms import DV, Objective
 
 _AXES = "XYZ"
 
 
+# ----- configurations --------------------------------------------------------------------------
+@dataclass(frozen=True, kw_only=True)
+class TaskConfig(EntryConfig):
+    """Fields of every task.
+
+    Attributes:
+        weight: Task weight, scalar or one per row (dimensionless, ≥ 0).
+        hierarchy_level: Priority level, 0 the highest (used by hierarchical
+            controllers; the weighted controller sums every level).
+        active: Whether the task is active at the start.
+    """
+
+    weight: float | tuple[float, ...] = 1.0
+    hierarchy_level: int = 0
+    active: bool = True
+
+    def validate(self) -> None:
+        super().validate()
+        self.normalize_rows("weight", maximum=MAX_WEIGHT)
+        level = self.hierarchy_level
+        if isinstance(level, bool) or not isinstance(level, (int, np.integer)) or level < 0:
+            raise self.fail(
+                "hierarchy_level", f"hierarchy_level={level!r}: expected an integer >= 0"
+            )
+        self._set("hierarchy_level", int(level))
+        self._set("active", bool(self.active))
+
+    @classmethod
+    def spec_fields(cls, spec) -> dict:
+        """The fields every task reads from a parsed task-set entry."""
+        return {
+            "name": spec.name,
+            "source": spec.source,
+            "lines": dict(spec.lines),
+            **spec.params,
+        }
+
+    @classmethod
+    def from_spec(cls, spec):
+        """The configuration of a parsed task-set entry (a
+        :class:`~ocra_drake.taskset.spec.TaskSpec`)."""
+        return cls(**cls.spec_fields(spec))
+
+
+@dataclass(frozen=True, kw_only=True)
+class ServoTaskConfig(TaskConfig):
+    """A task with a PD law.
+
+    Attributes:
+        kp: Proportional gain, scalar or one per row, 1/s² (required).
+        kd: Derivative gain, scalar or one per row, 1/s; None for 2√kp.
+    """
+
+    kp: float | tuple[float, ...] | None = None
+    kd: float | tuple[float, ...] | None = None
+
+    def validate(self) -> None:
+        super().validate()
+        self.normalize_rows("kp", unit="1/s²")
+        self.normalize_rows("kd", allow_none=True, unit="1/s")
+
+
+def parse_axes(config: EntryConfig, field_name: str = "axes") -> np.ndarray:
+    """Row indices of an axes field such as "XZ" (None → all three); stores it upper-case."""
+    axes = getattr(config, field_name)
+    if axes is None:
+        return np.arange(3)
+    letters = axes.upper() if isinstance(axes, str) else None
+    if not letters or any(c not in _AXES for c in letters) or len(set(letters)) != len(letters):
+        raise config.fail(
+            field_name, f"{field_name}={axes!r}: expected a non-empty subset of 'XYZ'"
+        )
+    config._set(field_name, "".join(c for c in _AXES if c in letters))
+    return np.array(sorted(_AXES.index(c) for c in letters), dtype=int)
+
+
+def default_kd(kp: np.ndarray) -> np.ndarray:
+    """OCRA's default derivative gain, 2√kp (critical damping)."""
+    return 2.0 * np.sqrt(kp)
+
+
+# ----- terms -----------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class TaskKinematics:
     """The current value of a task and its first-order terms.
 
     Attributes:
         value: The task value ξ: a position (3,) in m, a rotation matrix
-            R_WB (3, 3), or joint positions (n,) in rad.
-        velocity: (m,) task velocity J ν.
+            (3, 3), joint positions (n,) in rad, ...
+        velocity: (m,) task velocity J ν (rows selected).
         J: (m, nv) Jacobian with respect to ν.
         Jdot_v: (m,) drift J̇ν.
     """
@@ -51,160 +147,332 @@ class TaskKinematics:
     Jdot_v: np.ndarray
 
 
-def select_axes(axes: str | None) -> np.ndarray:
-    """Row indices for an axes string such as "XZ" (None → all three)."""
-    if axes is None:
-        return np.arange(3)
-    letters = axes.upper()
-    if not letters or any(c not in _AXES for c in letters) or len(set(letters)) != len(letters):
-        raise InvalidInputError(f"axes={axes!r}: expected a non-empty subset of 'XYZ'")
-    return np.array(sorted(_AXES.index(c) for c in letters), dtype=int)
+class TaskTerm:
+    """The mathematics of one task, evaluated on a robot state (no Diagram).
 
-
-def default_kd(kp: np.ndarray) -> np.ndarray:
-    """OCRA's default derivative gain, 2√kp (critical damping)."""
-    return 2.0 * np.sqrt(kp)
-
-
-def _as_rows(value, size: int, what: str) -> np.ndarray:
-    arr = np.asarray(value, dtype=float).reshape(-1)
-    if arr.size == 1:
-        arr = np.full(size, float(arr[0]))
-    if arr.size != size:
-        raise InvalidInputError(f"{what}={value!r}: expected a scalar or {size} values")
-    if not np.all(np.isfinite(arr)) or np.any(arr < 0):
-        raise InvalidInputError(f"{what}={value!r}: must be finite and non-negative")
-    return arr
-
-
-class Task(LeafSystem):
-    """Base class of acceleration tasks (operational or joint space).
+    Subclasses set :attr:`num_rows`, :attr:`reference_size` and
+    :attr:`requirements` in their constructor and implement
+    :meth:`objective`, :meth:`error` and :meth:`initial_reference`.
 
     Args:
-        name: Task name (also the system name).
-        model: The shared robot model.
-        num_rows: m, the number of rows of the task (after axis selection).
-        value_size: Size of the reference value (3 for a position, 4 for a
-            quaternion, n for n joints).
-        rate_size: Size of the reference velocity and acceleration.
-        kp: Proportional gain(s), 1/s²; scalar or (m,).
-        kd: Derivative gain(s), 1/s; None for 2√kp.
-        weight: Task weight(s); scalar or (m,).
-        level: Hierarchy level (0 = highest).
-        active: Initial activation.
-        desired: A reference value to latch at initialization instead of the
-            current value, or None. NaN entries keep the current value.
-        desired_relative: When True, ``desired`` is an offset added to the
-            value at initialization (NaN entries: no offset).
-
-    Subclasses implement :meth:`calc_kinematics`, :meth:`calc_error` and,
-    when their reference value is not a plain vector, :meth:`initial_value`.
+        config: The task's configuration.
+        model: The robot model.
+        build: What the server knows while building (period, contacts), or
+            None outside a controller.
     """
 
-    def __init__(
-        self,
-        *,
-        name: str,
-        model: RobotModel,
-        num_rows: int,
-        value_size: int,
-        rate_size: int,
-        kp,
-        kd=None,
-        weight=1.0,
-        level: int = 0,
-        active: bool = True,
-        desired: np.ndarray | None = None,
-        desired_relative: bool = False,
-    ):
-        super().__init__()
-        self.set_name(name)
+    num_rows: int
+    reference_size: int
+    #: What the term reads from the robot state (set by subclasses).
+    requirements: Requirements = Requirements()
+
+    def __init__(self, config: TaskConfig, model: RobotModel, build=None):
+        self.config = config
         self.model = model
-        self.num_rows = num_rows
-        self.value_size = value_size
-        self.rate_size = rate_size
-        self.level = int(level)
-        kp = _as_rows(kp, num_rows, f"task {name!r}: kp")
-        kd = default_kd(kp) if kd is None else _as_rows(kd, num_rows, f"task {name!r}: kd")
-        weight = _as_rows(weight, num_rows, f"task {name!r}: weight")
-        self._desired = None if desired is None else np.asarray(desired, dtype=float)
-        if self._desired is not None and np.any(np.isinf(self._desired)):
-            raise InvalidInputError(f"task {name!r}: desired={desired!r} has an infinite value")
-        self._desired_relative = bool(desired_relative)
-        m = num_rows
-        self._kp_slice = slice(0, m)
-        self._kd_slice = slice(m, 2 * m)
-        self._w_slice = slice(2 * m, 3 * m)
-        self._params_index = self.DeclareNumericParameter(
-            BasicVector(np.concatenate([kp, kd, weight, [1.0 if active else 0.0]]))
-        )
-        ref_size = value_size + 2 * rate_size
-        self._held_reference_index = self.DeclareDiscreteState(ref_size)
-        self.robot_state_input = self.DeclareAbstractInputPort(
-            "robot_state", AbstractValue.Make(object())
-        )
-        self.reference_input = self.DeclareVectorInputPort("reference", ref_size)
-        self.objective_output = self.DeclareAbstractOutputPort(
-            "objective",
-            alloc=lambda: AbstractValue.Make(
-                Objective(name, {DV: np.zeros((m, model.nv))}, np.zeros(m), np.zeros(m))
+        self.level = config.hierarchy_level
+
+    # ----- run-time parameters ---------------------------------------------------------------
+    def parameter_specs(self) -> list[ParameterSpec]:
+        """The task's run-time parameters; weight and active can be driven by ports."""
+        return [
+            ParameterSpec(
+                "weight",
+                self.default_weight(),
+                "-",
+                check_nonnegative,
+                port=True,
+                doc="task weight, one per row",
             ),
-            calc=self._calc_objective,
+            ParameterSpec(
+                "active",
+                np.array([1.0 if self.config.active else 0.0]),
+                "-",
+                check_flag,
+                port=True,
+                doc="1 active, 0 inactive (the weight is multiplied by it)",
+            ),
+        ]
+
+    def default_weight(self) -> np.ndarray:
+        """The initial per-row weight (the configuration's weight, broadcast)."""
+        return rows_of(self.config.weight, self.num_rows)
+
+    # ----- to implement ----------------------------------------------------------------------
+    def initial_reference(self, state: RobotState) -> np.ndarray:
+        """The reference [value; rate; acceleration] held when no port drives the task."""
+        raise NotImplementedError
+
+    def objective(self, state: RobotState, reference: np.ndarray, params) -> Objective:
+        """This tick's objective, given the run-time parameter values (name → array)."""
+        raise NotImplementedError
+
+    def error(self, state: RobotState, reference: np.ndarray) -> np.ndarray:
+        """The task error (m,) for logging and reports (m, rad, N or N·m)."""
+        raise NotImplementedError
+
+    # ----- helpers ---------------------------------------------------------------------------
+    def make_objective(self, A: dict, b: np.ndarray, params) -> Objective:
+        active = float(params["active"][0])
+        return Objective(
+            name=self.config.name,
+            A=A,
+            b=b,
+            weight=params["weight"] * active,
+            level=self.level,
+            active=active > 0.0,
         )
-        self.DeclareInitializationDiscreteUpdateEvent(self._latch_reference)
 
-    # ----- parameters ------------------------------------------------------------------------
-    def _params(self, context) -> np.ndarray:
-        return context.get_numeric_parameter(self._params_index).get_value()
+    def check_reference(self, reference: np.ndarray) -> None:
+        if reference.shape != (self.reference_size,) or not np.all(np.isfinite(reference)):
+            raise InvalidInputError(
+                f"task {self.config.name!r}: input port 'reference' = {reference!r}: expected "
+                f"{self.reference_size} finite values"
+            )
 
-    def get_gains(self, context) -> tuple[np.ndarray, np.ndarray]:
-        """Returns (kp, kd) in this context."""
-        p = self._params(context)
-        return p[self._kp_slice].copy(), p[self._kd_slice].copy()
 
-    def set_gains(self, context, *, kp, kd=None) -> None:
-        """Sets kp (1/s²) and kd (1/s; None for 2√kp) in this context."""
-        kp = _as_rows(kp, self.num_rows, f"task {self.get_name()!r}: kp")
-        kd = default_kd(kp) if kd is None else _as_rows(kd, self.num_rows, "kd")
-        p = context.get_mutable_numeric_parameter(self._params_index)
-        p.get_mutable_value()[self._kp_slice] = kp
-        p.get_mutable_value()[self._kd_slice] = kd
+class AccelerationTerm(TaskTerm):
+    """A task on ν̇ with the PD law: ‖J ν̇ + J̇ν − (ξ̈_ref + Kp ε + Kd ε̇)‖².
 
-    def set_weight(self, context, weight) -> None:
-        """Sets the task weight (scalar or one per row) in this context."""
-        w = _as_rows(weight, self.num_rows, f"task {self.get_name()!r}: weight")
-        context.get_mutable_numeric_parameter(self._params_index).get_mutable_value()[
-            self._w_slice
-        ] = w
+    Subclasses set :attr:`value_size` (size of the reference value) and
+    :attr:`rate_size` (size of its rate and acceleration) before calling
+    this constructor, and implement :meth:`kinematics` and
+    :meth:`error_terms`; :meth:`hold_value` and :meth:`resolve_desired` when
+    the value is not a plain vector.
+    """
 
-    def set_active(self, context, active: bool) -> None:
-        """Activates or deactivates the task in this context."""
-        context.get_mutable_numeric_parameter(self._params_index).get_mutable_value()[-1] = (
-            1.0 if active else 0.0
-        )
+    value_size: int
+    rate_size: int
 
-    def is_active(self, context) -> bool:
-        return bool(self._params(context)[-1] > 0.5)
+    def __init__(self, config: ServoTaskConfig, model: RobotModel, build=None):
+        super().__init__(config, model, build)
+        self.reference_size = self.value_size + 2 * self.rate_size
 
-    # ----- reference -------------------------------------------------------------------------
-    def initial_value(self, kinematics: TaskKinematics) -> np.ndarray:
+    def parameter_specs(self) -> list[ParameterSpec]:
+        m = self.num_rows
+        kd = np.full(m, np.nan) if self.config.kd is None else rows_of(self.config.kd, m)
+        return [
+            ParameterSpec(
+                "kp", rows_of(self.config.kp, m), "1/s²", check_nonnegative, doc="stiffness"
+            ),
+            ParameterSpec("kd", kd, "1/s", check_nonnegative_or_nan, doc="damping (NaN: 2√kp)"),
+            *super().parameter_specs(),
+        ]
+
+    # ----- to implement ----------------------------------------------------------------------
+    def kinematics(self, state: RobotState) -> TaskKinematics:
+        """The task value, velocity, Jacobian (m rows) and drift at this state."""
+        raise NotImplementedError
+
+    def error_terms(self, kinematics: TaskKinematics, reference: np.ndarray):
+        """Returns (ε, ε̇, ξ̈_ref), each (m,), for the selected rows."""
+        raise NotImplementedError
+
+    def value_difference(self, value_a, value_b) -> np.ndarray:
+        """The displacement from value_b to value_a, in the units and axes of the
+        task velocity (all rows, before axis selection): ξ_a ⊖ ξ_b."""
+        return np.asarray(value_a, dtype=float) - np.asarray(value_b, dtype=float)
+
+    def hold_value(self, kinematics: TaskKinematics) -> np.ndarray:
         """The reference value that holds the task where it is."""
         return np.asarray(kinematics.value, dtype=float).copy()
 
-    def resolve_desired(self, current: np.ndarray, desired: np.ndarray) -> np.ndarray:
-        """Combines a given desired value with the current one (NaN = keep current)."""
+    def resolve_desired(self, current: np.ndarray, desired: np.ndarray, relative: bool):
+        """A configured desired value combined with the current one (NaN: keep current)."""
+        if relative:
+            return current + np.nan_to_num(desired, nan=0.0)
         return np.where(np.isnan(desired), current, desired)
 
+    # ----- the law ---------------------------------------------------------------------------
+    def split_reference(self, reference: np.ndarray):
+        """Splits a reference vector into (value, rate, acceleration)."""
+        n, r = self.value_size, self.rate_size
+        return reference[:n], reference[n : n + r], reference[n + r :]
+
+    def initial_reference(self, state: RobotState) -> np.ndarray:
+        current = self.hold_value(self.kinematics(state))
+        desired = getattr(self.config, "desired", None)
+        if desired is not None:
+            relative = bool(getattr(self.config, "desired_relative", False))
+            current = self.resolve_desired(current, np.asarray(desired, dtype=float), relative)
+        return np.concatenate([current, np.zeros(2 * self.rate_size)])
+
+    def desired_acceleration(self, kinematics, reference, kp, kd) -> np.ndarray:
+        """ξ̈_des = ξ̈_ref + Kp ε + Kd ε̇ (m,); a NaN kd means 2√kp."""
+        e, edot, acc = self.error_terms(kinematics, reference)
+        kd = np.where(np.isnan(kd), 2.0 * np.sqrt(kp), kd)
+        return acc + kp * e + kd * edot
+
+    def objective(self, state, reference, params) -> Objective:
+        kin = self.kinematics(state)
+        b = self.desired_acceleration(kin, reference, params["kp"], params["kd"]) - kin.Jdot_v
+        return self.make_objective({DV: kin.J}, b, params)
+
+    def error(self, state, reference) -> np.ndarray:
+        e, _, _ = self.error_terms(self.kinematics(state), reference)
+        return e
+
+
+class PositionTerm(AccelerationTerm):
+    """Base of the 3-D position terms (world axes) on a subset of axes.
+
+    The reference is [p_ref (3) m; v_ref (3) m/s; a_ref (3) m/s²] whatever
+    ``axes`` selects; subclasses implement :meth:`point_kinematics` (all
+    three rows).
+    """
+
+    value_size = 3
+    rate_size = 3
+
+    def __init__(self, config, model, build=None):
+        self.rows = parse_axes(config)
+        self.num_rows = len(self.rows)
+        super().__init__(config, model, build)
+
+    def point_kinematics(self, state: RobotState):
+        """(p (3,), v (3,), J (3, nv), J̇ν (3,)) of the controlled point."""
+        raise NotImplementedError
+
+    def kinematics(self, state):
+        p, v, J, Jdot_v = self.point_kinematics(state)
+        rows = self.rows
+        if rows.size == 3:
+            return TaskKinematics(value=p, velocity=v, J=J, Jdot_v=Jdot_v)
+        return TaskKinematics(value=p, velocity=v[rows], J=J[rows], Jdot_v=Jdot_v[rows])
+
+    def error_terms(self, kinematics, reference):
+        p_ref, v_ref, a_ref = self.split_reference(reference)
+        rows = self.rows
+        return (
+            (p_ref - kinematics.value)[rows],
+            v_ref[rows] - kinematics.velocity,
+            a_ref[rows],
+        )
+
+
+# ----- the system ------------------------------------------------------------------------------
+class TaskSystem(LeafSystem):
+    """The Drake system of a task: ports, run-time parameters and held reference.
+
+    Subclasses (one per type) set :attr:`Config` and :attr:`Term`. Build one
+    from a configuration or from its fields::
+
+        ComTask(model=model, config=ComTaskConfig(name="com", kp=50.0))
+        ComTask(model=model, name="com", kp=50.0)
+
+    .. pydrake_system::
+
+        name: TaskSystem
+        input_ports:
+        - robot_state
+        - reference
+        - weight (optional)
+        - active (optional)
+        output_ports:
+        - objective
+        - error
+
+    - ``robot_state``: the abstract :class:`~ocra_drake.model.RobotState`.
+    - ``reference``: [value; rate; acceleration] (size :attr:`reference_size`);
+      unconnected, the task holds the reference it latched at initialization.
+    - ``weight`` (one per row) and ``active`` (1: on, 0: off): when
+      connected they override the parameters of the same name (see
+      :mod:`ocra_drake.parameters`).
+    - ``objective``: the abstract :class:`~ocra_drake.terms.Objective`.
+    - ``error``: the task error ε (m rows), for logging.
+
+    Args:
+        model: The shared robot model.
+        config: The configuration (or give its fields as keywords).
+        build: What the server knows while building (controller period,
+            contacts), or None.
+    """
+
+    Config: type = TaskConfig
+    Term: type = TaskTerm
+
+    def __init__(self, *, model: RobotModel, config=None, build=None, **fields):
+        super().__init__()
+        if config is None:
+            config = self.Config(**fields)
+        elif fields:
+            raise InvalidInputError(
+                f"{type(self).__name__}: give either config= or its fields, not both "
+                f"(got config and {sorted(fields)})"
+            )
+        elif not isinstance(config, self.Config):
+            raise InvalidInputError(
+                f"{type(self).__name__}: config={config!r}: expected a {self.Config.__name__}"
+            )
+        self.config = config
+        self.model = model
+        self.term = self.Term(config, model, build)
+        term = self.term
+        self.set_name(config.name)
+        self.num_rows = term.num_rows
+        self.reference_size = term.reference_size
+        self.level = config.hierarchy_level
+        self.robot_state_input = self.DeclareAbstractInputPort(
+            "robot_state", AbstractValue.Make(object())
+        )
+        self.reference_input = self.DeclareVectorInputPort("reference", term.reference_size)
+        self.parameters = RuntimeParameters(
+            self, term.parameter_specs(), owner=f"task {config.name!r}"
+        )
+        self._param_names = self.parameters.names
+        self._held_reference_index = self.DeclareDiscreteState(term.reference_size)
+        m = term.num_rows
+        self.objective_output = self.DeclareAbstractOutputPort(
+            "objective",
+            alloc=lambda: AbstractValue.Make(
+                Objective(config.name, {DV: np.zeros((m, model.nv))}, np.zeros(m), np.zeros(m))
+            ),
+            calc=self._calc_objective,
+        )
+        self.error_output = self.DeclareVectorOutputPort("error", m, self._calc_error)
+        self.DeclareInitializationDiscreteUpdateEvent(self._latch_reference)
+
+    # ----- parameters ------------------------------------------------------------------------
+    def get_parameter(self, context, name: str) -> np.ndarray:
+        """The value of run-time parameter ``name`` in effect in this context."""
+        return self.parameters.get(context, name).copy()
+
+    def set_parameter(self, context, name: str, value) -> None:
+        """Sets run-time parameter ``name`` (a scalar is broadcast to every row)."""
+        self.parameters.set(context, name, value)
+
+    def get_gains(self, context) -> tuple[np.ndarray, np.ndarray]:
+        """(kp, kd) in effect in this context (kd resolved: 2√kp where it is NaN)."""
+        kp = self.get_parameter(context, "kp")
+        kd = self.get_parameter(context, "kd")
+        return kp, np.where(np.isnan(kd), default_kd(kp), kd)
+
+    def set_gains(self, context, *, kp=None, kd=None) -> None:
+        """Sets kp (1/s²) and/or kd (1/s). A kd left at its default (2√kp) follows kp;
+        one set explicitly stays as it is when only kp changes."""
+        if kp is not None:
+            self.set_parameter(context, "kp", kp)
+        if kd is not None:
+            self.set_parameter(context, "kd", kd)
+
+    def set_weight(self, context, weight) -> None:
+        """Sets the task weight (scalar or one per row)."""
+        self.set_parameter(context, "weight", weight)
+
+    def set_active(self, context, active: bool) -> None:
+        """Activates or deactivates the task."""
+        self.set_parameter(context, "active", 1.0 if active else 0.0)
+
+    def is_active(self, context) -> bool:
+        return bool(self.parameters.get(context, "active")[0] > 0.0)
+
+    def _params(self, context) -> dict:
+        get = self.parameters.get
+        return {name: get(context, name) for name in self._param_names}
+
+    # ----- reference -------------------------------------------------------------------------
     def _latch_reference(self, context, discrete_state) -> EventStatus:
-        robot_state = self.robot_state_input.Eval(context)
-        current = self.initial_value(self.calc_kinematics(robot_state))
-        if self._desired is None:
-            value = current
-        elif self._desired_relative:
-            value = current + np.nan_to_num(self._desired, nan=0.0)
-        else:
-            value = self.resolve_desired(current, self._desired)
-        held = np.concatenate([value, np.zeros(2 * self.rate_size)])
+        state = self.robot_state_input.Eval(context)
+        held = self.term.initial_reference(state)
         discrete_state.get_mutable_vector(self._held_reference_index).SetFromVector(held)
         return EventStatus.Succeeded()
 
@@ -212,83 +480,33 @@ class Task(LeafSystem):
         """The reference used when the ``reference`` port is not connected."""
         return context.get_discrete_state(self._held_reference_index).get_value()
 
+    def set_held_reference(self, context, reference) -> None:
+        """Replaces the held reference (e.g. a new desired value), checked."""
+        reference = np.asarray(reference, dtype=float).reshape(-1)
+        self.term.check_reference(reference)
+        context.get_mutable_discrete_state(self._held_reference_index).SetFromVector(reference)
+
     def reference(self, context) -> np.ndarray:
         """This tick's reference [value; rate; acceleration]."""
         if self.reference_input.HasValue(context):
-            ref = self.reference_input.Eval(context)
-            if not np.all(np.isfinite(ref)):
+            reference = self.reference_input.Eval(context)
+            if not np.all(np.isfinite(reference)):
                 raise InvalidInputError(
-                    f"task {self.get_name()!r}: input port 'reference' has NaN or inf: {ref!r}"
+                    f"task {self.get_name()!r}: input port 'reference' has NaN or inf: "
+                    f"{reference!r}"
                 )
-            return ref
+            return reference
         return self.held_reference(context)
 
-    def split_reference(self, ref: np.ndarray):
-        """Splits a reference vector into (value, rate, acceleration)."""
-        n, r = self.value_size, self.rate_size
-        return ref[:n], ref[n : n + r], ref[n + r :]
-
-    # ----- to implement ----------------------------------------------------------------------
-    def calc_kinematics(self, robot_state: RobotState) -> TaskKinematics:
-        """The task value, velocity, Jacobian (m rows) and drift at this tick."""
-        raise NotImplementedError
-
-    def calc_error(self, kinematics: TaskKinematics, reference: np.ndarray):
-        """Returns (ε, ε̇, ξ̈_ref), each (m,), for the selected rows."""
-        raise NotImplementedError
-
-    # ----- output ----------------------------------------------------------------------------
-    def desired_acceleration(self, context, kinematics: TaskKinematics) -> np.ndarray:
-        """ξ̈_des = ξ̈_ref + Kp ε + Kd ε̇ (m,)."""
-        p = self._params(context)
-        e, edot, acc = self.calc_error(kinematics, self.reference(context))
-        return acc + p[self._kp_slice] * e + p[self._kd_slice] * edot
-
+    # ----- outputs ---------------------------------------------------------------------------
     def _calc_objective(self, context, output) -> None:
-        robot_state = self.robot_state_input.Eval(context)
-        kin = self.calc_kinematics(robot_state)
-        p = self._params(context)
-        b = self.desired_acceleration(context, kin) - kin.Jdot_v
-        output.set_value(
-            Objective(
-                name=self.get_name(),
-                A={DV: kin.J},
-                b=b,
-                weight=p[self._w_slice],
-                level=self.level,
-                active=bool(p[-1] > 0.5),
-            )
-        )
+        state = self.robot_state_input.Eval(context)
+        output.set_value(self.term.objective(state, self.reference(context), self._params(context)))
+
+    def _calc_error(self, context, output) -> None:
+        state = self.robot_state_input.Eval(context)
+        output.SetFromVector(self.term.error(state, self.reference(context)))
 
     def calc_task_error(self, context) -> np.ndarray:
         """ε at this context (m,), for logging and summaries (m or rad)."""
-        kin = self.calc_kinematics(self.robot_state_input.Eval(context))
-        e, _, _ = self.calc_error(kin, self.reference(context))
-        return e
-
-
-class PositionTask(Task):
-    """Base of the 3-D position tasks (world axes) on a subset of axes.
-
-    The reference is [p_ref (3) m; v_ref (3) m/s; a_ref (3) m/s²] whatever
-    ``axes`` selects; subclasses only say how to compute the point's
-    kinematics (:meth:`Task.calc_kinematics`, rows already selected).
-
-    Args:
-        axes: e.g. "XY" (None: "XYZ").
-        **task_args: the other arguments of :class:`Task` (name, model, kp,
-            kd, weight, level, active, desired, desired_relative).
-    """
-
-    def __init__(self, *, axes: str | None = None, **task_args):
-        self.rows = select_axes(axes)
-        super().__init__(num_rows=len(self.rows), value_size=3, rate_size=3, **task_args)
-
-    def calc_error(self, kinematics, reference):
-        p_ref, v_ref, a_ref = self.split_reference(reference)
-        rows = self.rows
-        return (
-            (p_ref - kinematics.value)[rows],
-            (v_ref - kinematics.velocity)[rows],
-            a_ref[rows],
-        )
+        return self.error_output.Eval(context).copy()

@@ -1,15 +1,66 @@
-"""Cartesian position task of a point fixed in a frame."""
+"""Cartesian position task of a point fixed in a frame (OCRA's ``Cartesian``)."""
 
 from __future__ import annotations
 
-import numpy as np
+from dataclasses import dataclass
 
-from ocra_drake.exceptions import InvalidInputError
-from ocra_drake.model import RobotModel, RobotState
-from ocra_drake.tasks.base import PositionTask, TaskKinematics
+from ocra_drake import registry
+from ocra_drake.model import Requirements
+from ocra_drake.registry import AXES_PARAM, GAIN_PARAMS, POSITION, TASK_PARAMS, Kind, XmlRules
+from ocra_drake.tasks.base import PositionTerm, ServoTaskConfig, TaskSystem
 
 
-class CartesianTask(PositionTask):
+@dataclass(frozen=True, kw_only=True)
+class CartesianTaskConfig(ServoTaskConfig):
+    """A Cartesian task.
+
+    Attributes:
+        frame: Name of the robot frame F the point is fixed in (OCRA's ``segment``).
+        p_FP: (3,) position of the point P in F, m (OCRA's offset).
+        axes: World axes to control, e.g. "XZ"; None for all three.
+        desired: (3,) desired p_WP in m (NaN entries: the start value), or None.
+        desired_relative: ``desired`` is an offset from the start value.
+    """
+
+    frame: str = ""
+    p_FP: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    axes: str | None = None
+    desired: tuple[float, float, float] | None = None
+    desired_relative: bool = False
+
+    def validate(self) -> None:
+        super().validate()
+        if not isinstance(self.frame, str) or not self.frame:
+            raise self.fail("frame", f"frame={self.frame!r}: name the robot frame")
+        self.normalize_vector("p_FP", 3)
+        self.normalize_vector("desired", 3, nan_ok=True)
+
+    @classmethod
+    def from_spec(cls, spec):
+        fields = cls.spec_fields(spec)
+        fields["frame"] = spec.segment
+        if spec.offset is not None:
+            fields["p_FP"] = spec.offset.position
+        if spec.desired is not None:
+            fields["desired"] = spec.desired.values
+            fields["desired_relative"] = spec.desired.relative
+        return cls(**fields)
+
+
+class CartesianTerm(PositionTerm):
+    """‖J_WP ν̇ + J̇ν − p̈_des‖² for the point P, on the selected world axes."""
+
+    def __init__(self, config: CartesianTaskConfig, model, build=None):
+        super().__init__(config, model, build)
+        self.point_key = Requirements.point(config.frame, config.p_FP)
+        self.requirements = Requirements(points=(self.point_key,))
+
+    def point_kinematics(self, state):
+        point = state.point(self.point_key)
+        return point.p_WP, point.v_WP, point.J_WP, point.Jdot_v
+
+
+class CartesianTask(TaskSystem):
     """Tracks the world position p_WP of a point P fixed in frame F (OCRA's segment + offset).
 
     .. pydrake_system::
@@ -18,34 +69,32 @@ class CartesianTask(PositionTask):
         input_ports:
         - robot_state
         - reference
+        - weight (optional)
+        - active (optional)
         output_ports:
         - objective
+        - error
 
     ``reference`` is [p_WP_ref (3); v_ref (3); a_ref (3)] in m, m/s, m/s².
-
-    Args:
-        name: Task name.
-        model: Shared robot model.
-        frame: Name of the frame F (OCRA's ``segment``).
-        p_FP: (3,) offset of P in F, m (default: the frame origin).
-        **task_args: as for :class:`~ocra_drake.tasks.com.ComTask`.
     """
 
-    def __init__(
-        self, *, name: str, model: RobotModel, frame: str, p_FP=(0.0, 0.0, 0.0), **task_args
-    ):
-        self.frame_name = frame
-        self.p_FP = np.asarray(p_FP, dtype=float).reshape(3)
-        if not np.all(np.isfinite(self.p_FP)):
-            raise InvalidInputError(f"task {name!r}: p_FP={p_FP!r} must be finite")
-        self._point = model.register_point(frame, self.p_FP)
-        super().__init__(name=name, model=model, **task_args)
+    Config = CartesianTaskConfig
+    Term = CartesianTerm
 
-    def calc_kinematics(self, robot_state: RobotState) -> TaskKinematics:
-        point = robot_state.point_kinematics(self._point)
-        return TaskKinematics(
-            value=point.p_WP,
-            velocity=point.v_WP,
-            J=point.J_WP[self.rows],
-            Jdot_v=point.Jdot_v[self.rows],
-        )
+
+INFO = registry.register(
+    registry.TypeInfo(
+        name="Cartesian",
+        kind=Kind.TASK,
+        config=CartesianTaskConfig,
+        system=CartesianTask,
+        summary="position of a point of a frame, world axes subset (PD law)",
+        xml=XmlRules(
+            params={**GAIN_PARAMS, **TASK_PARAMS, **AXES_PARAM}, segment=True, desired=POSITION
+        ),
+        aliases={"SegCartesianTaskManager": registry.AliasRule()},
+        example='<task name="LeftHand" type="Cartesian"><segment>l_hand</segment>'
+        '<offset x="0.05" y="0" z="0"/><params kp="30" weight="1"/>'
+        '<desired relative="true" x="0.03"/></task>',
+    )
+)

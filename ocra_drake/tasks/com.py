@@ -1,12 +1,58 @@
-"""Center-of-mass position task."""
+"""Center-of-mass position task (OCRA's ``CoM``)."""
 
 from __future__ import annotations
 
-from ocra_drake.model import RobotModel, RobotState
-from ocra_drake.tasks.base import PositionTask, TaskKinematics
+from dataclasses import dataclass
+
+from ocra_drake import registry
+from ocra_drake.model import Requirements
+from ocra_drake.registry import AXES_PARAM, GAIN_PARAMS, POSITION, TASK_PARAMS, Kind, XmlRules
+from ocra_drake.tasks.base import PositionTerm, ServoTaskConfig, TaskSystem
 
 
-class ComTask(PositionTask):
+@dataclass(frozen=True, kw_only=True)
+class ComTaskConfig(ServoTaskConfig):
+    """A CoM task.
+
+    Attributes:
+        axes: World axes to control, e.g. "XY"; None for all three.
+        desired: (3,) desired p_WCom in m (NaN entries: the start value), or
+            None to hold the start value.
+        desired_relative: ``desired`` is an offset from the start value
+            (world axes; NaN entries: no offset).
+    """
+
+    name: str = "CoM"
+    axes: str | None = None
+    desired: tuple[float, float, float] | None = None
+    desired_relative: bool = False
+
+    def validate(self) -> None:
+        super().validate()
+        self.normalize_vector("desired", 3, nan_ok=True)
+
+    @classmethod
+    def from_spec(cls, spec):
+        fields = cls.spec_fields(spec)
+        if spec.desired is not None:
+            fields["desired"] = spec.desired.values
+            fields["desired_relative"] = spec.desired.relative
+        return cls(**fields)
+
+
+class ComTerm(PositionTerm):
+    """‖J_WCom ν̇ + J̇ν − p̈_des‖² on the selected world axes."""
+
+    def __init__(self, config: ComTaskConfig, model, build=None):
+        super().__init__(config, model, build)
+        self.requirements = Requirements(com=True)
+
+    def point_kinematics(self, state):
+        com = state.com
+        return com.p_WCom, com.v_WCom, com.J, com.Jdot_v
+
+
+class ComTask(TaskSystem):
     """Tracks the robot's center of mass p_WCom (world frame), on a subset of axes.
 
     .. pydrake_system::
@@ -15,25 +61,31 @@ class ComTask(PositionTask):
         input_ports:
         - robot_state
         - reference
+        - weight (optional)
+        - active (optional)
         output_ports:
         - objective
+        - error
 
-    ``reference`` is [p_WCom_ref (3); v_ref (3); a_ref (3)] in m, m/s,
-    m/s² (all three axes, whatever ``axes`` selects).
-
-    Args:
-        name: Task name.
-        model: Shared robot model.
-        **task_args: kp (1/s²), kd (1/s; None: 2√kp), weight, axes (e.g.
-            "XY"), level, active, desired ((3,) p_WCom in m, NaN entries: the
-            start value), desired_relative.
+    ``reference`` is [p_WCom_ref (3); v_ref (3); a_ref (3)] in m, m/s, m/s²
+    (all three axes, whatever ``axes`` selects). See
+    :class:`~ocra_drake.tasks.base.TaskSystem` for the other ports.
     """
 
-    def __init__(self, *, name: str = "CoM", model: RobotModel, **task_args):
-        super().__init__(name=name, model=model, **task_args)
+    Config = ComTaskConfig
+    Term = ComTerm
 
-    def calc_kinematics(self, robot_state: RobotState) -> TaskKinematics:
-        p_WCom, J, Jdot_v = robot_state.com()
-        return TaskKinematics(
-            value=p_WCom, velocity=J @ robot_state.v, J=J[self.rows], Jdot_v=Jdot_v[self.rows]
-        )
+
+INFO = registry.register(
+    registry.TypeInfo(
+        name="CoM",
+        kind=Kind.TASK,
+        config=ComTaskConfig,
+        system=ComTask,
+        summary="center-of-mass position, world axes subset (PD law)",
+        xml=XmlRules(params={**GAIN_PARAMS, **TASK_PARAMS, **AXES_PARAM}, desired=POSITION),
+        aliases={"CoMTaskManager": registry.AliasRule()},
+        example='<task name="ComTask" type="CoM"><params kp="60" weight="1" axes="XY"/>'
+        '<desired relative="true" y="0.01"/></task>',
+    )
+)

@@ -1,32 +1,117 @@
-"""Orientation task of a frame."""
+"""Orientation task of a frame (OCRA's ``Orientation``)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
-from pydrake.math import RotationMatrix
 
+from ocra_drake import registry
 from ocra_drake.exceptions import InvalidInputError
-from ocra_drake.model import RobotModel, RobotState
-from ocra_drake.tasks.base import Task, TaskKinematics, select_axes
+from ocra_drake.model import Requirements
+from ocra_drake.registry import AXES_PARAM, GAIN_PARAMS, QUATERNION, TASK_PARAMS, Kind, XmlRules
+from ocra_drake.rotations import matrix_to_quaternion, quaternion_to_matrix, rotation_error
+from ocra_drake.tasks.base import (
+    AccelerationTerm,
+    ServoTaskConfig,
+    TaskKinematics,
+    TaskSystem,
+    parse_axes,
+)
 
 
-def rotation_error(R_WD: np.ndarray, R_WF: np.ndarray) -> np.ndarray:
-    """Rotation vector (world axes, rad) that turns frame F onto frame D: log(R_WD R_WFᵀ)."""
-    angle_axis = RotationMatrix(R_WD @ R_WF.T).ToAngleAxis()
-    return angle_axis.angle() * angle_axis.axis()
+def check_reference_quaternion(task_name: str, quat: np.ndarray) -> None:
+    if not np.linalg.norm(quat) > 1e-9:
+        raise InvalidInputError(
+            f"task {task_name!r}: the reference quaternion {quat!r} (input port "
+            f"'reference' or desired value) has zero norm"
+        )
 
 
-def quaternion_to_matrix(quat_wxyz: np.ndarray) -> np.ndarray:
-    q = np.asarray(quat_wxyz, dtype=float)
-    return RotationMatrix(Quaternion(q / np.linalg.norm(q))).matrix()
+@dataclass(frozen=True, kw_only=True)
+class OrientationTaskConfig(ServoTaskConfig):
+    """An orientation task.
+
+    Attributes:
+        frame: Name of the robot frame F (OCRA's ``segment``).
+        quaternion_FB: (w, x, y, z) orientation of the controlled frame B in
+            F (OCRA's offset orientation); None for B = F.
+        axes: World rotation axes to control; None for all three.
+        desired: (w, x, y, z) desired orientation of B in the world, or None
+            to hold the start orientation.
+    """
+
+    frame: str = ""
+    quaternion_FB: tuple[float, float, float, float] | None = None
+    axes: str | None = None
+    desired: tuple[float, float, float, float] | None = None
+
+    def validate(self) -> None:
+        super().validate()
+        if not isinstance(self.frame, str) or not self.frame:
+            raise self.fail("frame", f"frame={self.frame!r}: name the robot frame")
+        self.normalize_quaternion("quaternion_FB")
+        self.normalize_quaternion("desired")
+
+    @classmethod
+    def from_spec(cls, spec):
+        fields = cls.spec_fields(spec)
+        fields["frame"] = spec.segment
+        if spec.offset is not None:
+            fields["quaternion_FB"] = spec.offset.quaternion
+        if spec.desired is not None:
+            fields["desired"] = spec.desired.values
+        return cls(**fields)
 
 
-class OrientationTask(Task):
-    """Tracks the orientation R_WF of a frame F, with the log-map error in world axes.
+class OrientationTerm(AccelerationTerm):
+    """ε = log(R_WD R_WBᵀ) (rotation vector, world axes), ε̇ = ω_ref − ω_WB,
+    rows ω̇_WB = J_ω ν̇ + J̇_ω ν on the selected axes.
 
-    ε = log(R_WD R_WFᵀ) (rotation vector, rad), ε̇ = ω_ref − ω_WF, and the
-    rows are the angular acceleration ω̇_WF = J_w ν̇ + J̇_w ν.
+    The reference is [quaternion of D in W (w, x, y, z) (4); ω_ref (3)
+    rad/s; ω̇_ref (3) rad/s²].
+    """
+
+    value_size = 4
+    rate_size = 3
+
+    def __init__(self, config: OrientationTaskConfig, model, build=None):
+        self.rows = parse_axes(config)
+        self.num_rows = len(self.rows)
+        super().__init__(config, model, build)
+        q_FB = config.quaternion_FB
+        self.R_FB = np.eye(3) if q_FB is None else quaternion_to_matrix(q_FB)
+        self.requirements = Requirements(frames=(config.frame,))
+
+    def kinematics(self, state) -> TaskKinematics:
+        frame = state.frame(self.config.frame)
+        rows = self.rows
+        return TaskKinematics(
+            value=frame.R_WF @ self.R_FB,
+            velocity=frame.w_WF[rows],
+            J=frame.J[rows],
+            Jdot_v=frame.Jdot_v[rows],
+        )
+
+    def hold_value(self, kinematics):
+        return matrix_to_quaternion(kinematics.value)
+
+    def value_difference(self, value_a, value_b):
+        return rotation_error(value_a, value_b)
+
+    def resolve_desired(self, current, desired, relative):
+        return desired / np.linalg.norm(desired)
+
+    def error_terms(self, kinematics, reference):
+        quat, w_ref, dw_ref = self.split_reference(reference)
+        check_reference_quaternion(self.config.name, quat)
+        rows = self.rows
+        e = rotation_error(quaternion_to_matrix(quat), kinematics.value)
+        return e[rows], w_ref[rows] - kinematics.velocity, dw_ref[rows]
+
+
+class OrientationTask(TaskSystem):
+    """Tracks the orientation R_WB of a frame B fixed in a robot frame F.
 
     .. pydrake_system::
 
@@ -34,83 +119,32 @@ class OrientationTask(Task):
         input_ports:
         - robot_state
         - reference
+        - weight (optional)
+        - active (optional)
         output_ports:
         - objective
+        - error
 
     ``reference`` is [quaternion of D in W (w, x, y, z) (4); ω_ref (3) rad/s;
     ω̇_ref (3) rad/s²].
-
-    Args:
-        name: Task name.
-        model: Shared robot model.
-        frame: Name of the frame F.
-        R_FB: (3, 3) orientation of the controlled frame B in F (OCRA's
-            offset orientation), default identity.
-        kp, kd, weight, axes, level, active: as for ComTask (axes select
-            world rotation axes).
-        desired: (4,) desired quaternion (w, x, y, z) of B in W, or None.
     """
 
-    def __init__(
-        self,
-        *,
-        name,
-        model: RobotModel,
-        frame: str,
-        R_FB=None,
-        kp,
-        kd=None,
-        weight=1.0,
-        axes=None,
-        level=0,
-        active=True,
-        desired=None,
-    ):
-        self.rows = select_axes(axes)
-        model.register_frame(frame)
-        self.frame_name = frame
-        self.R_FB = np.eye(3) if R_FB is None else np.asarray(R_FB, dtype=float)
-        if self.R_FB.shape != (3, 3) or not (
-            np.allclose(self.R_FB @ self.R_FB.T, np.eye(3), atol=1e-6)
-            and np.linalg.det(self.R_FB) > 0
-        ):
-            raise InvalidInputError(f"task {name!r}: R_FB={R_FB!r} is not a rotation matrix")
-        super().__init__(
-            name=name,
-            model=model,
-            num_rows=len(self.rows),
-            value_size=4,
-            rate_size=3,
-            kp=kp,
-            kd=kd,
-            weight=weight,
-            level=level,
-            active=active,
-            desired=desired,
-        )
+    Config = OrientationTaskConfig
+    Term = OrientationTerm
 
-    def calc_kinematics(self, robot_state: RobotState) -> TaskKinematics:
-        frame = robot_state.frame_kinematics(self.frame_name)
-        R_WB = frame.R_WF @ self.R_FB
-        return TaskKinematics(
-            value=R_WB, velocity=frame.w_WF, J=frame.J_w[self.rows], Jdot_v=frame.Jdot_v[self.rows]
-        )
 
-    def initial_value(self, kinematics):
-        return RotationMatrix(kinematics.value).ToQuaternion().wxyz()
-
-    def resolve_desired(self, current, desired):
-        if np.any(np.isnan(desired)):
-            return current
-        return desired / np.linalg.norm(desired)
-
-    def calc_error(self, kinematics, reference):
-        quat, w_ref, dw_ref = self.split_reference(reference)
-        if not np.linalg.norm(quat) > 1e-9:
-            raise InvalidInputError(
-                f"task {self.get_name()!r}: the reference quaternion {quat!r} (input port "
-                f"'reference' or desired value) has zero norm"
-            )
-        rows = self.rows
-        e = rotation_error(quaternion_to_matrix(quat), kinematics.value)
-        return e[rows], (w_ref - kinematics.velocity)[rows], dw_ref[rows]
+INFO = registry.register(
+    registry.TypeInfo(
+        name="Orientation",
+        kind=Kind.TASK,
+        config=OrientationTaskConfig,
+        system=OrientationTask,
+        summary="orientation of a frame, log-map error in world axes (PD law)",
+        xml=XmlRules(
+            params={**GAIN_PARAMS, **TASK_PARAMS, **AXES_PARAM}, segment=True, desired=QUATERNION
+        ),
+        aliases={"SegOrientationTaskManager": registry.AliasRule()},
+        example='<task name="Torso" type="Orientation"><segment>torso</segment>'
+        '<params kp="10" weight="0.002"/></task>',
+    )
+)

@@ -1,7 +1,8 @@
 """Task sets: OCRA's XML task files, read into plain dataclasses.
 
 See :mod:`ocra_drake.taskset.reader` for the accepted format and
-:mod:`ocra_drake.taskset.spec` for what a task set holds. From the shell,
+:mod:`ocra_drake.taskset.spec` for what a task set holds; the types it may
+name are those of :mod:`ocra_drake.registry`. From the shell,
 ``python -m ocra_drake.taskset FILE...`` checks files and prints what they say.
 """
 
@@ -9,15 +10,12 @@ from pathlib import Path
 
 from ocra_drake.exceptions import TaskSetError
 from ocra_drake.taskset.reader import (
-    LEGACY_TASK_TYPES,
     parse_taskset_string,
     read_taskset,
     robot_names,
     validate_taskset,
 )
 from ocra_drake.taskset.spec import (
-    SUPPORTED_TASK_TYPES,
-    TASK_TYPES,
     Desired,
     JointSpec,
     Offset,
@@ -31,7 +29,6 @@ TASKSETS_DIR = Path(__file__).resolve().parents[2] / "tasksets"
 
 __all__ = [
     "LEGACY_TASK_TYPES",
-    "SUPPORTED_TASK_TYPES",
     "TASKSETS_DIR",
     "TASK_TYPES",
     "Desired",
@@ -46,3 +43,15 @@ __all__ = [
     "robot_names",
     "validate_taskset",
 ]
+
+
+def __getattr__(name):
+    # The type names come from the registry, which imports the type modules:
+    # computed on first use rather than at import.
+    from ocra_drake import registry
+
+    if name == "TASK_TYPES":
+        return registry.type_names()
+    if name == "LEGACY_TASK_TYPES":
+        return registry.legacy_names()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -42,22 +42,26 @@ def _vec(values) -> str:
 
 
 def describe(spec: TaskSpec) -> list[str]:
-    """The ``key=value`` fields that describe one task."""
+    """The ``key=value`` fields that describe one entry."""
     fields = []
-    if spec.kp is not None:
-        fields.append(f"kp={_g(spec.kp)}")
-    if spec.kd is not None:
-        fields.append(f"kd={_g(spec.kd)}")
-    elif spec.kp is not None:
-        fields.append(f"kd={2 * math.sqrt(spec.kp):.4g}(default 2√kp)")
-    if spec.weight is not None:
-        fields.append(f"weight={_g(spec.weight)}")
-    if spec.axes is not None:
-        fields.append(f"axes={spec.axes}")
-    if spec.hierarchy_level:
-        fields.append(f"hierarchyLevel={spec.hierarchy_level}")
+    params = dict(spec.params)
+    if "kp" in params:
+        fields.append(f"kp={_g(params.pop('kp'))}")
+        if "kd" in params:
+            fields.append(f"kd={_g(params.pop('kd'))}")
+        else:
+            fields.append(f"kd={2 * math.sqrt(spec.kp):.4g}(default 2√kp)")
+    if params.get("hierarchy_level") == 0:
+        params.pop("hierarchy_level")
+    for key, value in params.items():
+        if key == "hierarchy_level":
+            key = "hierarchyLevel"
+        text = _g(value) if isinstance(value, float) else str(value)
+        fields.append(f"{key}={text}")
     if spec.segment is not None:
         fields.append(f"segment={spec.segment}")
+    for tag, text in spec.elements.items():
+        fields.append(f"{tag}={text}")
     if spec.offset is not None:
         fields.append(f"offset={_vec(spec.offset.position)}")
         if spec.offset.quaternion is not None:
@@ -78,14 +82,8 @@ def describe(spec: TaskSpec) -> list[str]:
         fields.append(f"joints={','.join(parts)}")
     if spec.joint_weights is not None:
         fields.append(f"weights={_vec(spec.joint_weights)}")
-    if spec.mu is not None:
-        fields.append(f"mu={_g(spec.mu)}")
-    if spec.margin is not None:
-        fields.append(f"margin={_g(spec.margin)}")
     if spec.legacy_type is not None:
         fields.append(f"[legacy {spec.legacy_type}]")
-    if not spec.supported:
-        fields.append("(not yet supported)")
     return fields
 
 

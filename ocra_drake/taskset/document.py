@@ -20,10 +20,12 @@ _DECL_RE = re.compile(r"\A\ufeff?\s*<\?xml\b.*?\?>", re.DOTALL)
 _DOCTYPE_RE = re.compile(r"<!DOCTYPE\b[^\[>]*(?:\[.*?\])?\s*>", re.DOTALL)
 _ENCODING_RE = re.compile(rb"\A\s*<\?xml\b[^>]*?\bencoding\s*=\s*[\"']([A-Za-z][\w.\-]*)[\"']")
 _WRAPPER = "ocra-drake-task-file"
+#: The elements a task set holds.
+_ENTRY_TAGS = ("task", "constraint")
 
 
 def _task_elements(text: str | bytes, file: str) -> list[etree._Element]:
-    """The ``<task>`` elements of a task-set document, in file order.
+    """The ``<task>`` and ``<constraint>`` elements of a task-set document, in file order.
 
     They may be top-level siblings (no root element) or the children of one
     root element of any name.
@@ -35,7 +37,7 @@ def _task_elements(text: str | bytes, file: str) -> list[etree._Element]:
     wrapper, last_line = _parse_xml(text, file)
     elements = [c for c in wrapper if isinstance(c.tag, str)]
     container = wrapper
-    if len(elements) == 1 and elements[0].tag != "task":
+    if len(elements) == 1 and elements[0].tag not in _ENTRY_TAGS:
         container = elements[0]
     _check_no_stray_text(wrapper, last_line, file)
     if container is not wrapper:
@@ -44,9 +46,10 @@ def _task_elements(text: str | bytes, file: str) -> list[etree._Element]:
     for child in container:
         if not isinstance(child.tag, str):
             continue
-        if child.tag != "task":
+        if child.tag not in _ENTRY_TAGS:
             raise TaskSetError(
-                f"unexpected element <{child.tag}>: a task set holds only <task> elements",
+                f"unexpected element <{child.tag}>: a task set holds only <task> and "
+                "<constraint> elements",
                 file=file,
                 line=child.sourceline,
             )

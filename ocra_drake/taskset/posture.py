@@ -1,5 +1,6 @@
-"""The joints of a posture task: ``<joints>``/``<joint>``, ``<jointIndexes>``
-and ``<weights>``, and how they agree with ``<desired>``.
+"""The joints of a posture-style task: ``<joints>``/``<joint>``, ``<jointIndexes>``
+and ``<weights>``, and how they agree with ``<desired>``, following the type's
+:class:`~ocra_drake.registry.JointRule`.
 
 Only what the file alone can tell is checked here; joint names and indexes
 are checked against the robot by :mod:`ocra_drake.taskset.robot_check`.
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ocra_drake.registry import JointRule
 from ocra_drake.taskset.spec import JointSpec
 from ocra_drake.taskset.values import _ValueReader
 
@@ -16,13 +18,14 @@ from ocra_drake.taskset.values import _ValueReader
 class _PostureReader(_ValueReader):
     """Adds the posture elements to :class:`_ValueReader`."""
 
-    def read_joints(self, singles, task_type: str):
+    def read_joints(self, singles, rule: JointRule, type_name: str):
         joints_el = singles.get("joints")
         indexes_el = singles.get("jointIndexes")
-        if task_type == "FullPosture" and indexes_el is not None:
+        required = rule is JointRule.SELECTED
+        if rule is JointRule.ALL_WITH_OVERRIDES and indexes_el is not None:
             raise self.error(
-                "<jointIndexes> selects joints, which a FullPosture task cannot; "
-                "use type PartialPosture",
+                f"<jointIndexes> selects joints, which a {type_name} task cannot (it acts on "
+                "every joint); use a task type that selects joints",
                 indexes_el,
             )
         if joints_el is not None and indexes_el is not None:
@@ -53,9 +56,9 @@ class _PostureReader(_ValueReader):
                 first_seen[key] = child.sourceline
                 specs.append(spec)
                 lines.append(child.sourceline)
-            if not specs and task_type == "PartialPosture":
+            if not specs and required:
                 raise self.error(
-                    "<joints> lists no <joint>; a PartialPosture task needs at least one",
+                    f"<joints> lists no <joint>; a {type_name} task needs at least one",
                     joints_el,
                 )
         elif indexes_el is not None:
@@ -72,9 +75,9 @@ class _PostureReader(_ValueReader):
                 seen.add(index)
                 specs.append(JointSpec(index=index))
                 lines.append(indexes_el.sourceline)
-        elif task_type == "PartialPosture":
+        elif required:
             raise self.error(
-                "a PartialPosture task needs <joints> or <jointIndexes> to select its joints"
+                f"a {type_name} task needs <joints> or <jointIndexes> to select its joints"
             )
         return tuple(specs), lines
 
@@ -122,7 +125,7 @@ class _PostureReader(_ValueReader):
             )
         return np.asarray(values, dtype=float), element.sourceline
 
-    def check_posture_values(self, task_type, joints, desired, des_el, joint_weights):
+    def check_posture_values(self, rule: JointRule, joints, desired, des_el):
         if desired is None:
             return
         if any(j.desired is not None for j in joints):
@@ -130,7 +133,8 @@ class _PostureReader(_ValueReader):
                 "<desired> and <joint des=...> both give desired joint positions; use one of them",
                 des_el,
             )
-        if task_type == "PartialPosture" and len(desired.values) != len(joints):
+        selected = rule is JointRule.SELECTED or (rule is JointRule.SELECTED_OR_ALL and joints)
+        if selected and len(desired.values) != len(joints):
             raise self.error(
                 f"<desired> has {len(desired.values)} numbers; expected one per selected "
                 f"joint ({len(joints)})",

@@ -14,29 +14,34 @@ What a task may contain::
         <desired x="0.2" y="-0.2" z="0.9"/>       <!-- or text: 0.2 -0.2 0.9 -->
     </task>
 
-* ``type`` (case-insensitive): ``Cartesian``, ``CoM``, ``Orientation``,
-  ``Pose``, ``FullPosture``, ``PartialPosture``, ``PointContact``, or one of
-  OCRA's legacy names in :data:`LEGACY_TASK_TYPES` (``TaskSpec.legacy_type``
-  keeps the spelling). A ``ContactSetTaskManager`` becomes one
-  ``PointContact`` per ``<offset>``/``<contactOffset>`` child, named
+* ``type`` (case-insensitive): a type registered in :mod:`ocra_drake.registry`
+  (the README's table lists them), or one of OCRA's legacy names
+  (:func:`ocra_drake.registry.legacy_names`; ``TaskSpec.legacy_type`` keeps
+  the spelling). A contact-set alias (OCRA's ``ContactSetTaskManager``)
+  becomes one contact per ``<offset>``/``<contactOffset>`` child, named
   ``NAME_0``, ``NAME_1``, ..., each with the line of its offset element.
-* ``<params>``: ``kp``, ``kd``, ``weight``, ``mu``, ``margin`` (finite and
-  ≥ 0), ``hierarchyLevel`` (integer ≥ 0) and ``axes`` (a subset of X, Y, Z in
-  any case and order, stored in "XYZ" order). An absent parameter is None
-  (``kd`` None means the server uses 2·sqrt(kp)). Unknown parameters (OCRA's
-  ``usesYarp``) and unknown axis letters (the R of OCRA's ``axes="XYZR"``)
-  are ignored with a warning.
+  ``<task>`` elements hold tasks and contacts; ``<constraint>`` elements
+  (an ocra_drake extension) configure whole-robot constraints such as the
+  torque or joint limits (``name`` optional, default the type name).
+* ``<params>``: the attributes the type declares (e.g. ``kp``, ``kd``,
+  ``weight`` finite and ≥ 0, ``hierarchyLevel`` an integer ≥ 0, ``axes`` a
+  subset of X, Y, Z in any case and order, stored in "XYZ" order; ``mu`` > 0
+  and ``margin`` ≥ 0 for contacts). Numbers are ASCII decimal numbers. An
+  absent parameter takes the configuration's default (``kd`` absent means
+  2·sqrt(kp)). Unknown parameters (OCRA's ``usesYarp``) and unknown axis
+  letters (the R of OCRA's ``axes="XYZR"``) are ignored with a warning.
 * ``<offset>`` (also spelled ``<contactPoint>`` or ``<contactOffset>``): text
   of 3 numbers (x y z) or 7 numbers (x y z qw qx qy qz: OCRA's lgsm
   Displacement order, quaternion scalar first), or attributes ``x y z``
   (missing → 0) and optionally ``qw qx qy qz`` (missing qw → 1, other missing
   → 0). A non-unit quaternion is normalized with a warning.
-* ``<desired>``: text or attributes. Cartesian/CoM: ``x y z`` (a missing
-  attribute is NaN: that axis is not prescribed). Orientation: text ``w x y
-  z`` or attributes ``qw qx qy qz``. Pose: 7 numbers as for ``<offset>``, or
-  attributes (missing position → NaN; quaternion NaN when no ``q*`` is given).
-  Postures: text, one joint position (rad) per selected joint; for a
-  FullPosture, one per robot joint in the robot's joint order.
+* ``<desired>``: text or attributes, in the form the type declares
+  (:class:`~ocra_drake.registry.DesiredForm`). Positions: ``x y z`` (a
+  missing attribute is NaN: that axis is not prescribed). Orientations: text
+  ``w x y z`` or attributes ``qw qx qy qz``. Poses: 7 numbers as for
+  ``<offset>``, or attributes (missing position → NaN; quaternion NaN when no
+  ``q*`` is given). Joint values: text, one value per selected joint; for a
+  task on every joint, one per robot joint in the robot's joint order.
 * Posture joints: ``<joints><joint name="l_knee" weight="0.1" des="0.5"/>
   </joints>`` (or ``index="3"`` instead of ``name``), or ``<jointIndexes>0 1
   2</jointIndexes>``; an optional ``<weights>`` text gives one weight per
@@ -44,15 +49,19 @@ What a task may contain::
   one per robot joint). ``TaskSpec.joints`` holds the ``<joint>`` attributes
   as written, ``TaskSpec.desired`` only what ``<desired>`` says: a file gives
   a joint's desired value either by ``des=`` or by ``<desired>``, never both.
-  For a FullPosture the listed joints only override the task's weight/desired
-  for those joints; the others keep the task's ``weight``.
+  For a task on every joint the listed joints only override the task's
+  weight/desired for those joints; the others keep the task's ``weight``.
 
 ocra_drake extension: ``<desired relative="true" .../>`` gives an offset from
 the task's value at the start of the run instead of an absolute value, e.g.
-``<desired relative="true" y="0.02"/>`` on a Cartesian task means "move 2 cm
+``<desired relative="true" y="0.02"/>`` on a point task means "move 2 cm
 along world y, keep x and z" and is stored as ``Desired([nan, 0.02, nan],
-relative=True)``. It applies to positions (Cartesian, CoM) and joint
-positions (postures), not to orientations.
+relative=True)``. It applies to positions and joint positions, not to
+orientations.
+
+After reading, each entry's configuration is made (its type's
+``Config.from_spec``), so that every check the controller's build does on
+the values runs here too, with the file and line.
 
 Errors raise :class:`~ocra_drake.exceptions.TaskSetError` naming the file,
 the line of the offending element, the task and the valid choices. Warnings
@@ -68,7 +77,7 @@ elements), :mod:`~ocra_drake.taskset.task_element` (one ``<task>``),
 :mod:`~ocra_drake.taskset.values` (numbers, ``<params>``, ``<offset>``,
 ``<desired>``), :mod:`~ocra_drake.taskset.posture` (posture joints and
 weights), :mod:`~ocra_drake.taskset.robot_check` (frame and joint names) and
-:mod:`~ocra_drake.taskset.task_types` (type names, :data:`LEGACY_TASK_TYPES`).
+:mod:`~ocra_drake.taskset.task_types` (type lookups in the registry).
 """
 
 from __future__ import annotations
@@ -76,15 +85,14 @@ from __future__ import annotations
 import os
 from collections.abc import Collection, Sequence
 
+from ocra_drake import registry
 from ocra_drake.exceptions import InvalidInputError, TaskSetError
 from ocra_drake.taskset.document import _task_elements
 from ocra_drake.taskset.robot_check import _Lines, _Robot
-from ocra_drake.taskset.spec import RESERVED_TASK_NAMES, SourceLocation, TaskSet, TaskSpec
+from ocra_drake.taskset.spec import SourceLocation, TaskSet, TaskSpec
 from ocra_drake.taskset.task_element import _TaskReader
-from ocra_drake.taskset.task_types import LEGACY_TASK_TYPES
 
 __all__ = [
-    "LEGACY_TASK_TYPES",
     "parse_taskset_string",
     "read_taskset",
     "robot_names",
@@ -96,6 +104,7 @@ def read_taskset(
     *paths: str | os.PathLike,
     frames: Collection[str] | None = None,
     joints: Sequence[str] | None = None,
+    check_values: bool = True,
 ) -> TaskSet:
     """Reads one or more task-set files into one :class:`TaskSet`.
 
@@ -105,14 +114,19 @@ def read_taskset(
         frames: Valid frame names for ``<segment>``, or None to skip the check.
         joints: The robot's actuated joint names in OCRA's joint order (OCRA's
             joint index i is ``joints[i]``), or None to skip the checks.
+        check_values: Make each entry's configuration, which checks every
+            value as the controller would (missing gains, ranges). False
+            only reads what the files say (``TaskSet.configs`` is then
+            empty and the task set cannot build a controller), for tools.
 
     Raises:
-        TaskSetError: A file is malformed or names a frame/joint the robot lacks.
+        TaskSetError: A file is malformed, names a frame/joint the robot
+            lacks, or (with ``check_values``) has a value out of range.
         OSError: A file cannot be read.
     """
     if not paths:
         raise InvalidInputError("read_taskset() needs at least one file")
-    state = _SetState(frames, joints)
+    state = _SetState(frames, joints, check_values)
     files = []
     for path in paths:
         name = os.fspath(path)
@@ -120,7 +134,7 @@ def read_taskset(
             data = f.read()
         _read_document(data, name, state)
         files.append(name)
-    return TaskSet(tuple(state.tasks), files=tuple(files))
+    return TaskSet(tuple(state.tasks), tuple(state.configs), files=tuple(files))
 
 
 def parse_taskset_string(
@@ -129,6 +143,7 @@ def parse_taskset_string(
     file: str = "<string>",
     frames: Collection[str] | None = None,
     joints: Sequence[str] | None = None,
+    check_values: bool = True,
 ) -> TaskSet:
     """Parses a task set held in a string (or bytes), as :func:`read_taskset`.
 
@@ -137,13 +152,14 @@ def parse_taskset_string(
         file: Name used for the file in messages and ``SourceLocation``.
         frames: As for :func:`read_taskset`.
         joints: As for :func:`read_taskset`.
+        check_values: As for :func:`read_taskset`.
 
     Raises:
         TaskSetError: As for :func:`read_taskset`.
     """
-    state = _SetState(frames, joints)
+    state = _SetState(frames, joints, check_values)
     _read_document(text, file, state)
-    return TaskSet(tuple(state.tasks), files=(file,))
+    return TaskSet(tuple(state.tasks), tuple(state.configs), files=(file,))
 
 
 def validate_taskset(
@@ -162,7 +178,7 @@ def validate_taskset(
     Raises:
         TaskSetError: The first problem found.
     """
-    state = _SetState(frames, joints)
+    state = _SetState(frames, joints, check_values=False)
     for spec in taskset.tasks:
         state.add(spec, _Lines.fallback(spec), spec.name)
 
@@ -202,17 +218,24 @@ def robot_names(plant) -> tuple[tuple[str, ...], tuple[str, ...]]:
 class _SetState:
     """What the reading of one task set has gathered so far."""
 
-    def __init__(self, frames, joints):
+    def __init__(self, frames, joints, check_values=True):
         self.robot = _Robot(frames, joints)
+        self.check_values = check_values
         self.tasks: list[TaskSpec] = []
+        self.configs: list = []
         self.seen: dict[str, SourceLocation] = {}
+        self.reserved = registry.reserved_names()
 
     def add(self, spec: TaskSpec, lines: _Lines, written_name: str) -> None:
-        """Checks that ``spec`` has a new name and fits the robot; keeps it."""
-        if spec.name in RESERVED_TASK_NAMES:
+        """Checks that ``spec`` has a new name and fits the robot, makes its
+        configuration; keeps both."""
+        info = registry.get(spec.type)
+        if spec.name in self.reserved and not (
+            info.kind is registry.Kind.CONSTRAINT and spec.name == info.name
+        ):
             raise TaskSetError(
                 f"task name {spec.name!r} is reserved for a system of the controller; "
-                f"reserved names: {', '.join(RESERVED_TASK_NAMES)}",
+                f"reserved names: {', '.join(self.reserved)}",
                 file=spec.source.file,
                 line=spec.source.line,
                 task=spec.name,
@@ -226,6 +249,8 @@ class _SetState:
                 task=spec.name,
             )
         self.robot.check(spec, lines, written_name)
+        if self.check_values:
+            self.configs.append(info.config.from_spec(spec))
         self.seen[spec.name] = spec.source
         self.tasks.append(spec)
 

@@ -12,7 +12,9 @@ from __future__ import annotations
 import difflib
 from dataclasses import dataclass, field
 
+from ocra_drake import registry
 from ocra_drake.exceptions import TaskSetError
+from ocra_drake.registry import JointRule
 from ocra_drake.taskset.spec import JointSpec, TaskSpec
 
 
@@ -89,19 +91,24 @@ class _Robot:
             if index in seen:
                 raise fail(f"joint {self.joints[index]!r} (index {index}) is listed twice", line)
             seen[index] = joint
-        if spec.type == "FullPosture":
+        rule = registry.get(spec.type).xml.joints
+        every_joint = rule is JointRule.ALL_WITH_OVERRIDES or (
+            rule is JointRule.SELECTED_OR_ALL and not spec.joints
+        )
+        if every_joint:
             if spec.desired is not None and len(spec.desired.values) != n:
                 raise fail(
-                    self._per_joint_count("desired", len(spec.desired.values)), lines.desired
+                    self._per_joint_count(spec.type, "desired", len(spec.desired.values)),
+                    lines.desired,
                 )
             weights = spec.joint_weights
             if weights is not None and not spec.joints and len(weights) != n:
-                raise fail(self._per_joint_count("weights", len(weights)), lines.weights)
+                raise fail(self._per_joint_count(spec.type, "weights", len(weights)), lines.weights)
 
-    def _per_joint_count(self, tag: str, count: int) -> str:
-        """Why a FullPosture's ``<tag>`` with ``count`` numbers does not fit."""
+    def _per_joint_count(self, type_name: str, tag: str, count: int) -> str:
+        """Why a ``<tag>`` with ``count`` numbers does not fit a task on every joint."""
         n = len(self.joints)
         return (
-            f"<{tag}> has {count} numbers; a FullPosture task "
+            f"<{tag}> has {count} numbers; a {type_name} task "
             f"needs one per robot joint ({n}; index: name): {self._joint_list()}"
         )

@@ -1,8 +1,10 @@
 """What a task-set file says, as plain dataclasses.
 
-The XML reader (:mod:`ocra_drake.taskset.reader`) produces a :class:`TaskSet`;
-the server (:mod:`ocra_drake.server`) turns each :class:`TaskSpec` into a task
-or contact system. Nothing here depends on Drake.
+The XML reader (:mod:`ocra_drake.taskset.reader`) produces a :class:`TaskSet`:
+for every ``<task>`` (or ``<constraint>``) element a :class:`TaskSpec`, what
+the element says, and the configuration of its registered type
+(:mod:`ocra_drake.registry`) made from it. The server
+(:mod:`ocra_drake.server`) builds one system per configuration.
 
 Units: positions in m, angles in rad, gains kp in 1/s², kd in 1/s, friction
 margin in N.
@@ -10,39 +12,17 @@ margin in N.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
-#: Canonical task type names, as OCRA's current reader spelled them.
-TASK_TYPES = (
-    "CoM",
-    "Cartesian",
-    "Orientation",
-    "Pose",
-    "FullPosture",
-    "PartialPosture",
-    "PointContact",
-)
+from ocra_drake.config import JointSetting, SourceLocation
 
-#: Names of the systems the server adds itself: a task or contact may not use
-#: them (system names and port suffixes must be unique in a Diagram).
-RESERVED_TASK_NAMES = ("robot_model", "WeightedController", "EquationOfMotion", "TorqueLimits")
+__all__ = ["Desired", "JointSpec", "Offset", "SourceLocation", "TaskSet", "TaskSpec"]
 
-#: Task types that ocra_drake can build today. The others are parsed and
-#: reported as not yet supported.
-SUPPORTED_TASK_TYPES = ("CoM", "Cartesian", "Orientation", "FullPosture", "PointContact")
-
-
-@dataclass(frozen=True)
-class SourceLocation:
-    """Where an element was read: file path and 1-based line."""
-
-    file: str
-    line: int | None = None
-
-    def __str__(self) -> str:
-        return f"{self.file}:{self.line}" if self.line is not None else self.file
+#: One ``<joint>`` of a posture-style task (the configuration's joint setting).
+JointSpec = JointSetting
 
 
 @dataclass(frozen=True)
@@ -65,11 +45,9 @@ class Desired:
     """A desired value (OCRA's ``<desired>``).
 
     Attributes:
-        values: The numbers as given. Cartesian/CoM: (3,) position in the
-            world frame, m. Orientation: (4,) quaternion (w, x, y, z) of the
-            frame in the world. Pose: (7,) position then quaternion (w, x, y,
-            z). FullPosture/PartialPosture: one joint position per selected
-            joint, rad. Axis-wise attributes that were not given are NaN.
+        values: The numbers as given, in the order of the type's desired
+            form (e.g. x y z; w x y z; one per joint). Attributes that were
+            not given are NaN.
         relative: True when the file says ``relative="true"`` (an ocra_drake
             extension): ``values`` is then added to the task's value at the
             start of the run, in world axes (positions) or joint space; NaN
@@ -81,47 +59,25 @@ class Desired:
 
 
 @dataclass(frozen=True)
-class JointSpec:
-    """One ``<joint>`` child of a posture task's ``<joints>``.
-
-    Exactly one of ``name`` and ``index`` is set. ``index`` counts the
-    robot's actuated joints in actuator order (the controller's τ order,
-    listed with their indices by ``python -m ocra_drake.taskset`` when an
-    index or name is wrong). For iCub this is not the order of OCRA's
-    25-joint iCub, where indices 0-2 were the torso.
-    """
-
-    name: str | None = None
-    index: int | None = None
-    desired: float | None = None
-    weight: float | None = None
-
-
-@dataclass(frozen=True)
 class TaskSpec:
-    """One task (or one point contact) of a task set.
+    """What one ``<task>`` (or one contact, or one ``<constraint>``) element says.
 
     Attributes:
         name: Unique name within the task set.
-        type: One of :data:`TASK_TYPES` (legacy names already mapped).
-        source: Where the ``<task>`` element starts.
-        legacy_type: The type name as written when it was a legacy
-            ``*TaskManager`` name, else None.
-        kp: Proportional gain, 1/s², or None when not given.
-        kd: Derivative gain, 1/s, or None when not given (the server then
-            uses 2·sqrt(kp)).
-        weight: Scalar task weight, or None when not given.
-        axes: Selected axes as an upper-case subset of "XYZ" in order (e.g.
-            "XY"), or None for all axes.
-        hierarchy_level: OCRA's ``hierarchyLevel`` (0 when absent).
-        segment: Frame/link name (``<segment>``), or None.
+        type: The registered type name (legacy names already mapped).
+        source: Where the element starts.
+        legacy_type: The type name as written when it was a legacy name, else None.
+        element: "task" or "constraint".
+        params: The ``<params>`` attributes, by configuration field name
+            (e.g. ``hierarchy_level``), already read as numbers, words or flags.
+        segment: Frame name (``<segment>``), or None.
         offset: Offset in the segment frame, or None.
         desired: Desired value, or None (hold the value at the start).
-        joints: Posture joints (``<joints>``/``<joint>`` or
-            ``<jointIndexes>``), empty for a full posture without them.
+        joints: Posture-style joints (``<joints>``/``<joint>`` or
+            ``<jointIndexes>``), as written.
         joint_weights: Per-joint weights given by ``<weights>``, or None.
-        mu: Friction coefficient (PointContact).
-        margin: Friction cone margin, N (PointContact).
+        elements: Other single text elements of the type (tag → text).
+        lines: Line of the element that set each configuration field.
         warnings: Unknown or legacy parameters that were ignored, one
             message each (e.g. ``usesYarp``).
     """
@@ -130,32 +86,81 @@ class TaskSpec:
     type: str
     source: SourceLocation
     legacy_type: str | None = None
-    kp: float | None = None
-    kd: float | None = None
-    weight: float | None = None
-    axes: str | None = None
-    hierarchy_level: int = 0
+    element: str = "task"
+    params: Mapping[str, object] = field(default_factory=dict)
     segment: str | None = None
     offset: Offset | None = None
     desired: Desired | None = None
     joints: tuple[JointSpec, ...] = ()
     joint_weights: np.ndarray | None = None
-    mu: float | None = None
-    margin: float | None = None
+    elements: Mapping[str, str] = field(default_factory=dict)
+    lines: Mapping[str, int] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
 
+    # Shortcuts for the parameters most types share.
     @property
-    def supported(self) -> bool:
-        """Whether ocra_drake can build this task type today."""
-        return self.type in SUPPORTED_TASK_TYPES
+    def kp(self):
+        return self.params.get("kp")
+
+    @property
+    def kd(self):
+        return self.params.get("kd")
+
+    @property
+    def weight(self):
+        return self.params.get("weight")
+
+    @property
+    def axes(self):
+        return self.params.get("axes")
+
+    @property
+    def hierarchy_level(self) -> int:
+        return self.params.get("hierarchy_level", 0)
 
 
 @dataclass(frozen=True)
 class TaskSet:
-    """Every task of one or more task-set files, in file order."""
+    """Every task, contact and constraint of one or more task-set files, in file order.
+
+    Attributes:
+        tasks: What each element says.
+        configs: The configuration of each, in the same order (see
+            :mod:`ocra_drake.registry`).
+        files: The files read.
+    """
 
     tasks: tuple[TaskSpec, ...]
+    configs: tuple = ()
     files: tuple[str, ...] = field(default_factory=tuple)
+
+    @staticmethod
+    def from_configs(configs, *, name: str = "<configs>") -> TaskSet:
+        """A task set made in Python from configurations (no file).
+
+        Raises:
+            TaskSetError: for a configuration that is not of a registered
+                type, or a repeated name.
+        """
+        from ocra_drake import registry
+        from ocra_drake.exceptions import TaskSetError
+
+        specs = []
+        seen = set()
+        for config in configs:
+            info = registry.type_of_config(config)
+            if config.name in seen:
+                raise TaskSetError(f"duplicate name {config.name!r}", file=None, task=config.name)
+            seen.add(config.name)
+            specs.append(
+                TaskSpec(
+                    name=config.name,
+                    type=info.name,
+                    source=config.source or SourceLocation(name),
+                    element="constraint" if info.kind is registry.Kind.CONSTRAINT else "task",
+                )
+            )
+        return TaskSet(tuple(specs), tuple(configs), files=())
 
     def __iter__(self):
         return iter(self.tasks)
@@ -164,20 +169,45 @@ class TaskSet:
         return len(self.tasks)
 
     def by_name(self, name: str) -> TaskSpec:
-        """Returns the task called ``name``.
+        """Returns the entry called ``name``.
 
         Raises:
-            KeyError: naming the valid task names.
+            KeyError: naming the valid names.
         """
         for task in self.tasks:
             if task.name == name:
                 return task
         raise KeyError(f"no task {name!r}; tasks are {[t.name for t in self.tasks]}")
 
+    def config(self, name: str):
+        """The configuration of the entry called ``name``."""
+        for spec, config in zip(self.tasks, self.configs, strict=True):
+            if spec.name == name:
+                return config
+        raise KeyError(f"no task {name!r}; tasks are {[t.name for t in self.tasks]}")
+
+    def _of_kind(self, kind) -> tuple[TaskSpec, ...]:
+        from ocra_drake import registry
+
+        return tuple(t for t in self.tasks if registry.get(t.type).kind is kind)
+
     @property
     def contacts(self) -> tuple[TaskSpec, ...]:
-        return tuple(t for t in self.tasks if t.type == "PointContact")
+        """The contact entries."""
+        from ocra_drake.registry import Kind
+
+        return self._of_kind(Kind.CONTACT)
 
     @property
     def objectives(self) -> tuple[TaskSpec, ...]:
-        return tuple(t for t in self.tasks if t.type != "PointContact")
+        """The task entries (objectives)."""
+        from ocra_drake.registry import Kind
+
+        return self._of_kind(Kind.TASK)
+
+    @property
+    def constraints(self) -> tuple[TaskSpec, ...]:
+        """The ``<constraint>`` entries."""
+        from ocra_drake.registry import Kind
+
+        return self._of_kind(Kind.CONSTRAINT)

@@ -1,52 +1,62 @@
-"""One ``<task>`` element, read into one or more TaskSpecs.
+"""One ``<task>`` or ``<constraint>`` element, read into one or more TaskSpecs.
 
-:class:`_TaskReader` checks the task's name and type, sorts its children,
-reads each with :mod:`ocra_drake.taskset.values` and
+:class:`_TaskReader` checks the element's name and type, sorts its children
+by what the type's :class:`~ocra_drake.registry.XmlRules` accept, reads
+each with :mod:`ocra_drake.taskset.values` and
 :mod:`ocra_drake.taskset.posture`, and builds the
-:class:`~ocra_drake.taskset.spec.TaskSpec` (one per contact point for a
-``ContactSetTaskManager``), with the lines of its elements for the robot
-checks.
+:class:`~ocra_drake.taskset.spec.TaskSpec` (one per contact point for an
+alias such as OCRA's ``ContactSetTaskManager``), with the lines of its
+elements for the robot checks and the configuration's messages.
 """
 
 from __future__ import annotations
 
+from ocra_drake import registry
+from ocra_drake.registry import JointRule, Kind
 from ocra_drake.taskset.posture import _PostureReader
 from ocra_drake.taskset.robot_check import _Lines
 from ocra_drake.taskset.spec import JointSpec, SourceLocation, TaskSpec
-from ocra_drake.taskset.task_types import (
-    _FRAME_TASKS,
-    _POSTURES,
-    _is_contact_set,
-    _resolve_type,
-    _valid_types,
-)
+from ocra_drake.taskset.task_types import ELEMENT_KINDS, resolve_type, valid_types
 
 _OFFSET_TAGS = ("offset", "contactPoint", "contactOffset")
 _SINGLE_TAGS = ("params", "segment", "desired", "joints", "jointIndexes", "weights")
+#: Configuration fields an ``<offset>`` may set (position, orientation).
+_OFFSET_FIELDS = ("p_FP", "p_FC", "quaternion_FB", "quaternion_FC")
 
 
 class _TaskReader(_PostureReader):
-    """Reads one ``<task>`` element into one or more TaskSpecs."""
+    """Reads one ``<task>`` or ``<constraint>`` element into one or more TaskSpecs."""
 
     def read(self) -> list[tuple[TaskSpec, _Lines, str]]:
         """``(spec, lines, written_name)`` for each TaskSpec of the element."""
         el = self.element
+        tag = el.tag
+        type_text = (el.get("type") or "").strip()
         name = (el.get("name") or "").strip()
         if not name:
-            raise self.error('<task> without a name: add name="..."')
+            if tag == "constraint" and type_text:
+                name = type_text
+            else:
+                raise self.error(f'<{tag}> without a name: add name="..."')
         self.name = name
-        type_text = (el.get("type") or "").strip()
         if not type_text:
-            raise self.error(f'<task> without a type: add type="..."; {_valid_types()}')
-        resolved = _resolve_type(type_text)
-        if resolved is None:
-            raise self.error(f"unknown task type {type_text!r}; {_valid_types()}")
-        task_type, legacy = resolved
-        is_set = _is_contact_set(legacy)
+            raise self.error(f'<{tag}> without a type: add type="..."; {valid_types(tag)}')
+        resolved = resolve_type(type_text)
+        if resolved is None or resolved[0].kind not in ELEMENT_KINDS[tag]:
+            hint = ""
+            if resolved is not None:
+                other = "constraint" if resolved[0].kind is Kind.CONSTRAINT else "task"
+                hint = f" ({resolved[0].name} is a <{other}> type)"
+            raise self.error(f"unknown {tag} type {type_text!r}{hint}; {valid_types(tag)}")
+        info, legacy, alias = resolved
+        type_name = info.name
+        rules = info.xml
+        one_per_offset = alias is not None and alias.one_per_offset
         for key, value in el.attrib.items():
             if key not in ("name", "type"):
                 self.warn_unknown_attribute(el, key, value)
 
+        extra_tags = tuple(rules.elements)
         singles: dict[str, object] = {}
         offsets = []
         for child in el:
@@ -54,7 +64,7 @@ class _TaskReader(_PostureReader):
                 continue
             if child.tag in _OFFSET_TAGS:
                 offsets.append(child)
-            elif child.tag in _SINGLE_TAGS:
+            elif child.tag in _SINGLE_TAGS or child.tag in extra_tags:
                 if child.tag in singles:
                     raise self.error(
                         f"a second <{child.tag}> (the first is at line "
@@ -63,96 +73,125 @@ class _TaskReader(_PostureReader):
                     )
                 singles[child.tag] = child
             else:
-                expected = ", ".join(f"<{t}>" for t in (*_SINGLE_TAGS, *_OFFSET_TAGS))
+                expected = ", ".join(f"<{t}>" for t in (*_SINGLE_TAGS, *_OFFSET_TAGS, *extra_tags))
                 self.warn(f"unknown element <{child.tag}> ignored (expected {expected})", child)
 
-        is_contact = task_type == "PointContact"
-        params = self.read_params(singles.get("params"), task_type)
         lines = _Lines(el.sourceline)
+        field_lines: dict[str, int] = {}
+        params, param_lines = self.read_params(singles.get("params"), rules, type_name)
+        field_lines.update(param_lines)
 
         # <segment>
         segment = None
         seg_el = singles.get("segment")
-        if task_type in _FRAME_TASKS:
+        if rules.segment:
             if seg_el is None:
                 raise self.error(
-                    f"a {task_type} task needs a <segment> naming the robot frame it acts on"
+                    f"a {type_name} task needs a <segment> naming the robot frame it acts on"
                 )
             segment = self.text_of(seg_el)
             if not segment:
                 raise self.error("empty <segment>: name the robot frame the task acts on", seg_el)
             lines.segment = seg_el.sourceline
+            field_lines["frame"] = seg_el.sourceline
         elif seg_el is not None:
-            self.warn_unused(seg_el, task_type)
+            self.warn_unused(seg_el, type_name)
 
         # <offset> and its legacy spellings
         offset = None
-        if task_type not in _FRAME_TASKS:
+        if not rules.segment:
             for child in offsets:
-                self.warn_unused(child, task_type)
-        elif is_set:
+                self.warn_unused(child, type_name)
+        elif one_per_offset:
             if not offsets:
                 raise self.error(
-                    "a ContactSetTaskManager needs one <offset> (or <contactOffset>) per "
-                    "contact point"
+                    f"a {legacy} needs one <offset> (or <contactOffset>) per contact point"
                 )
         elif len(offsets) > 1:
+            sets = [a for t in registry.types() for a, r in t.aliases.items() if r.one_per_offset]
             raise self.error(
                 f"more than one offset (<{offsets[0].tag}> at line {offsets[0].sourceline}, "
                 f"<{offsets[1].tag}> at line {offsets[1].sourceline}); only a "
-                "ContactSetTaskManager has several",
+                f"{' or '.join(sets)} has several",
                 offsets[1],
             )
         elif offsets:
             offset = self.read_offset(offsets[0])
+            field_lines.update(dict.fromkeys(_OFFSET_FIELDS, offsets[0].sourceline))
 
         # <desired>
         desired = None
         des_el = singles.get("desired")
         if des_el is not None:
-            if is_contact:
-                self.warn_unused(des_el, task_type)
+            if rules.desired is None:
+                self.warn_unused(des_el, type_name)
             else:
-                desired = self.read_desired(des_el, task_type)
+                desired = self.read_desired(des_el, rules.desired, type_name)
                 lines.desired = des_el.sourceline
+                field_lines["desired"] = des_el.sourceline
 
-        # Posture joints.
+        # Posture-style joints.
         joints: tuple[JointSpec, ...] = ()
         joint_weights = None
-        if task_type in _POSTURES:
-            joints, lines.joints = self.read_joints(singles, task_type)
+        if rules.joints is not JointRule.NONE:
+            joints, lines.joints = self.read_joints(singles, rules.joints, type_name)
             joint_weights, lines.weights = self.read_weights(singles.get("weights"), joints)
-            self.check_posture_values(task_type, joints, desired, des_el, joint_weights)
+            self.check_posture_values(rules.joints, joints, desired, des_el)
+            for tag in ("joints", "jointIndexes"):
+                if tag in singles:
+                    field_lines["joints"] = singles[tag].sourceline
+            if lines.weights is not None:
+                field_lines["weights"] = lines.weights
         else:
             for tag in ("joints", "jointIndexes", "weights"):
                 if tag in singles:
-                    self.warn_unused(singles[tag], task_type)
+                    self.warn_unused(singles[tag], type_name)
+
+        # The type's own text elements.
+        elements = {}
+        for tag in extra_tags:
+            child = singles.get(tag)
+            if child is None:
+                if tag in rules.required_elements:
+                    raise self.error(f"a {type_name} task needs a <{tag}> ({rules.elements[tag]})")
+                continue
+            text = self.text_of(child)
+            if not text:
+                raise self.error(f"empty <{tag}>: give {rules.elements[tag]}", child)
+            elements[tag] = text
+            field_lines[tag] = child.sourceline
 
         common = dict(
-            type=task_type,
+            type=type_name,
             legacy_type=legacy,
+            element=tag,
+            params=params,
             segment=segment,
             desired=desired,
             joints=joints,
             joint_weights=joint_weights,
-            **params,
+            elements=elements,
         )
 
-        def make_spec(spec_name: str, element, spec_offset) -> TaskSpec:
+        def make_spec(spec_name: str, element, spec_offset, spec_lines) -> TaskSpec:
             return TaskSpec(
                 name=spec_name,
                 source=SourceLocation(self.file, element.sourceline),
                 offset=spec_offset,
+                lines=spec_lines,
                 warnings=tuple(self.warnings),
                 **common,
             )
 
-        if not is_set:
-            return [(make_spec(name, el, offset), lines, name)]
+        if not one_per_offset:
+            return [(make_spec(name, el, offset, field_lines), lines, name)]
         result = []
         shared = list(self.warnings)
         for i, child in enumerate(offsets):
             self.warnings = list(shared)
             contact_offset = self.read_offset(child)
-            result.append((make_spec(f"{name}_{i}", child, contact_offset), lines, name))
+            child_lines = {**field_lines, **dict.fromkeys(_OFFSET_FIELDS, child.sourceline)}
+            result.append(
+                (make_spec(f"{name}_{i}", child, contact_offset, child_lines), lines, name)
+            )
         return result

@@ -1,60 +1,31 @@
-"""Task type names as a task-set file may write them (``type="..."``).
+"""Type names as a task-set file may write them (``type="..."``), from the registry.
 
-The canonical names are :data:`ocra_drake.taskset.spec.TASK_TYPES`; this
-module adds OCRA's legacy ``*TaskManager`` names and the case-insensitive
-lookup the reader (:mod:`ocra_drake.taskset.reader`) does.
+The names, OCRA's legacy ``*TaskManager`` aliases and what each element may
+contain are declared by the types' modules (:mod:`ocra_drake.registry`);
+this module only does the reader's lookups and messages.
 """
 
 from __future__ import annotations
 
-from ocra_drake.taskset.spec import TASK_TYPES
+from ocra_drake import registry
+from ocra_drake.registry import Kind
 
-__all__ = ["LEGACY_TASK_TYPES"]
-
-#: OCRA's task type names from before 2016-09, and the current type each means.
-LEGACY_TASK_TYPES = {
-    "SegCartesianTaskManager": "Cartesian",
-    "SegOrientationTaskManager": "Orientation",
-    "SegPoseTaskManager": "Pose",
-    "CoMTaskManager": "CoM",
-    "FullPostureTaskManager": "FullPosture",
-    "PartialPostureTaskManager": "PartialPosture",
-    "ContactTaskManager": "PointContact",
-    "ContactSetTaskManager": "PointContact",
-}
-
-_CURRENT_BY_LOWER = {t.lower(): t for t in TASK_TYPES}
-_LEGACY_BY_LOWER = {t.lower(): t for t in LEGACY_TASK_TYPES}
-
-#: The legacy type whose one ``<task>`` holds several point contacts.
-_CONTACT_SET = "ContactSetTaskManager"
-
-_POSTURES = ("FullPosture", "PartialPosture")
-#: Task types that act on one robot frame (``<segment>``, ``<offset>``).
-_FRAME_TASKS = ("Cartesian", "Orientation", "Pose", "PointContact")
+#: The kinds each XML element holds.
+ELEMENT_KINDS = {"task": (Kind.TASK, Kind.CONTACT), "constraint": (Kind.CONSTRAINT,)}
 
 
-def _resolve_type(type_text: str) -> tuple[str, str | None] | None:
-    """``(type, legacy_type)`` of a ``type`` attribute, or None if unknown.
-
-    ``type`` is the canonical name; ``legacy_type`` is ``type_text`` as
-    written when it is a legacy name, else None. Case does not matter.
-    """
-    lower = type_text.lower()
-    if lower in _CURRENT_BY_LOWER:
-        return _CURRENT_BY_LOWER[lower], None
-    if lower in _LEGACY_BY_LOWER:
-        return LEGACY_TASK_TYPES[_LEGACY_BY_LOWER[lower]], type_text
-    return None
+def resolve_type(type_text: str):
+    """``(TypeInfo, legacy name or None, AliasRule or None)`` of a ``type`` attribute,
+    or None if unknown (case does not matter)."""
+    return registry.resolve(type_text)
 
 
-def _is_contact_set(legacy: str | None) -> bool:
-    """Whether a legacy type name is OCRA's ``ContactSetTaskManager``."""
-    return legacy is not None and legacy.lower() == _CONTACT_SET.lower()
-
-
-def _valid_types() -> str:
-    return (
-        f"valid types are {', '.join(TASK_TYPES)} "
-        f"(legacy: {', '.join(LEGACY_TASK_TYPES)}; case does not matter)"
-    )
+def valid_types(element: str = "task") -> str:
+    """The message part listing the valid types of an element."""
+    kinds = ELEMENT_KINDS[element]
+    names = registry.type_names(kinds)
+    legacy = [a for t in registry.types() if t.kind in kinds for a in t.aliases]
+    text = f"valid types are {', '.join(names)}"
+    if legacy:
+        text += f" (legacy: {', '.join(legacy)})"
+    return text + "; case does not matter"

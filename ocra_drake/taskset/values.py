@@ -16,20 +16,18 @@ import re
 import numpy as np
 
 from ocra_drake.exceptions import TaskSetError
+from ocra_drake.registry import DesiredForm, ParamKind, XmlRules
 from ocra_drake.taskset.spec import Desired, Offset
-from ocra_drake.taskset.task_types import _POSTURES
 
-_GAIN_PARAMS = ("kp", "kd", "weight")
-_CONTACT_PARAMS = ("mu", "margin")
-_KNOWN_PARAMS = (*_GAIN_PARAMS, *_CONTACT_PARAMS, "axes", "hierarchyLevel")
 _QUAT_KEYS = ("qw", "qx", "qy", "qz")
 _POS_KEYS = ("x", "y", "z")
 
 #: Quaternions whose norm differs from 1 by more than this get a warning.
 _QUAT_NORM_TOL = 1e-4
 
-_NUMBER_RE = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?\Z")
-_INT_RE = re.compile(r"[+-]?\d+\Z")
+# ASCII digits only: Python's \d also matches other scripts' digits ("６０").
+_NUMBER_RE = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\Z")
+_INT_RE = re.compile(r"[+-]?[0-9]+\Z")
 
 
 def _fmt(values) -> str:
@@ -139,7 +137,8 @@ class _ValueReader:
 
     def unit_quaternion(self, q, what: str, element) -> np.ndarray:
         q = np.asarray(q, dtype=float)
-        norm = float(np.linalg.norm(q))
+        scale = float(np.max(np.abs(q)))
+        norm = scale * float(np.linalg.norm(q / scale)) if scale > 0 else 0.0
         if norm < 1e-12:
             raise self.error(
                 f"{what}: the quaternion (w, x, y, z) = {_fmt(q)} is zero; "
@@ -155,29 +154,57 @@ class _ValueReader:
 
     # -- elements ----------------------------------------------------------
 
-    def read_params(self, params_el, task_type: str) -> dict:
+    def read_params(self, params_el, rules: XmlRules, type_name: str) -> tuple[dict, dict]:
+        """The ``<params>`` attributes a type accepts, read by kind, keyed by field name.
+
+        Returns:
+            (values, lines): field → value and field → line.
+        """
         values: dict = {}
+        lines: dict = {}
         if params_el is None:
-            return values
+            return values, lines
+        known = ", ".join(rules.params) or "none"
         for key, text in params_el.attrib.items():
-            if key in _GAIN_PARAMS or key in _CONTACT_PARAMS:
-                value = self.nonnegative(text, f"<params> {key}", params_el)
-                if key in _CONTACT_PARAMS and task_type != "PointContact":
-                    self.warn(
-                        f"<params> {key} is only used by PointContact tasks; ignored", params_el
-                    )
-                    continue
-                values[key] = value
-            elif key == "hierarchyLevel":
-                values["hierarchy_level"] = self.integer(text, "<params> hierarchyLevel", params_el)
-            elif key == "axes":
-                values["axes"] = self.read_axes(text, params_el)
-            else:
+            param = rules.params.get(key)
+            if param is None:
                 self.warn(
-                    f'unknown parameter {key}="{text}" ignored (known: {", ".join(_KNOWN_PARAMS)})',
+                    f'unknown parameter {key}="{text}" ignored (known for {type_name}: {known})',
                     params_el,
                 )
-        return values
+                continue
+            what = f"<params> {key}"
+            kind = param.kind
+            if kind is ParamKind.NONNEGATIVE:
+                value = self.nonnegative(text, what, params_el)
+            elif kind is ParamKind.POSITIVE:
+                value = self.number(text, what, params_el)
+                if value <= 0:
+                    raise self.error(f"{what}={text!r} must be > 0", params_el)
+            elif kind is ParamKind.REAL:
+                value = self.number(text, what, params_el)
+            elif kind is ParamKind.INTEGER:
+                value = self.integer(text, what, params_el)
+            elif kind is ParamKind.AXES:
+                value = self.read_axes(text, params_el)
+            elif kind is ParamKind.BOOL:
+                value = self.flag(text, what, params_el)
+            else:
+                value = text.strip()
+                if value not in param.choices:
+                    raise self.error(
+                        f"{what}={text!r}: valid choices are {', '.join(param.choices)}", params_el
+                    )
+            field_name = param.field or key
+            values[field_name] = value
+            lines[field_name] = params_el.sourceline
+        return values, lines
+
+    def flag(self, text: str, what: str, element) -> bool:
+        word = text.strip().lower()
+        if word not in ("true", "false", "1", "0"):
+            raise self.error(f"{what}={text!r}: expected true or false", element)
+        return word in ("true", "1")
 
     def read_axes(self, text: str, element) -> str:
         chosen = set()
@@ -238,47 +265,32 @@ class _ValueReader:
             quaternion = self.unit_quaternion(quaternion, f"<{tag}>", element)
         return Offset(np.asarray(position, dtype=float), quaternion)
 
-    def read_desired(self, element, task_type: str) -> Desired:
+    def read_desired(self, element, form: DesiredForm, type_name: str) -> Desired:
         relative = False
         attrs = dict(element.attrib)
         if "relative" in attrs:
-            flag = attrs.pop("relative").strip().lower()
-            if flag not in ("true", "false", "1", "0"):
-                raise self.error(
-                    f"<desired> relative={element.get('relative')!r}: expected true or false",
-                    element,
-                )
-            relative = flag in ("true", "1")
-        if relative and task_type in ("Orientation", "Pose"):
+            relative = self.flag(attrs.pop("relative"), "<desired> relative", element)
+        if relative and not form.relative:
             raise self.error(
-                f'<desired relative="true"> is not supported for {task_type} tasks; it applies '
-                "to positions (Cartesian, CoM) and joint positions (postures)",
+                f'<desired relative="true"> is not supported for {type_name} tasks; it applies '
+                "to positions and joint values",
                 element,
             )
         text = self.value_text(element, attrs)
-
-        if task_type in _POSTURES:
+        if form.keys is None:
             if attrs:
                 raise self.error(
-                    f"<desired> of a {task_type} task gives joint positions as text "
+                    f"<desired> of a {type_name} task gives its values as text "
                     f"(one per joint), not attributes ({', '.join(attrs)})",
                     element,
                 )
             values = self.numbers(text, "<desired>", element)
             if not values:
-                raise self.error(
-                    "<desired> is empty; give one joint position (rad) per joint", element
-                )
+                raise self.error("<desired> is empty; give one value per joint", element)
             return Desired(np.asarray(values, dtype=float), relative)
 
-        keys = {
-            "Cartesian": _POS_KEYS,
-            "CoM": _POS_KEYS,
-            "Orientation": _QUAT_KEYS,
-            "Pose": _POS_KEYS + _QUAT_KEYS,
-        }[task_type]
-        counts = {"Cartesian": "3 (x y z)", "CoM": "3 (x y z)", "Orientation": "4 (w x y z)"}
-        expected = counts.get(task_type, "7 (x y z qw qx qy qz)")
+        keys = form.keys
+        expected = form.description
         if attrs:
             for key in list(attrs):
                 if key not in keys:
@@ -286,7 +298,7 @@ class _ValueReader:
                         element,
                         key,
                         attrs.pop(key),
-                        f"known for {task_type}: {', '.join((*keys, 'relative'))}",
+                        f"known for {type_name}: {', '.join((*keys, 'relative'))}",
                     )
             if not attrs:
                 raise self.error(
@@ -297,9 +309,9 @@ class _ValueReader:
             values = self.attribute_numbers(attrs, keys, element, math.nan)
         elif text:
             values = self.numbers(text, "<desired>", element)
-            if len(values) != len(keys):
+            if len(values) not in form.valid_counts:
                 raise self.error(
-                    f"<desired> has {len(values)} numbers; a {task_type} task expects {expected}",
+                    f"<desired> has {len(values)} numbers; a {type_name} task expects {expected}",
                     element,
                 )
         else:
@@ -307,6 +319,6 @@ class _ValueReader:
                 f"<desired> is empty; expected {expected} numbers or attributes", element
             )
         values = np.asarray(values, dtype=float)
-        if task_type in ("Orientation", "Pose") and not np.isnan(values[-4:]).any():
+        if form.quaternion and not np.isnan(values[-4:]).any():
             values[-4:] = self.unit_quaternion(values[-4:], "<desired>", element)
         return Desired(values, relative)

@@ -23,6 +23,7 @@
 </task>
 <task name="Gaze" type="SegOrientationTaskManager">
     <segment>head</segment>
+    <params kp="5"/>
     <desired qw="0.9" qz="0.2"/>
 </task>
 <task name="Balance" type="CoMTaskManager">

@@ -1,0 +1,170 @@
+"""Run-time parameters: named, per-Context, optionally driven by an input port.
+
+Every task and constraint system keeps the values a user may change while a
+Simulator runs (gains, weights, active flags, friction) as Drake numeric
+parameters, one per name, declared through a :class:`RuntimeParameters`
+helper. Each has a name, a size, a unit and a check; some can also be driven
+by an input port of the same name (a client system wired in the Diagram).
+
+**Which source wins.** When a parameter's input port is connected, the port's
+value is used and the stored parameter is ignored (it keeps its value and is
+used again if the port is disconnected in another Diagram). A port value is
+checked each tick like a parameter value; a bad one raises
+:class:`~ocra_drake.exceptions.InvalidInputError` naming the port.
+
+Typical use, inside a running simulation::
+
+    wbc = ...  # a WholeBodyController in the simulated Diagram
+    context = wbc.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    wbc.set_parameter(context, "ComTask", "kp", 80.0)
+    wbc.get_parameter(context, "ComTask", "weight")
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import BasicVector
+
+from ocra_drake.exceptions import InvalidInputError
+
+
+def check_nonnegative(value: np.ndarray) -> str | None:
+    """None when every entry is finite and ≥ 0, else what is wrong."""
+    if not np.all(np.isfinite(value)) or np.any(value < 0):
+        return "must be finite and >= 0"
+    return None
+
+
+def check_positive(value: np.ndarray) -> str | None:
+    """None when every entry is finite and > 0, else what is wrong."""
+    if not np.all(np.isfinite(value)) or np.any(value <= 0):
+        return "must be finite and > 0"
+    return None
+
+
+def check_flag(value: np.ndarray) -> str | None:
+    """None for an activation value in [0, 1] (0 off, 1 on; in between: ramping)."""
+    if not np.all(np.isfinite(value)) or np.any(value < 0) or np.any(value > 1):
+        return "must be in [0, 1] (0: off, 1: on)"
+    return None
+
+
+def check_nonnegative_or_nan(value: np.ndarray) -> str | None:
+    """As :func:`check_nonnegative`, NaN allowed (meaning "derived from another value")."""
+    finite = value[~np.isnan(value)]
+    if np.any(np.isinf(finite)) or np.any(finite < 0):
+        return "must be >= 0 (or NaN for the default)"
+    return None
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One run-time parameter.
+
+    Attributes:
+        name: Its name (also the name of its input port, when it has one).
+        default: Its initial value, (size,).
+        unit: Unit, for messages and docs (e.g. "1/s²").
+        check: Returns None for a valid value, else the reason.
+        port: Whether an input port of the same name may drive it.
+        doc: One line saying what it is.
+    """
+
+    name: str
+    default: np.ndarray
+    unit: str
+    check: Callable[[np.ndarray], str | None]
+    port: bool = False
+    doc: str = ""
+
+    @property
+    def size(self) -> int:
+        return int(self.default.size)
+
+
+class RuntimeParameters:
+    """Declares and reads the named run-time parameters of one LeafSystem.
+
+    Args:
+        system: The system that owns them (its constructor calls this).
+        specs: The parameters, in order.
+        owner: How messages name the system, e.g. "task 'ComTask'".
+    """
+
+    def __init__(self, system, specs: list[ParameterSpec], owner: str):
+        self.owner = owner
+        self.specs = {s.name: s for s in specs}
+        self._index = {}
+        self.ports = {}
+        for spec in specs:
+            message = spec.check(np.asarray(spec.default, dtype=float))
+            if message is not None:
+                raise InvalidInputError(f"{owner}: {spec.name}={spec.default!r}: {message}")
+            self._index[spec.name] = system.DeclareNumericParameter(
+                BasicVector(np.asarray(spec.default, dtype=float))
+            )
+            if spec.port:
+                self.ports[spec.name] = system.DeclareVectorInputPort(spec.name, spec.size)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.specs)
+
+    def _spec(self, name: str) -> ParameterSpec:
+        try:
+            return self.specs[name]
+        except KeyError:
+            raise InvalidInputError(
+                f"{self.owner}: no parameter {name!r}; parameters: {', '.join(self.specs)}"
+            ) from None
+
+    def index(self, name: str) -> int:
+        """The numeric-parameter index of ``name`` (for cache-entry tickets)."""
+        self._spec(name)
+        return self._index[name]
+
+    def get(self, context, name: str) -> np.ndarray:
+        """The value in effect: the input port's when connected, else the parameter's."""
+        port = self.ports.get(name)
+        if port is not None and port.HasValue(context):
+            value = port.Eval(context)
+            message = self.specs[name].check(value)
+            if message is not None:
+                raise InvalidInputError(f"{self.owner}: input port {name!r} = {value!r}: {message}")
+            return value
+        return context.get_numeric_parameter(self._index[name]).get_value()
+
+    def get_stored(self, context, name: str) -> np.ndarray:
+        """The stored parameter value (ignoring any connected port), a copy."""
+        self._spec(name)
+        return context.get_numeric_parameter(self._index[name]).get_value().copy()
+
+    def set(self, context, name: str, value) -> None:
+        """Checks and stores a parameter value (a scalar is broadcast to its size).
+
+        Raises:
+            InvalidInputError: for an unknown name, a wrong size or a bad value.
+        """
+        spec = self._spec(name)
+        array = np.asarray(value, dtype=float).reshape(-1)
+        if array.size == 1 and spec.size != 1:
+            array = np.full(spec.size, float(array[0]))
+        if array.size != spec.size:
+            raise InvalidInputError(
+                f"{self.owner}: {name}={value!r}: expected a scalar or {spec.size} values"
+            )
+        message = spec.check(array)
+        if message is not None:
+            raise InvalidInputError(f"{self.owner}: {name}={value!r}: {message} ({spec.unit})")
+        context.get_mutable_numeric_parameter(self._index[name]).SetFromVector(array)
+
+    def describe(self) -> list[str]:
+        """One line per parameter: name, size, unit, port, doc (for docs and errors)."""
+        lines = []
+        for s in self.specs.values():
+            port = ", input port" if s.port else ""
+            lines.append(f"{s.name} ({s.size}, {s.unit}{port}): {s.doc}")
+        return lines

@@ -1,0 +1,351 @@
+"""The registry of task, contact and constraint types.
+
+Each type lives in one module of :mod:`ocra_drake.tasks` or
+:mod:`ocra_drake.constraints`, which declares, in one :class:`TypeInfo`
+passed to :func:`register`:
+
+- its type name as task sets write it, and OCRA's legacy aliases;
+- its configuration dataclass (fields with units, defaults, checks), which
+  also knows how to read itself from a parsed task-set entry;
+- the Drake system class that builds it;
+- what its XML element may contain (:class:`XmlRules`), a one-line summary
+  and an example, for the task-set reader, the README and the tests.
+
+The rest of the library learns the types from here: the task-set reader
+(type names, aliases, per-type element rules), the server (which system to
+build), the list of reserved names and the README's table of types. Adding
+a type is one new module (plus its test file): the packages import every
+module they contain.
+"""
+
+from __future__ import annotations
+
+import enum
+import importlib
+import pkgutil
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+from ocra_drake.exceptions import OcraDrakeError
+
+
+class Kind(enum.Enum):
+    """What a type contributes to the controller."""
+
+    #: An objective: a ``<task>`` in task sets.
+    TASK = "task"
+    #: A contact: force variables and their constraints; a ``<task>`` in task sets, as in OCRA.
+    CONTACT = "contact"
+    #: A constraint on the whole robot (limits, the equation of motion): a
+    #: ``<constraint>`` in task sets.
+    CONSTRAINT = "constraint"
+
+
+class ParamKind(enum.Enum):
+    """How a ``<params>`` attribute is read."""
+
+    #: A finite number ≥ 0.
+    NONNEGATIVE = "number >= 0"
+    #: A finite number > 0.
+    POSITIVE = "number > 0"
+    #: Any finite number.
+    REAL = "number"
+    #: An integer ≥ 0.
+    INTEGER = "integer >= 0"
+    #: A subset of the letters X, Y, Z.
+    AXES = "subset of XYZ"
+    #: true or false.
+    BOOL = "true or false"
+    #: One word among the choices of :attr:`XmlParam.choices`.
+    CHOICE = "one of the choices"
+
+
+@dataclass(frozen=True)
+class XmlParam:
+    """One ``<params>`` attribute a type accepts.
+
+    Attributes:
+        kind: How it is read.
+        field: The configuration field it sets (default: the attribute name).
+        choices: Valid words for a CHOICE.
+        unit: For the documentation.
+    """
+
+    kind: ParamKind
+    field: str | None = None
+    choices: tuple[str, ...] = ()
+    unit: str = ""
+
+
+class JointRule(enum.Enum):
+    """How a type reads posture-style joints (``<joints>``, ``<jointIndexes>``, ``<weights>``)."""
+
+    #: No joints.
+    NONE = "none"
+    #: Every robot joint; a ``<joints>`` list overrides the weight or desired
+    #: value of the listed joints; ``<desired>`` has one value per robot joint.
+    ALL_WITH_OVERRIDES = "all, listed joints override"
+    #: The listed joints only (``<joints>`` or ``<jointIndexes>`` required);
+    #: ``<desired>`` has one value per listed joint.
+    SELECTED = "listed joints"
+    #: The listed joints, or every robot joint when none is listed.
+    SELECTED_OR_ALL = "listed joints, or all"
+
+
+@dataclass(frozen=True)
+class DesiredForm:
+    """What a type's ``<desired>`` holds.
+
+    Attributes:
+        keys: Attribute names, in value order (e.g. ``("x", "y", "z")``); an
+            attribute that is not given is NaN. None: text only, one number
+            per selected joint.
+        counts: Valid numbers of values as text (default: ``len(keys)``).
+        quaternion: Whether the last four values are a (w, x, y, z)
+            quaternion (normalized when read).
+        relative: Whether ``relative="true"`` is accepted.
+        description: How the message describes it, e.g. "3 (x y z)".
+    """
+
+    keys: tuple[str, ...] | None
+    counts: tuple[int, ...] = ()
+    quaternion: bool = False
+    relative: bool = False
+    description: str = ""
+
+    @property
+    def valid_counts(self) -> tuple[int, ...]:
+        if self.counts:
+            return self.counts
+        return () if self.keys is None else (len(self.keys),)
+
+
+POSITION = DesiredForm(("x", "y", "z"), relative=True, description="3 (x y z)")
+QUATERNION = DesiredForm(("qw", "qx", "qy", "qz"), quaternion=True, description="4 (w x y z)")
+POSE = DesiredForm(
+    ("x", "y", "z", "qw", "qx", "qy", "qz"), quaternion=True, description="7 (x y z qw qx qy qz)"
+)
+JOINT_VALUES = DesiredForm(None, relative=True, description="one value per joint")
+VECTOR3 = DesiredForm(("x", "y", "z"), description="3 (x y z)")
+
+
+@dataclass(frozen=True)
+class XmlRules:
+    """What a type's XML element may contain.
+
+    Attributes:
+        params: ``<params>`` attributes it accepts (name → :class:`XmlParam`).
+        segment: Whether it needs a ``<segment>`` (a robot frame) and takes an
+            ``<offset>``.
+        desired: What its ``<desired>`` holds, or None when it takes none.
+        joints: How it reads joints.
+        elements: Other single text elements it accepts (tag → meaning).
+        required_elements: Tags among ``elements`` that must be given.
+    """
+
+    params: Mapping[str, XmlParam] = field(default_factory=dict)
+    segment: bool = False
+    desired: DesiredForm | None = None
+    joints: JointRule = JointRule.NONE
+    elements: Mapping[str, str] = field(default_factory=dict)
+    required_elements: tuple[str, ...] = ()
+
+
+#: The ``<params>`` every objective accepts.
+TASK_PARAMS = {
+    "weight": XmlParam(ParamKind.NONNEGATIVE, unit="-"),
+    "hierarchyLevel": XmlParam(ParamKind.INTEGER, field="hierarchy_level"),
+}
+#: The gains of tasks with a PD law (seed eq. 1).
+GAIN_PARAMS = {
+    "kp": XmlParam(ParamKind.NONNEGATIVE, unit="1/s²"),
+    "kd": XmlParam(ParamKind.NONNEGATIVE, unit="1/s"),
+}
+#: Axis selection of operational-space tasks.
+AXES_PARAM = {"axes": XmlParam(ParamKind.AXES)}
+
+
+@dataclass(frozen=True)
+class AliasRule:
+    """A legacy type name.
+
+    Attributes:
+        one_per_offset: The element holds several ``<offset>`` children, each
+            one entry of the type named ``NAME_0``, ``NAME_1``, … (OCRA's
+            ``ContactSetTaskManager``).
+    """
+
+    one_per_offset: bool = False
+
+
+@dataclass(frozen=True)
+class TypeInfo:
+    """Everything the library knows about one type, declared by its module.
+
+    Attributes:
+        name: The type name as task sets write it (``type="..."``).
+        kind: Task, contact or constraint.
+        config: Its configuration dataclass (a subclass of
+            :class:`~ocra_drake.config.EntryConfig` with a ``from_spec``
+            classmethod).
+        system: The LeafSystem class, built as
+            ``system(model=..., config=..., build=...)``.
+        summary: One line for the README's table.
+        xml: What its XML element may contain.
+        aliases: Legacy names (name → :class:`AliasRule`).
+        example: An XML element using it (docs and tests).
+        default: For constraints: added to every controller unless disabled.
+        required: For constraints: cannot be disabled.
+    """
+
+    name: str
+    kind: Kind
+    config: type
+    system: type
+    summary: str
+    xml: XmlRules
+    aliases: Mapping[str, AliasRule] = field(default_factory=dict)
+    example: str = ""
+    default: bool = False
+    required: bool = False
+
+
+_TYPES: dict[str, TypeInfo] = {}
+_LOADED = False
+_PACKAGES = ("ocra_drake.tasks", "ocra_drake.constraints")
+
+
+def register(info: TypeInfo) -> TypeInfo:
+    """Adds a type (called once by its module, at import).
+
+    Raises:
+        OcraDrakeError: when the name or an alias is already taken.
+    """
+    taken = {n.lower(): t.name for t in _TYPES.values() for n in (t.name, *t.aliases)}
+    for name in (info.name, *info.aliases):
+        if name.lower() in taken and taken[name.lower()] != info.name:
+            raise OcraDrakeError(
+                f"type name {name!r} of {info.name!r} is already used by {taken[name.lower()]!r}"
+            )
+    _TYPES[info.name] = info
+    return info
+
+
+def _load() -> None:
+    global _LOADED
+    if _LOADED:
+        return
+    _LOADED = True
+    for package_name in _PACKAGES:
+        package = importlib.import_module(package_name)
+        for module in pkgutil.iter_modules(package.__path__):
+            importlib.import_module(f"{package_name}.{module.name}")
+
+
+def types() -> tuple[TypeInfo, ...]:
+    """Every registered type, tasks first, then contacts, then constraints, by name."""
+    _load()
+    order = {Kind.TASK: 0, Kind.CONTACT: 1, Kind.CONSTRAINT: 2}
+    return tuple(sorted(_TYPES.values(), key=lambda t: (order[t.kind], t.name)))
+
+
+def type_names(kinds: tuple[Kind, ...] = tuple(Kind)) -> tuple[str, ...]:
+    """The names of the registered types of the given kinds."""
+    return tuple(t.name for t in types() if t.kind in kinds)
+
+
+def get(name: str) -> TypeInfo:
+    """The type called ``name`` (exact name).
+
+    Raises:
+        OcraDrakeError: naming the registered types.
+    """
+    _load()
+    try:
+        return _TYPES[name]
+    except KeyError:
+        raise OcraDrakeError(
+            f"no registered type {name!r}; types: {', '.join(type_names())}"
+        ) from None
+
+
+def resolve(written: str) -> tuple[TypeInfo, str | None, AliasRule | None] | None:
+    """``(type, legacy name as written or None, alias rule or None)`` for a
+    ``type`` attribute, case-insensitively; None if unknown."""
+    lower = written.lower()
+    for info in types():
+        if info.name.lower() == lower:
+            return info, None, None
+        for alias, rule in info.aliases.items():
+            if alias.lower() == lower:
+                return info, written, rule
+    return None
+
+
+def legacy_names() -> dict[str, str]:
+    """OCRA's legacy type names → the current type each means."""
+    return {alias: t.name for t in types() for alias in t.aliases}
+
+
+def type_of_config(config) -> TypeInfo:
+    """The registered type whose configuration class is ``type(config)``."""
+    for info in types():
+        if type(config) is info.config:
+            return info
+    raise OcraDrakeError(
+        f"{type(config).__name__} is not the configuration of a registered type; "
+        f"types: {', '.join(type_names())}"
+    )
+
+
+def type_of_system(system) -> TypeInfo | None:
+    """The registered type whose system class is ``type(system)``, or None."""
+    for info in types():
+        if type(system) is info.system:
+            return info
+    return None
+
+
+#: Names of the systems the server adds itself, besides the default
+#: constraints: a task or contact may not use them.
+CONTROLLER_SYSTEM_NAMES = ("robot_model", "WeightedController")
+
+
+def reserved_names() -> tuple[str, ...]:
+    """Names a task or contact may not take: the controller's own systems and
+    the default constraints (system names and port suffixes must be unique)."""
+    defaults = tuple(t.name for t in types() if t.kind is Kind.CONSTRAINT and t.default)
+    return (*CONTROLLER_SYSTEM_NAMES, *defaults)
+
+
+def markdown_table() -> str:
+    """The README's table of types (generated; a test keeps the README in step)."""
+    lines = [
+        "| type | kind | legacy names | what it does |",
+        "| --- | --- | --- | --- |",
+    ]
+    for t in types():
+        kind = t.kind.value + (" (default)" if t.default else "")
+        legacy = ", ".join(f"`{a}`" for a in t.aliases) or "-"
+        lines.append(f"| `{t.name}` | {kind} | {legacy} | {t.summary} |")
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class BuildContext:
+    """What the server knows while it builds a controller's systems.
+
+    Attributes:
+        period: The control period, s.
+        torque_limit_scale: The fraction of the effort limits the controller
+            may use, in (0, 1].
+        friction_cone: "linear" or "exact" to override every contact's
+            friction-cone kind, or None to keep each contact's own.
+        contacts: The contact systems built so far (name → system); contacts
+            are built before tasks and constraints.
+    """
+
+    period: float = 1e-3
+    torque_limit_scale: float = 1.0
+    friction_cone: str | None = None
+    contacts: Mapping[str, object] = field(default_factory=dict)
