@@ -158,6 +158,12 @@ class ContactTerm(ConstraintTerm):
         """How this contact's forces enter the equation of motion, this tick."""
         raise NotImplementedError
 
+    def support_points(self) -> np.ndarray:
+        """(k, 3) points of F, m, where this contact may push (its support region's
+        corners); the monitor of ``ocra_drake.sim`` checks the centre of pressure
+        against their convex hull."""
+        return np.asarray(self.config.p_FC, dtype=float).reshape(1, 3)
+
 
 class ContactSystem(ConstraintSystem):
     """The Drake system of a contact: constraints and Jacobian outputs.

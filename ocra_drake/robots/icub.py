@@ -211,7 +211,11 @@ def _ground_friction_material(ground_friction: float) -> float:
 
 
 def add_icub_simulation(
-    builder: DiagramBuilder, *, time_step: float = 1e-3, ground_friction: float = 1.0
+    builder: DiagramBuilder,
+    *,
+    time_step: float = 1e-3,
+    ground_friction: float = 1.0,
+    joint_limits: bool = True,
 ) -> IcubSimulation:
     """Adds a simulated iCub standing on a flat ground to ``builder``.
 
@@ -227,6 +231,10 @@ def add_icub_simulation(
             and dynamic, in (0, 2). Drake combines the two geometries' coefficients as
             2·μr·μg/(μr+μg); the ground's μg is chosen so that the result is this value
             (the robot's own μr is :data:`ICUB_ROBOT_FRICTION` = 1).
+        joint_limits: False removes the joints' position limits from the
+            simulated plant (which otherwise stop a joint physically), so that
+            a controller's own limit handling can be seen; the model files and
+            the control plant keep them.
 
     Returns:
         The plant, scene graph and iCub model instance.
@@ -247,6 +255,11 @@ def add_icub_simulation(
     )
     plant, scene_graph = AddMultibodyPlant(config, builder)
     instance = add_icub(plant)
+    if not joint_limits:
+        for index in plant.GetJointIndices(instance):
+            joint = plant.get_mutable_joint(index)
+            if joint.num_positions() == 1:
+                joint.set_position_limits([-np.inf], [np.inf])
 
     mu_g = _ground_friction_material(ground_friction)
     props = ProximityProperties()

@@ -1,0 +1,38 @@
+"""Simulation of iCub under a task set: ``python -m ocra_drake.sim`` and its library.
+
+One module per concern:
+
+- :mod:`~ocra_drake.sim.scenario`: :class:`SimScenario`, what one run is (the
+  schema of ``diagrams/*.yaml``), and :func:`load_scenario`;
+- :mod:`~ocra_drake.sim.run`: :func:`build_simulation` and
+  :func:`run_simulation`, the library function behind the command;
+- :mod:`~ocra_drake.sim.monitor`: :class:`RunMonitor`, what is measured after
+  every step (falls, slip, limits, centre of pressure, task errors);
+- :mod:`~ocra_drake.sim.report`: :class:`SimReport` (the JSON) and the summary;
+- :mod:`~ocra_drake.sim.plot`: the ``--plot`` figure;
+- :mod:`~ocra_drake.sim.cli`: the command line, a thin :func:`main`.
+"""
+
+from ocra_drake.sim.cli import main
+from ocra_drake.sim.monitor import CONTACT_SETTLE_TIME, FALL_HEIGHT_FRACTION, RunMonitor
+from ocra_drake.sim.plot import plot_series
+from ocra_drake.sim.report import SimReport, SimSeries, TaskReport, format_summary
+from ocra_drake.sim.run import build_simulation, floating_contact_warnings, run_simulation
+from ocra_drake.sim.scenario import SimScenario, load_scenario
+
+__all__ = [
+    "CONTACT_SETTLE_TIME",
+    "FALL_HEIGHT_FRACTION",
+    "RunMonitor",
+    "SimReport",
+    "SimScenario",
+    "SimSeries",
+    "TaskReport",
+    "build_simulation",
+    "floating_contact_warnings",
+    "format_summary",
+    "load_scenario",
+    "main",
+    "plot_series",
+    "run_simulation",
+]

@@ -1,0 +1,153 @@
+"""Simulate iCub standing on flat ground under a task set, and report how it went.
+
+Usage::
+
+    python -m ocra_drake.sim tasksets/standing.xml [--duration 5] [--rate 1000]
+        [--solver osqp|clarabel] [--torque-limit-scale 1] [--friction-cone linear|exact]
+        [--no-joint-limit-constraints] [--no-plant-joint-limits]
+        [--meshcat] [--html FILE] [--json FILE] [--plot FILE]
+    python -m ocra_drake.sim diagrams/standing.yaml      # a scenario file
+
+The simulation plant is a discrete (1 ms) MultibodyPlant of iCub with ground
+contact; the controller (:class:`~ocra_drake.server.WholeBodyController`)
+runs on a separate control plant without geometry, at ``--rate`` Hz. At the
+end it prints a summary table; ``--json`` writes the same figures (see
+:class:`~ocra_drake.sim.report.SimReport`). The exit status is 0 when the run
+completed and the robot did not fall, 1 when it fell or the run stopped
+early, 2 on bad input (the message names the file, option or field).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ocra_drake.cli import check_output_path
+from ocra_drake.constraints.friction_cone import FRICTION_CONES
+from ocra_drake.controllers.solvers import SOLVERS
+from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
+from ocra_drake.sim.plot import plot_series
+from ocra_drake.sim.report import format_summary
+from ocra_drake.sim.run import run_simulation
+from ocra_drake.sim.scenario import SimScenario, load_scenario
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m ocra_drake.sim",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "file", nargs="+", help="task-set XML file(s), or one scenario YAML file (diagrams/)"
+    )
+    parser.add_argument("--duration", type=float, help="simulated time, s (default 5)")
+    parser.add_argument("--rate", type=float, help="control rate, Hz (default 1000)")
+    parser.add_argument("--solver", choices=SOLVERS, help="QP solver (default osqp)")
+    parser.add_argument(
+        "--torque-limit-scale",
+        type=float,
+        help="fraction of the effort limits the controller may use (default 1)",
+    )
+    parser.add_argument(
+        "--friction-cone", choices=FRICTION_CONES, help="friction cone of every contact"
+    )
+    parser.add_argument(
+        "--no-joint-limit-constraints",
+        action="store_true",
+        help="leave out the controller's joint position and velocity limit constraints",
+    )
+    parser.add_argument(
+        "--no-plant-joint-limits",
+        action="store_true",
+        help="remove the simulated plant's own joint limits (they would hide the controller's)",
+    )
+    parser.add_argument("--meshcat", action="store_true", help="live view in Meshcat")
+    parser.add_argument("--html", metavar="FILE", help="write a self-contained replay (HTML)")
+    parser.add_argument("--json", metavar="FILE", help="write the report as JSON")
+    parser.add_argument(
+        "--plot", metavar="FILE", help="write a PNG of task errors, torque ratio, base height"
+    )
+    parser.add_argument(
+        "--realtime",
+        type=float,
+        default=0.0,
+        metavar="RATE",
+        help="target real-time rate (default 0: as fast as possible)",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def scenario_from_args(args) -> SimScenario:
+    """The scenario the command line describes (a scenario file, then the options)."""
+    scenarios = [f for f in args.file if f.endswith((".yaml", ".yml"))]
+    if scenarios and len(args.file) > 1:
+        raise InvalidInputError(
+            f"give either one scenario file or task-set files, not both: {args.file}"
+        )
+    scenario = load_scenario(scenarios[0]) if scenarios else SimScenario(taskset=list(args.file))
+    for option, field_name in (
+        ("duration", "duration"),
+        ("rate", "control_rate_hz"),
+        ("solver", "solver"),
+        ("torque_limit_scale", "torque_limit_scale"),
+        ("friction_cone", "friction_cone"),
+    ):
+        value = getattr(args, option)
+        if value is not None:
+            setattr(scenario, field_name, value)
+    if args.no_joint_limit_constraints:
+        scenario.joint_limit_constraints = False
+    if args.no_plant_joint_limits:
+        scenario.plant_joint_limits = False
+    for f in scenario.taskset:
+        if not Path(f).is_file():
+            raise FileNotFoundError(f"task-set file not found: {f}")
+    return scenario
+
+
+def main(argv=None) -> int:
+    """Runs the command line; returns the exit status."""
+    args = _parser().parse_args(argv)
+    try:
+        scenario = scenario_from_args(args)
+        for option, out, suffix in (
+            ("--json", args.json, None),
+            ("--html", args.html, None),
+            ("--plot", args.plot, ".png"),
+        ):
+            if out is not None:
+                check_output_path(option, out, suffix=suffix)
+        meshcat = None
+        if args.meshcat or args.html:
+            from pydrake.geometry import StartMeshcat
+
+            meshcat = StartMeshcat()
+        report = run_simulation(
+            scenario,
+            meshcat=meshcat,
+            progress=not args.no_progress,
+            realtime_rate=args.realtime,
+            warn=lambda message: print(message, file=sys.stderr),
+        )
+    except (OcraDrakeError, ValueError, OSError, RuntimeError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(format_summary(report))
+    try:
+        if args.json:
+            Path(args.json).write_text(report.to_json() + "\n")
+        if args.html and meshcat is not None:
+            Path(args.html).write_text(meshcat.StaticHtml())
+            print(f"  replay            {args.html}")
+        if args.plot and report.series is not None:
+            plot_series(
+                report.series, args.plot, title=" ".join(Path(f).name for f in report.taskset)
+            )
+            print(f"  plot              {args.plot}")
+    except OSError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0 if report.ok else 1

@@ -1,0 +1,223 @@
+"""The run monitor: what ``ocra_drake.sim`` measures after every simulator step.
+
+Everything it looks at comes from the robot and the task set, not from
+iCub's names: the base is the plant's floating base body (a fixed-base robot
+cannot fall), the supports are the frames of the task set's contacts, the
+support regions are the convex hulls of their contact points (or a planar
+contact's rectangle), and the limits are the control model's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import EventStatus
+
+#: A fall: the base lower than this fraction of its start height.
+FALL_HEIGHT_FRACTION = 0.7
+#: The robot starts with its sole spheres exactly touching the ground, so the
+#: contact forces build up during the first steps: force and centre-of-pressure
+#: figures are taken after this time, s.
+CONTACT_SETTLE_TIME = 0.05
+#: A support carrying less than this fraction of the robot's weight has no
+#: meaningful centre of pressure.
+COP_MIN_LOAD_FRACTION = 0.05
+
+
+def convex_hull_2d(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull (Andrew's monotone chain) of (n, 2) points."""
+    pts = sorted({(float(x), float(y)) for x, y in points})
+    if len(pts) < 3:
+        return np.array(pts)
+
+    def turn(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower, upper = [], []
+    for p in pts:
+        while len(lower) >= 2 and turn(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and turn(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def polygon_margin(polygon: np.ndarray, point: np.ndarray) -> float:
+    """Signed distance from ``point`` to the edges of a CCW convex polygon: > 0 inside,
+    < 0 outside (then at least the distance to the polygon)."""
+    margins = []
+    for a, b in zip(polygon, np.roll(polygon, -1, axis=0), strict=True):
+        edge = b - a
+        normal = np.array([-edge[1], edge[0]]) / np.linalg.norm(edge)  # inward for CCW
+        margins.append(float(normal @ (point - a)))
+    return min(margins)
+
+
+class _Support:
+    """A robot frame that carries contacts: its body, region and the start of its pose."""
+
+    def __init__(self, plant, frame_name: str, contacts):
+        self.frame = plant.GetFrameByName(frame_name)
+        self.body = self.frame.body().index()
+        self.contacts = contacts
+        first = contacts[0]
+        # 2-D coordinates in the first contact's frame C (x_C, y_C): the contact plane.
+        self.R_FC = first.term.R_FC
+        self.p_FC = np.asarray(first.config.p_FC, dtype=float)
+        points_F = np.vstack([c.term.support_points() for c in contacts])
+        uv = (points_F - self.p_FC) @ self.R_FC
+        self.polygon = convex_hull_2d(uv[:, :2])
+        if len(self.polygon) < 3 or _area(self.polygon) < 1e-8:
+            self.polygon = None
+        self.start = None
+
+
+def _area(polygon: np.ndarray) -> float:
+    x, y = polygon[:, 0], polygon[:, 1]
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+class RunMonitor:
+    """Collects the run's figures after every simulator step (a Simulator monitor).
+
+    Args:
+        diagram: The whole simulated Diagram.
+        plant: The simulated plant.
+        controller: The :class:`~ocra_drake.server.WholeBodyController` in it.
+        model_instance: The robot's model instance in ``plant``.
+        settle_time: Errors after this time are reported separately, s.
+    """
+
+    def __init__(self, diagram, plant, controller, model_instance, settle_time):
+        self.diagram, self.plant, self.controller = diagram, plant, controller
+        self.model_instance = model_instance
+        self.settle_time = settle_time
+        model = controller.model
+        floating = [
+            plant.get_body(b)
+            for b in plant.GetFloatingBaseBodies()
+            if plant.get_body(b).model_instance() == model_instance
+        ]
+        self.base = floating[0] if floating else None
+        by_frame: dict[str, list] = {}
+        for contact in controller.contacts.values():
+            by_frame.setdefault(contact.frame_name, []).append(contact)
+        self.supports = [_Support(plant, name, cs) for name, cs in by_frame.items()]
+        self.support_bodies = {s.body for s in self.supports}
+        self.world = plant.world_body().index()
+        self.weight = model.total_mass * 9.81
+        self.limits = controller.controller.torque_upper
+        self.q_index = model.actuated_position_indices
+        self.v_index = model.actuated_velocity_indices
+        self.q_lower = model.position_lower[self.q_index]
+        self.q_upper = model.position_upper[self.q_index]
+        self.v_limit = np.minimum(
+            -model.velocity_lower[self.v_index], model.velocity_upper[self.v_index]
+        )
+        self.joint_names = model.actuated_joint_names
+        self.errors = {name: [] for name in controller.tasks}
+        self.times: list[float] = []
+        self.torque_ratios: list[float] = []
+        self.base_heights: list[float] = []
+        self.tick_times: list[float] = []
+        self.last_tick = 0
+        self.max_torque_ratio = 0.0
+        self.min_normal_force = np.inf
+        self.max_slip = 0.0
+        self.max_joint_limit_violation = -np.inf
+        self.worst_limit_joint = None
+        self.max_velocity_ratio = 0.0
+        self.worst_velocity_joint = None
+        self.min_cop_margin = np.inf
+        self.base_start = None
+        self.base_min = np.inf
+        self.fell = False
+        self.fall_reason = None
+        self.qp_failures = 0
+
+    def __call__(self, root_context):
+        diagram, plant, wbc = self.diagram, self.plant, self.controller
+        t = root_context.get_time()
+        plant_context = diagram.GetSubsystemContext(plant, root_context)
+        ctrl_context = diagram.GetSubsystemContext(wbc, root_context)
+        status = wbc.GetOutputPort("status").Eval(ctrl_context)
+        if status.ticks > self.last_tick:
+            self.last_tick = status.ticks
+            self.tick_times.append(status.tick_time)
+        self.qp_failures = status.total_failures
+        tau = wbc.GetOutputPort("torques").Eval(ctrl_context)
+        torque_ratio = float(np.max(np.abs(tau) / self.limits))
+        self.max_torque_ratio = max(self.max_torque_ratio, torque_ratio)
+
+        self._joints(plant.GetPositionsAndVelocities(plant_context, self.model_instance))
+        z = np.nan
+        if self.base is not None:
+            z = self.base.EvalPoseInWorld(plant_context).translation()[2]
+            if self.base_start is None:
+                self.base_start = z
+            self.base_min = min(self.base_min, z)
+            if z < FALL_HEIGHT_FRACTION * self.base_start and not self.fell:
+                self.fell, self.fall_reason = True, f"base height {z:.3f} m at t={t:.3f} s"
+        for support in self.supports:
+            p = support.frame.CalcPoseInWorld(plant_context).translation()
+            if support.start is None:
+                support.start = p
+            self.max_slip = max(self.max_slip, float(np.linalg.norm((p - support.start)[:2])))
+        self._contacts(plant_context, t)
+
+        self.times.append(t)
+        self.torque_ratios.append(torque_ratio)
+        self.base_heights.append(float(z))
+        for name, task in wbc.tasks.items():
+            task_context = wbc.GetSubsystemContext(task, ctrl_context)
+            self.errors[name].append(float(np.linalg.norm(task.error_output.Eval(task_context))))
+        return EventStatus.Succeeded()
+
+    def _joints(self, x: np.ndarray) -> None:
+        nq = self.plant.num_positions(self.model_instance)
+        q, v = x[:nq][self.q_index], x[nq:][self.v_index]
+        excess = np.maximum(q - self.q_upper, self.q_lower - q)
+        worst = int(np.argmax(excess))
+        if excess[worst] > self.max_joint_limit_violation:
+            self.max_joint_limit_violation = float(excess[worst])
+            self.worst_limit_joint = self.joint_names[worst]
+        ratio = np.abs(v) / self.v_limit
+        worst = int(np.argmax(ratio))
+        if ratio[worst] > self.max_velocity_ratio:
+            self.max_velocity_ratio = float(ratio[worst])
+            self.worst_velocity_joint = self.joint_names[worst]
+
+    def _contacts(self, plant_context, t: float) -> None:
+        plant = self.plant
+        contacts = plant.get_contact_results_output_port().Eval(plant_context)
+        normal: dict = {}
+        moment: dict = {}
+        for i in range(contacts.num_point_pair_contacts()):
+            info = contacts.point_pair_contact_info(i)
+            a, b = info.bodyA_index(), info.bodyB_index()
+            robot_body, sign = (b, 1.0) if a == self.world else (a, -1.0)
+            if robot_body not in self.support_bodies and not self.fell:
+                name = plant.get_body(robot_body).name()
+                self.fell, self.fall_reason = True, f"{name} touched the ground at t={t:.3f} s"
+            # contact_force() is the force on body B.
+            f_n = sign * info.contact_force()[2]
+            normal[robot_body] = normal.get(robot_body, 0.0) + f_n
+            moment[robot_body] = moment.get(robot_body, 0.0) + f_n * info.contact_point()
+        if t < CONTACT_SETTLE_TIME:
+            return
+        for support in self.supports:
+            load = normal.get(support.body, 0.0)
+            if support.body in normal:
+                self.min_normal_force = min(self.min_normal_force, load)
+            if support.polygon is None or load < COP_MIN_LOAD_FRACTION * self.weight:
+                continue
+            p_WCop = moment[support.body] / load
+            X_WF = support.frame.CalcPoseInWorld(plant_context)
+            uv = (X_WF.inverse().multiply(p_WCop) - support.p_FC) @ support.R_FC
+            self.min_cop_margin = min(self.min_cop_margin, polygon_margin(support.polygon, uv[:2]))
+
+    def task_errors_after(self, time: float) -> dict[str, np.ndarray]:
+        t = np.array(self.times)
+        return {name: np.array(values)[t >= time] for name, values in self.errors.items()}

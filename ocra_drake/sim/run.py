@@ -1,0 +1,207 @@
+"""Builds and runs one simulation: iCub on flat ground under a task set (the library function)."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from ocra_drake.exceptions import OcraDrakeError
+from ocra_drake.robots.icub import (
+    add_icub_simulation,
+    icub_standing_positions,
+    make_icub_control_plant,
+)
+from ocra_drake.server import WholeBodyController
+from ocra_drake.sim.monitor import RunMonitor
+from ocra_drake.sim.report import SimReport, SimSeries, task_reports
+from ocra_drake.sim.scenario import SimScenario
+from ocra_drake.taskset import read_taskset, robot_names
+
+#: A contact point higher than this above the ground at the start is reported.
+CONTACT_HEIGHT_WARNING = 0.01
+
+
+def build_simulation(scenario: SimScenario, *, meshcat=None):
+    """Builds the simulation Diagram: iCub plant + ground, and the controller.
+
+    Returns:
+        (diagram, plant, controller, model_instance).
+    """
+    control_plant = make_icub_control_plant()
+    frames, joints = robot_names(control_plant)
+    taskset = read_taskset(*scenario.taskset, frames=frames, joints=joints)
+    builder = DiagramBuilder()
+    sim = add_icub_simulation(
+        builder, time_step=scenario.time_step, joint_limits=scenario.plant_joint_limits
+    )
+    controller = builder.AddSystem(
+        WholeBodyController(
+            plant=control_plant,
+            taskset=taskset,
+            period=1.0 / scenario.control_rate_hz,
+            solver=scenario.solver,
+            torque_limit_scale=scenario.torque_limit_scale,
+            friction_cone=scenario.friction_cone or None,
+            joint_limits=scenario.joint_limit_constraints,
+        )
+    )
+    plant, instance = sim.plant, sim.model_instance
+    builder.Connect(plant.get_state_output_port(instance), controller.GetInputPort("state"))
+    builder.Connect(controller.GetOutputPort("torques"), plant.get_actuation_input_port(instance))
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer
+
+        MeshcatVisualizer.AddToBuilder(builder, sim.scene_graph, meshcat)
+    diagram = builder.Build()
+    return diagram, plant, controller, instance
+
+
+def floating_contact_warnings(controller, plant, plant_context) -> list[str]:
+    """Warns about contacts of the task set that do not touch the ground at the start.
+
+    The controller treats every active contact as a support; one that is in
+    the air (e.g. OCRA's thigh contacts of a sitting demo, on a standing
+    robot) makes it push on nothing.
+    """
+    messages = []
+    for name, contact in controller.contacts.items():
+        X_WF = plant.GetFrameByName(contact.frame_name).CalcPoseInWorld(plant_context)
+        height = float(np.min(X_WF.multiply(contact.term.support_points().T)[2]))
+        if height > CONTACT_HEIGHT_WARNING:
+            spec = controller.taskset.by_name(name)
+            messages.append(
+                f"{spec.source}: warning: task {name!r}: this contact point is {height:.3f} m "
+                f"above the ground at the start, but the controller treats it as a support"
+            )
+    return messages
+
+
+def run_simulation(
+    scenario: SimScenario,
+    *,
+    meshcat=None,
+    progress: bool = True,
+    realtime_rate: float = 0.0,
+    warn=None,
+) -> SimReport:
+    """Runs one scenario and returns its report (the robot starts standing at rest).
+
+    ``warn``, when given, is called with each warning (task-set warnings, a
+    contact in the air) before the simulation starts; the report lists them
+    too.
+
+    Raises:
+        TaskSetError: for a bad task set (file, line, task, valid choices).
+        InvalidInputError: for a bad scenario field.
+    """
+    scenario.validate()
+    diagram, plant, controller, instance = build_simulation(scenario, meshcat=meshcat)
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    plant_context = diagram.GetMutableSubsystemContext(plant, root)
+    plant.SetPositions(plant_context, instance, icub_standing_positions(plant, instance))
+    # A ContactSet's expanded contacts share their warnings: report each once.
+    warnings = list(dict.fromkeys(w for spec in controller.taskset for w in spec.warnings))
+    warnings += floating_contact_warnings(controller, plant, plant_context)
+    for message in warnings if warn is not None else ():
+        warn(message)
+    monitor = RunMonitor(diagram, plant, controller, instance, scenario.settle_time)
+    simulator.set_monitor(monitor)
+    simulator.set_target_realtime_rate(realtime_rate)
+    visualizer = None
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer
+
+        visualizer = next(s for s in diagram.GetSystems() if isinstance(s, MeshcatVisualizer))
+        visualizer.StartRecording()
+    error, completed = None, False
+    start = time.perf_counter()
+    bar = _progress_bar(scenario.duration, progress)
+    try:
+        simulator.Initialize()
+        chunk = 0.05
+        while root.get_time() < scenario.duration - 1e-12:
+            t_next = min(scenario.duration, root.get_time() + chunk)
+            simulator.AdvanceTo(t_next)
+            bar.update(round(t_next * 1000) - bar.n)
+            if monitor.fell:
+                break
+        completed = not monitor.fell
+    except (RuntimeError, OcraDrakeError) as e:
+        error = f"{type(e).__name__}: {e}"
+    finally:
+        bar.close()
+    wall = time.perf_counter() - start
+    if visualizer is not None:
+        visualizer.StopRecording()
+        visualizer.PublishRecording()
+    return _report(scenario, monitor, root.get_time(), wall, error, completed, warnings)
+
+
+def _report(scenario, monitor: RunMonitor, simulated, wall, error, completed, warnings):
+    ticks_ms = np.array(monitor.tick_times) * 1e3
+    cop = monitor.min_cop_margin
+    return SimReport(
+        taskset=list(scenario.taskset),
+        duration_s=scenario.duration,
+        simulated_s=simulated,
+        control_rate_hz=scenario.control_rate_hz,
+        solver=scenario.solver,
+        completed=completed,
+        fell=monitor.fell,
+        fall_reason=monitor.fall_reason,
+        qp_failures=monitor.qp_failures,
+        max_torque_ratio=monitor.max_torque_ratio,
+        min_normal_force_n=float(monitor.min_normal_force)
+        if np.isfinite(monitor.min_normal_force)
+        else 0.0,
+        max_foot_slip_m=monitor.max_slip,
+        max_joint_limit_violation_rad=float(monitor.max_joint_limit_violation),
+        max_joint_velocity_ratio=float(monitor.max_velocity_ratio),
+        min_cop_margin_m=float(cop) if np.isfinite(cop) else None,
+        worst_joints={
+            "position": monitor.worst_limit_joint,
+            "velocity": monitor.worst_velocity_joint,
+        },
+        base_height_start_m=float(monitor.base_start or 0.0),
+        base_height_min_m=float(monitor.base_min) if np.isfinite(monitor.base_min) else 0.0,
+        controller_time_ms={
+            "median": float(np.median(ticks_ms)) if ticks_ms.size else 0.0,
+            "p99": float(np.percentile(ticks_ms, 99)) if ticks_ms.size else 0.0,
+            "max": float(ticks_ms.max()) if ticks_ms.size else 0.0,
+        },
+        real_time_factor=simulated / wall if wall > 0 else 0.0,
+        wall_time_s=wall,
+        settle_time_s=scenario.settle_time,
+        tasks={
+            k: dataclasses.asdict(v)
+            for k, v in task_reports(monitor.times, monitor.errors, scenario.settle_time).items()
+        },
+        error=error,
+        warnings=warnings,
+        series=SimSeries(
+            time=np.array(monitor.times),
+            task_errors={k: np.array(v) for k, v in monitor.errors.items()},
+            torque_ratio=np.array(monitor.torque_ratios),
+            base_height=np.array(monitor.base_heights),
+        ),
+    )
+
+
+def _progress_bar(duration: float, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(
+        total=round(duration * 1000),
+        unit="ms",
+        desc="simulating",
+        disable=not enabled,
+        leave=False,
+        dynamic_ncols=True,
+        file=sys.stderr,
+    )

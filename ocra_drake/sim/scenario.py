@@ -1,0 +1,114 @@
+"""What one simulation run is: :class:`SimScenario`, also the schema of ``diagrams/*.yaml``."""
+
+# No "from __future__ import annotations": Drake's yaml_load_typed reads the
+# field types, which must stay real types rather than strings.
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+from pydrake.common.yaml import yaml_load_typed
+
+from ocra_drake.constraints.friction_cone import FRICTION_CONES
+from ocra_drake.controllers.solvers import SOLVERS
+from ocra_drake.exceptions import InvalidInputError
+from ocra_drake.taskset import TASKSETS_DIR
+
+
+@dataclass
+class SimScenario:
+    """One simulation run (also the schema of ``diagrams/*.yaml``).
+
+    Attributes:
+        taskset: Task-set XML file(s); relative paths are relative to the
+            scenario file (or the working directory on the command line).
+        duration: Simulated time, s.
+        control_rate_hz: Controller rate, Hz.
+        solver: "osqp" or "clarabel".
+        time_step: Simulation plant step, s.
+        settle_time: Task errors after this time are reported separately
+            (``max_error_after_settle``), s.
+        torque_limit_scale: Fraction of the effort limits the controller may
+            use, in (0, 1].
+        friction_cone: "linear" or "exact" for every contact; "" keeps each
+            contact's own setting.
+        joint_limit_constraints: False leaves out the controller's default
+            joint position and velocity limit constraints.
+        plant_joint_limits: False removes the simulated plant's own joint
+            position limits (which otherwise stop a joint physically and
+            hide what the controller does).
+    """
+
+    taskset: list[str] = field(default_factory=lambda: [str(TASKSETS_DIR / "standing.xml")])
+    duration: float = 5.0
+    control_rate_hz: float = 1000.0
+    solver: str = "osqp"
+    time_step: float = 1e-3
+    settle_time: float = 3.0
+    torque_limit_scale: float = 1.0
+    friction_cone: str = ""
+    joint_limit_constraints: bool = True
+    plant_joint_limits: bool = True
+
+    def validate(self) -> None:
+        """Raises InvalidInputError naming a bad field."""
+        if not (np.isfinite(self.duration) and self.duration > 0):
+            raise InvalidInputError(f"duration={self.duration!r}: expected a positive number of s")
+        if not (np.isfinite(self.control_rate_hz) and self.control_rate_hz > 0):
+            raise InvalidInputError(f"control_rate_hz={self.control_rate_hz!r}: expected > 0")
+        if self.solver not in SOLVERS:
+            raise InvalidInputError(f"solver={self.solver!r}: valid choices are {SOLVERS}")
+        if not (np.isfinite(self.time_step) and self.time_step > 0):
+            raise InvalidInputError(
+                f"time_step={self.time_step!r}: expected a positive number of s"
+            )
+        if not self.taskset:
+            raise InvalidInputError("taskset: at least one task-set file is required")
+        if self.control_rate_hz * self.time_step > 1.0 + 1e-9:
+            raise InvalidInputError(
+                f"control_rate_hz={self.control_rate_hz!r}: faster than the simulation step "
+                f"({1.0 / self.time_step:g} Hz for time_step={self.time_step!r}); the "
+                f"controller would solve the same state several times"
+            )
+        if not (np.isfinite(self.settle_time) and self.settle_time >= 0):
+            raise InvalidInputError(f"settle_time={self.settle_time!r}: expected >= 0 s")
+        if not (np.isfinite(self.torque_limit_scale) and 0 < self.torque_limit_scale <= 1):
+            raise InvalidInputError(
+                f"torque_limit_scale={self.torque_limit_scale!r}: expected a fraction in (0, 1]"
+            )
+        if self.friction_cone not in ("", *FRICTION_CONES):
+            raise InvalidInputError(
+                f"friction_cone={self.friction_cone!r}: valid choices are {FRICTION_CONES} "
+                "or '' (each contact's own)"
+            )
+
+
+def load_scenario(path: str | Path) -> SimScenario:
+    """Reads a scenario YAML file into a :class:`SimScenario` (paths made absolute).
+
+    Raises:
+        FileNotFoundError: for a missing file.
+        InvalidInputError: naming the file, the bad field and the valid fields.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"scenario file not found: {path}")
+    fields = [f.name for f in dataclasses.fields(SimScenario)]
+    try:
+        raw = yaml.safe_load(path.read_text()) or {}
+        if not isinstance(raw, dict):
+            raise InvalidInputError(f"expected a mapping of fields, got {raw!r}")
+        # One task set may be written as a plain string (the schema's loader
+        # would otherwise read it one character at a time).
+        if isinstance(raw.get("taskset"), str):
+            raw["taskset"] = [raw["taskset"]]
+        scenario = yaml_load_typed(schema=SimScenario, data=yaml.safe_dump(raw))
+    except (RuntimeError, ValueError, TypeError, KeyError, yaml.YAMLError) as e:
+        raise InvalidInputError(f"{path}: {e} (fields: {fields})") from None
+    scenario.taskset = [
+        str((path.parent / p).resolve()) if not Path(p).is_absolute() else p
+        for p in scenario.taskset
+    ]
+    return scenario
