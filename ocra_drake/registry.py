@@ -193,7 +193,8 @@ class TypeInfo:
         summary: One line for the README's table.
         xml: What its XML element may contain.
         aliases: Legacy names (name → :class:`AliasRule`).
-        example: An XML element using it (docs and tests).
+        example: An XML element using it (docs and tests), with ``{type}`` where
+            its type name goes (so that the name is written once).
         default: For constraints: added to every controller unless disabled.
         required: For constraints: cannot be disabled.
     """
@@ -208,6 +209,11 @@ class TypeInfo:
     example: str = ""
     default: bool = False
     required: bool = False
+
+    @property
+    def example_xml(self) -> str:
+        """:attr:`example` with the type name filled in."""
+        return self.example.replace("{type}", self.name)
 
 
 _TYPES: dict[str, TypeInfo] = {}
@@ -349,3 +355,21 @@ class BuildContext:
     torque_limit_scale: float = 1.0
     friction_cone: str | None = None
     contacts: Mapping[str, object] = field(default_factory=dict)
+
+
+def main(argv=None) -> int:
+    """``python -m ocra_drake.registry``: prints the Markdown table of the registered types."""
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog="python -m ocra_drake.registry",
+        description="Print the table of registered task, contact and constraint types "
+        "(the README's table of types).",
+    )
+    parser.parse_args(argv)
+    print(markdown_table())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -19,34 +19,36 @@ shapes.
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 
-class BlockKind(enum.Enum):
-    """What a block of the decision variable holds."""
+class BlockKind:
+    """What a block of the decision variable holds (plain strings: cheap to hash)."""
 
     ACCELERATION = "dv"
     TORQUE = "tau"
     FORCE = "f"
 
 
-@dataclass(frozen=True)
-class Block:
+class Block(NamedTuple):
     """The key of one block of the decision variable x.
 
+    A named tuple of two strings, so that the per-tick dictionary lookups by
+    block hash in C.
+
     Attributes:
-        kind: What the block holds.
+        kind: What the block holds (a :class:`BlockKind` value).
         contact: For a force block, the name of its contact; else "".
     """
 
-    kind: BlockKind
+    kind: str
     contact: str = ""
 
     def __str__(self) -> str:
-        return f"f:{self.contact}" if self.kind is BlockKind.FORCE else self.kind.value
+        return f"f:{self.contact}" if self.kind == BlockKind.FORCE else self.kind
 
 
 #: Generalized accelerations ν̇.

@@ -50,7 +50,7 @@ def acceleration_types():
 
 
 def cases():
-    out = {f"example:{t.name}": t.example for t in acceleration_types()}
+    out = {f"example:{t.name}": t.example_xml for t in acceleration_types()}
     out.update(VARIANTS)
     return out
 

@@ -18,8 +18,6 @@ from ocra_drake.terms import DV, TAU, ConstraintSet, LinearConstraint, RowBlock
 class EquationOfMotionConfig(ConstraintConfig):
     """The equation of motion (always part of the controller)."""
 
-    name: str = "EquationOfMotion"
-
     def validate(self) -> None:
         super().validate()
         if not self.enabled:
@@ -106,6 +104,6 @@ INFO = registry.register(
         xml=XmlRules(),
         default=True,
         required=True,
-        example='<constraint type="EquationOfMotion"/>',
+        example='<constraint type="{type}"/>',
     )
 )

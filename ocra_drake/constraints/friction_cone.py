@@ -16,12 +16,15 @@ f_n = −z_C·f and its tangential part f_t lies in the (x_C, y_C) plane.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 #: Friction cone kinds a contact accepts.
 FRICTION_CONES = ("linear", "exact")
 
 
+@functools.lru_cache(maxsize=64)
 def cone_rows_in_contact_frame(mu: float, num_facets: int) -> np.ndarray:
     """Rows G_C (num_facets × 3, each of unit norm) of the inscribed linearized cone
     for a force expressed in contact-frame axes: G_C f_C ≤ −margin.
@@ -32,12 +35,14 @@ def cone_rows_in_contact_frame(mu: float, num_facets: int) -> np.ndarray:
     theta = 2.0 * np.pi * np.arange(num_facets) / num_facets
     mu_inscribed = mu * np.cos(np.pi / num_facets)
     rows = np.column_stack([np.cos(theta), np.sin(theta), np.full(num_facets, mu_inscribed)])
-    return rows / np.sqrt(1.0 + mu_inscribed**2)
+    rows /= np.sqrt(1.0 + mu_inscribed**2)
+    rows.setflags(write=False)  # cached: shared by every caller with the same (mu, num_facets)
+    return rows
 
 
 def cone_rows(R_WC: np.ndarray, mu: float, num_facets: int) -> np.ndarray:
     """The rows of :func:`cone_rows_in_contact_frame` for a force in world axes."""
-    return cone_rows_in_contact_frame(mu, num_facets) @ R_WC.T
+    return cone_rows_in_contact_frame(float(mu), int(num_facets)) @ R_WC.T
 
 
 def exact_cone_map(R_WC: np.ndarray, mu: float, margin: float) -> tuple[np.ndarray, np.ndarray]:

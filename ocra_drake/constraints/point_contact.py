@@ -151,7 +151,7 @@ INFO = registry.register(
             "ContactTaskManager": registry.AliasRule(),
             "ContactSetTaskManager": registry.AliasRule(one_per_offset=True),
         },
-        example='<task name="LeftToe" type="PointContact"><segment>l_sole</segment>'
+        example='<task name="LeftToe" type="{type}"><segment>l_sole</segment>'
         '<params mu="1" margin="0.05"/><offset x="0.06" y="0.02" z="0" qw="0" qx="0.707107" '
         'qy="0.707107" qz="0"/></task>',
     )

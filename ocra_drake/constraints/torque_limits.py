@@ -21,7 +21,6 @@ class TorqueLimitsConfig(ConstraintConfig):
             use, in (0, 1]; None: the controller's ``torque_limit_scale``.
     """
 
-    name: str = "TorqueLimits"
     scale: float | None = None
 
     def validate(self) -> None:
@@ -78,6 +77,6 @@ INFO = registry.register(
             params={"scale": XmlParam(ParamKind.POSITIVE), "enabled": XmlParam(ParamKind.BOOL)}
         ),
         default=True,
-        example='<constraint type="TorqueLimits"><params scale="0.8"/></constraint>',
+        example='<constraint type="{type}"><params scale="0.8"/></constraint>',
     )
 )

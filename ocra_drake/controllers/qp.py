@@ -49,7 +49,7 @@ class VariableLayout:
             ) from None
 
     def force_blocks(self) -> list[Block]:
-        return [b for b in self.slices if b.kind is BlockKind.FORCE]
+        return [b for b in self.slices if b.kind == BlockKind.FORCE]
 
 
 @dataclass

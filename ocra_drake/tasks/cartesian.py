@@ -93,7 +93,7 @@ INFO = registry.register(
             params={**GAIN_PARAMS, **TASK_PARAMS, **AXES_PARAM}, segment=True, desired=POSITION
         ),
         aliases={"SegCartesianTaskManager": registry.AliasRule()},
-        example='<task name="LeftHand" type="Cartesian"><segment>l_hand</segment>'
+        example='<task name="LeftHand" type="{type}"><segment>l_hand</segment>'
         '<offset x="0.05" y="0" z="0"/><params kp="30" weight="1"/>'
         '<desired relative="true" x="0.03"/></task>',
     )

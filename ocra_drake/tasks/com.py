@@ -22,7 +22,7 @@ class ComTaskConfig(ServoTaskConfig):
             (world axes; NaN entries: no offset).
     """
 
-    name: str = "CoM"
+    name: str = "ComTask"
     axes: str | None = None
     desired: tuple[float, float, float] | None = None
     desired_relative: bool = False
@@ -85,7 +85,7 @@ INFO = registry.register(
         summary="center-of-mass position, world axes subset (PD law)",
         xml=XmlRules(params={**GAIN_PARAMS, **TASK_PARAMS, **AXES_PARAM}, desired=POSITION),
         aliases={"CoMTaskManager": registry.AliasRule()},
-        example='<task name="ComTask" type="CoM"><params kp="60" weight="1" axes="XY"/>'
+        example='<task name="ComTask" type="{type}"><params kp="60" weight="1" axes="XY"/>'
         '<desired relative="true" y="0.01"/></task>',
     )
 )

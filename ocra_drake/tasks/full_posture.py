@@ -25,7 +25,7 @@ class FullPostureTaskConfig(ServoTaskConfig):
             (:class:`~ocra_drake.config.JointSetting`, by name or index).
     """
 
-    name: str = "FullPosture"
+    name: str = "Posture"
     desired: tuple[float, ...] | None = None
     desired_relative: bool = False
     weights: tuple[float, ...] | None = None
@@ -155,7 +155,7 @@ INFO = registry.register(
             joints=JointRule.ALL_WITH_OVERRIDES,
         ),
         aliases={"FullPostureTaskManager": registry.AliasRule()},
-        example='<task name="FullPosture" type="FullPosture"><params kp="5" kd="4.5" '
+        example='<task name="FullPosture" type="{type}"><params kp="5" kd="4.5" '
         'weight="0.0001"/></task>',
     )
 )

@@ -144,7 +144,7 @@ INFO = registry.register(
             params={**GAIN_PARAMS, **TASK_PARAMS, **AXES_PARAM}, segment=True, desired=QUATERNION
         ),
         aliases={"SegOrientationTaskManager": registry.AliasRule()},
-        example='<task name="Torso" type="Orientation"><segment>torso</segment>'
+        example='<task name="Torso" type="{type}"><segment>torso</segment>'
         '<params kp="10" weight="0.002"/></task>',
     )
 )

@@ -153,7 +153,7 @@ INFO = registry.register(
             joints=JointRule.SELECTED,
         ),
         aliases={"PartialPostureTaskManager": registry.AliasRule()},
-        example='<task name="Torso" type="PartialPosture"><params kp="10" weight="0.01"/>'
+        example='<task name="Torso" type="{type}"><params kp="10" weight="0.01"/>'
         '<joints><joint name="torso_pitch" des="0.1" weight="0.02"/><joint name="torso_yaw"/>'
         "</joints></task>",
     )

@@ -162,7 +162,7 @@ INFO = registry.register(
             params={**GAIN_PARAMS, **TASK_PARAMS, **AXES_PARAM}, segment=True, desired=POSE
         ),
         aliases={"SegPoseTaskManager": registry.AliasRule()},
-        example='<task name="RightHandPose" type="Pose"><segment>r_hand</segment>'
+        example='<task name="RightHandPose" type="{type}"><segment>r_hand</segment>'
         '<offset x="0.05" y="0" z="0" qw="1" qx="0" qy="0" qz="0"/>'
         '<params kp="20" weight="0.1" axes="XYZ"/></task>',
     )
