@@ -143,12 +143,15 @@ class RowBlock:
         num_rows: Its number of rows.
         blocks: The blocks its rows may touch.
         cone: True for a :class:`ConeConstraint`.
+        dynamics: True for the equation of motion, which a formulation may
+            solve for a block of variables instead of keeping as rows.
     """
 
     name: str
     num_rows: int
     blocks: tuple[Block, ...]
     cone: bool = False
+    dynamics: bool = False
 
 
 @dataclass

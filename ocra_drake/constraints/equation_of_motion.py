@@ -37,7 +37,9 @@ class EquationOfMotionTerm(ConstraintTerm):
         super().__init__(config, model, build)
         contacts = {} if build is None else build.contacts
         self.contact_blocks = tuple(c.force_block for c in contacts.values())
-        self.shape = (RowBlock(config.name, model.nv, (DV, TAU, *self.contact_blocks)),)
+        self.shape = (
+            RowBlock(config.name, model.nv, (DV, TAU, *self.contact_blocks), dynamics=True),
+        )
         self._minus_B = -model.B
 
     def constraints(self, state, params, jacobians=()) -> ConstraintSet:

@@ -83,29 +83,49 @@ class QpMatrices:
 
 @dataclass(frozen=True)
 class Regularization:
-    """Small diagonal weights that make the QP strictly convex.
+    """Small weights that make the QP strictly convex and well posed.
 
-    They must stay small against the task weights (OCRA's posture weights
-    go down to 1e-5): forces of ~50 N with a 1e-6 weight already trade
-    against a posture task and make a robot at rest accelerate.
+    With several contacts the forces are not decided by the dynamics: any
+    internal force (one that changes no joint-free, i.e. floating-base,
+    generalized force, such as two feet pushing against each other) can be
+    added. Those directions are decided by the regularization alone, so it
+    must be large enough for every solver to find the same solution (at 1e-9
+    the torques of two correct solvers differ by up to 1 N·m) but it must not
+    bias the motion: a plain ``force`` ‖f‖² term also acts on the total
+    contact wrench, which the dynamics tie to ν̇ (a lighter push needs a
+    downward acceleration), and at 1e-5 it drags OCRA's 1e-4 posture task
+    by 2 rad within 2 s. So by default the force weight applies to the
+    internal forces only: ``force`` ‖P f‖², with P the projector onto the
+    null space of the contact forces' floating-base rows of the equation of
+    motion (P = I for a fixed base). 1e-5 is the peers' force weight (TSID,
+    placo); on iCub's standing problem every formulation and solver then
+    give the same torques to 1e-6 N·m.
 
     Attributes:
-        dv: weight on ‖ν̇‖². tau: on ‖τ‖². force: on ‖f‖².
+        dv: weight on ‖ν̇‖². tau: on ‖τ‖². force: on the (internal) forces.
+        internal_forces_only: Whether ``force`` weighs only the internal
+            forces (default) or all of ‖f‖².
     """
 
     dv: float = 1e-8
     tau: float = 1e-9
-    force: float = 1e-9
+    force: float = 1e-5
+    internal_forces_only: bool = True
+    #: Weight on all of ‖f‖² besides the internal-force term, so that the
+    #: Hessian itself is positive definite (dual active-set solvers need it).
+    force_total: float = 1e-9
 
 
 class QpAssembler:
-    """Stacks objectives and constraints into :class:`QpMatrices` of a declared shape.
+    """Stacks objectives and constraints into :class:`QpMatrices` of a declared shape,
+    in the variables of a :class:`~ocra_drake.controllers.formulations.Formulation`.
 
     Args:
-        layout: The variable layout.
+        layout: The full variables' layout.
         shapes: For each constraint system, in input order, its declared
             :class:`~ocra_drake.terms.RowBlock` tuple.
-        regularization: Diagonal regularization.
+        regularization: Diagonal regularization of the full variables.
+        formulation: The change of variables (None: the full problem).
     """
 
     def __init__(
@@ -113,31 +133,64 @@ class QpAssembler:
         layout: VariableLayout,
         shapes: list[tuple[RowBlock, ...]],
         regularization: Regularization = Regularization(),
+        formulation=None,
     ):
+        from ocra_drake.controllers.formulations import Formulation
+
         self.layout = layout
-        n = layout.num_variables
-        self._reg = np.zeros(n)
-        for block, sl in layout.slices.items():
-            if block == DV:
-                self._reg[sl] = regularization.dv
-            elif block == TAU:
-                self._reg[sl] = regularization.tau
-            else:
-                self._reg[sl] = regularization.force
+        if formulation is None:
+            formulation = Formulation("full", layout, _LayoutModel(layout))
+        self.formulation = form = formulation
+        n = form.num_z
+        self._reg_blocks = []
+        reg = np.zeros(n)
+        forces = layout.force_blocks()
+        self._internal = regularization.internal_forces_only and bool(forces)
+        self._force_weight = regularization.force
+        for block in layout.slices:
+            weight = {DV: regularization.dv, TAU: regularization.tau}.get(
+                block, regularization.force
+            )
+            if block in forces and self._internal:
+                # The internal-force term is added each tick (projector P);
+                # the total force keeps a tiny weight for a definite Hessian.
+                weight = regularization.force_total
+            if form.is_identity(block):
+                reg[form.z_slices[block]] = weight
+            elif weight > 0:
+                self._reg_blocks.append(weight)
+        self._reg = reg
+        if forces:
+            first, last = form.z_slices[forces[0]], form.z_slices[forces[-1]]
+            self._force_slice = slice(first.start, last.stop)
+            self._force_blocks = forces
+        self._unactuated = getattr(formulation, "unactuated_rows", None)
         self._diag = np.diag_indices(n)
         names, rows, cone_names, cone_sizes = [], [], [], []
+        self._dynamics_at = None
+        self._kept = form.kept_dynamics_rows()
         start = 0
-        for shape in shapes:
+        for s_index, shape in enumerate(shapes):
+            linear_index = 0
             for row_block in shape:
                 for block in row_block.blocks:
-                    layout[block]
+                    layout[block]  # raises for a block nobody declared
                 if row_block.cone:
                     cone_names.append(row_block.name)
                     cone_sizes.append(row_block.num_rows)
-                else:
-                    names.append(row_block.name)
-                    rows.append(slice(start, start + row_block.num_rows))
-                    start += row_block.num_rows
+                    continue
+                count = row_block.num_rows
+                if row_block.dynamics:
+                    self._dynamics_at = (s_index, linear_index)
+                    count = len(self._kept)
+                names.append(row_block.name)
+                rows.append(slice(start, start + count))
+                start += count
+                linear_index += 1
+        if self._dynamics_at is None and form.eliminated is not None:
+            raise InvalidInputError(
+                f"formulation={form.name!r} needs the equation of motion among the constraints"
+            )
         self._linear_counts = [sum(not r.cone for r in s) for s in shapes]
         self._cone_counts = [sum(r.cone for r in s) for s in shapes]
         self.qp = QpMatrices(
@@ -153,73 +206,105 @@ class QpAssembler:
             cone_names=cone_names,
         )
 
+    def _map(self, A: dict, out: np.ndarray) -> np.ndarray:
+        """Writes Σ_b A_b S_b into ``out`` (m × n_z); returns the shift Σ_b A_b s_b."""
+        form = self.formulation
+        out[:] = 0.0
+        shift = None
+        for block, Ab in A.items():
+            if form.is_identity(block):
+                out[:, form.z_slices[block]] += Ab
+            else:
+                out += Ab @ form.S
+                shift = Ab @ form.s
+        return shift
+
     def objective_terms(self, objectives: list[Objective]) -> tuple[np.ndarray, np.ndarray]:
-        """H and g of Σ ‖A x − b‖²_W over the active objectives, plus regularization."""
-        qp, layout = self.qp, self.layout
+        """H and g of Σ ‖A x − b‖²_W over the active objectives, plus regularization, in z."""
+        qp, form = self.qp, self.formulation
         H, g = qp.H, qp.g
         H[:] = 0.0
         H[self._diag] = self._reg
         g[:] = 0.0
+        if self._reg_blocks:  # the eliminated block's regularization: r ‖S z + s‖²
+            r = self._reg_blocks[0]
+            H += r * (form.S.T @ form.S)
+            g += r * (form.S.T @ form.s)
         for obj in objectives:
             if not obj.active:
                 continue
             w = obj.weight
             if len(obj.A) == 1:
                 ((block, A),) = obj.A.items()
-                sl = layout[block]
-                WA = A * w[:, None]
-                H[sl, sl] += A.T @ WA
-                g[sl] -= WA.T @ obj.b
-            else:
-                for bi, Ai in obj.A.items():
-                    si = layout[bi]
-                    WAi = Ai * w[:, None]
-                    g[si] -= WAi.T @ obj.b
-                    for bj, Aj in obj.A.items():
-                        H[si, layout[bj]] += WAi.T @ Aj
+                if form.is_identity(block):
+                    sl = form.z_slices[block]
+                    WA = A * w[:, None]
+                    H[sl, sl] += A.T @ WA
+                    g[sl] -= WA.T @ obj.b
+                    continue
+            Az = np.empty((obj.b.shape[0], form.num_z))
+            shift = self._map(obj.A, Az)
+            b = obj.b if shift is None else obj.b - shift
+            WA = Az * w[:, None]
+            H += Az.T @ WA
+            g -= WA.T @ b
         return H, g
 
     def assemble(
         self, objectives: list[Objective], constraint_sets: list[ConstraintSet]
     ) -> QpMatrices:
-        """Fills and returns this tick's QP matrices.
+        """Fills and returns this tick's QP matrices (in the formulation's variables).
 
         Raises:
             OcraDrakeError: when a constraint system returned other rows than it declared.
             InvalidInputError: naming the term whose numbers are NaN or infinite.
         """
+        qp, form = self.qp, self.formulation
+        for s, cset in enumerate(constraint_sets):
+            if (
+                len(cset.linear) != self._linear_counts[s]
+                or len(cset.cones) != self._cone_counts[s]
+            ):
+                raise OcraDrakeError(
+                    f"constraint system {cset.name!r} returned {len(cset.linear)} linear and "
+                    f"{len(cset.cones)} cone constraints; it declared {self._linear_counts[s]} "
+                    f"and {self._cone_counts[s]}"
+                )
+        dynamics = None
+        if self._dynamics_at is not None:
+            s_index, c_index = self._dynamics_at
+            dynamics = constraint_sets[s_index].linear[c_index]
+            form.update(dynamics)
         self.objective_terms(objectives)
-        qp, layout = self.qp, self.layout
+        if self._internal:
+            self._add_internal_force_regularization(dynamics)
         A = qp.A
         i = k = 0
         for s, cset in enumerate(constraint_sets):
-            linear, cones = cset.linear, cset.cones
-            if len(linear) != self._linear_counts[s] or len(cones) != self._cone_counts[s]:
-                raise OcraDrakeError(
-                    f"constraint system {cset.name!r} returned {len(linear)} linear and "
-                    f"{len(cones)} cone constraints; it declared {self._linear_counts[s]} and "
-                    f"{self._cone_counts[s]}"
-                )
-            for c in linear:
+            for c_index, c in enumerate(cset.linear):
                 sl = qp.constraint_rows[i]
-                A[sl] = 0.0
+                lower, upper, blocks = c.lower, c.upper, c.A
+                if self._dynamics_at == (s, c_index) and form.name != "full":
+                    kept = self._kept
+                    lower, upper = lower[kept], upper[kept]
+                    blocks = {b: Ab[kept] for b, Ab in blocks.items()}
                 try:
-                    for block, Ab in c.A.items():
-                        A[sl, layout[block]] = Ab
-                    qp.lower[sl] = c.lower
-                    qp.upper[sl] = c.upper
+                    shift = self._map(blocks, A[sl])
+                    if shift is None:
+                        qp.lower[sl] = lower
+                        qp.upper[sl] = upper
+                    else:
+                        qp.lower[sl] = lower - shift
+                        qp.upper[sl] = upper - shift
                 except ValueError as e:
                     raise OcraDrakeError(
                         f"constraint {c.name!r} does not have its declared shape "
                         f"({sl.stop - sl.start} rows as {qp.constraint_names[i]!r}): {e}"
                     ) from None
                 i += 1
-            for c in cones:
-                cone_A = qp.cone_A[k]
-                cone_A[:] = 0.0
-                for block, Ab in c.A.items():
-                    cone_A[:, layout[block]] = Ab
-                qp.cone_c[k][:] = c.c
+            for c in cset.cones:
+                shift = self._map(c.A, qp.cone_A[k])
+                qp.cone_c[k][:] = c.c if shift is None else c.c + shift
                 k += 1
         # Cheap whole-array checks (sums propagate NaN/inf); the slow search for
         # the culprit runs only when one fails.
@@ -230,6 +315,42 @@ class QpAssembler:
         ):
             raise InvalidInputError(_find_non_finite(objectives, constraint_sets))
         return qp
+
+    def _add_internal_force_regularization(self, dynamics) -> None:
+        """H_ff += w P, P = I − C⁺C, C the forces' columns of the floating-base rows.
+
+        C⁺C = Cᵀ V Λ⁺ Vᵀ C from the eigen-decomposition of the small C Cᵀ (6 × 6),
+        much cheaper than an SVD of C; directions of C Cᵀ below 1e-12 of its
+        largest eigenvalue (e.g. a single point contact) are left out.
+        """
+        sl = self._force_slice
+        H = self.qp.H
+        weight = self._force_weight
+        rows = None if dynamics is None else self._floating_base_rows(dynamics)
+        diagonal = H[sl, sl]
+        diagonal[np.diag_indices(sl.stop - sl.start)] += weight
+        if rows is None or not rows.size:
+            return
+        C = np.hstack([dynamics.A[b][rows] for b in self._force_blocks])
+        eigenvalues, V = np.linalg.eigh(C @ C.T)
+        keep = eigenvalues > 1e-12 * max(eigenvalues[-1], 1e-300)
+        W = (V[:, keep] / np.sqrt(eigenvalues[keep])).T @ C  # rows: an orthonormal basis
+        diagonal -= weight * (W.T @ W)
+        H[sl, sl] = diagonal
+
+    def _floating_base_rows(self, dynamics) -> np.ndarray:
+        if self._unactuated is None:
+            # Rows of the equation of motion with no torque: -B has a zero row.
+            self._unactuated = np.flatnonzero(~np.any(dynamics.A[TAU] != 0.0, axis=1))
+        return self._unactuated
+
+
+class _LayoutModel:
+    """The little a full formulation needs of a robot model, from a layout alone."""
+
+    def __init__(self, layout: VariableLayout):
+        self.nv = layout.sizes.get(DV, 0)
+        self.na = layout.sizes.get(TAU, 0)
 
 
 def _find_non_finite(objectives: list[Objective], constraint_sets: list[ConstraintSet]) -> str:

@@ -1,10 +1,17 @@
 """QP solver backends: take :class:`~ocra_drake.controllers.qp.QpMatrices`, return x.
 
-:class:`DrakeProgramBackend` keeps one ``MathematicalProgram`` per backend
-instance, built at the first solve and updated in place afterwards
-(``UpdateCoefficients``), and solves it with Drake's OSQP (warm-started from
-the previous solution) or Clarabel. A backend with a persistent solver
-workspace can be added by implementing :class:`QpBackend`.
+- :class:`DrakeProgramBackend` keeps one ``MathematicalProgram`` per backend
+  instance, built at the first solve and updated in place afterwards
+  (``UpdateCoefficients``), and solves it with Drake's OSQP (warm-started
+  from the previous solution) or Clarabel (interior point, cones).
+- :class:`DaqpBackend` keeps a persistent DAQP workspace (``daqp.Model``:
+  set up once, updated in place each tick; a dense dual active-set method,
+  Arnström, Bemporad & Axehill, IEEE TAC 2022) warm-started from the previous
+  tick's active set, which the controller keeps in its Context state.
+
+Each backend's warm start comes from the Context (the previous solution and
+active set), never from a solver's hidden memory, so that two Contexts with
+the same state give the same torques.
 """
 
 from __future__ import annotations
@@ -13,13 +20,19 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
+from pydrake.solvers import (
+    ClarabelSolver,
+    MathematicalProgram,
+    OsqpSolver,
+    SolutionResult,
+    SolverOptions,
+)
 
 from ocra_drake.controllers.qp import QpMatrices
 from ocra_drake.exceptions import InvalidInputError
 
 #: Solvers accepted by the ``solver`` options of the controller and CLIs.
-SOLVERS = ("osqp", "clarabel")
+SOLVERS = ("osqp", "clarabel", "daqp")
 #: Solvers that take second-order cone constraints (the exact friction cone).
 CONE_SOLVERS = ("clarabel",)
 
@@ -44,14 +57,25 @@ class QpSolution:
     update_time: float = 0.0
     #: ``int`` of Drake's ``SolutionResult`` (0 = kSolutionFound).
     status_code: int = 0
+    #: The active set at the solution (one flag per row of A; None if the
+    #: backend does not report one), for the next tick's warm start.
+    active: np.ndarray | None = None
+    #: Iterations the solver took, when it reports them.
+    iterations: int = -1
 
 
 class QpBackend:
-    """Interface of a QP backend. ``solve`` must not keep references to ``qp``'s arrays."""
+    """Interface of a QP backend. ``solve`` must not keep references to ``qp``'s arrays.
+
+    ``x_guess`` is the previous solution and ``active_guess`` the previous
+    active set (a 0/1 flag per row of A), both from the Context state, or None.
+    """
 
     name = "none"
 
-    def solve(self, qp: QpMatrices, x_guess: np.ndarray | None) -> QpSolution:
+    def solve(
+        self, qp: QpMatrices, x_guess: np.ndarray | None, active_guess: np.ndarray | None = None
+    ) -> QpSolution:
         raise NotImplementedError
 
 
@@ -110,7 +134,9 @@ class DrakeProgramBackend(QpBackend):
         ]
         self._prog = prog
 
-    def solve(self, qp: QpMatrices, x_guess: np.ndarray | None) -> QpSolution:
+    def solve(
+        self, qp: QpMatrices, x_guess: np.ndarray | None, active_guess: np.ndarray | None = None
+    ) -> QpSolution:
         start = time.perf_counter()
         if self._prog is None:
             self._build(qp)
@@ -143,13 +169,116 @@ _OSQP_DEFAULTS = {
     "eps_rel": 1e-6,
     "adaptive_rho_interval": 25,
     "polishing": 1,
+    # Polishing regularizes its KKT system by delta (default 1e-6), which is larger
+    # than the QP's own smallest weights (1e-9): with 1e-9 it succeeds on the
+    # reduced problem, where 1e-6 leaves OSQP's 1e-5-accurate iterate unpolished.
+    "delta": 1e-9,
+    "polish_refine_iter": 10,
     # Warm solves take 25-250 iterations, a cold first one ~650 and one with
     # many binding torque limits over 2000; an infeasible QP spends ~15 ms
     # reaching 4000 (~40 ms for 10000) before the fallback takes over.
     "max_iter": 4000,
     "verbose": 0,
 }
-_CLARABEL_DEFAULTS = {"verbose": False}
+# Clarabel's default gap tolerances (1e-8) leave the torques 1e-3 to 4e-3 N·m
+# from the exact solution on iCub's problems (the internal forces have a 1e-5
+# curvature); 1e-10 brings every formulation within 1e-5 N·m.
+_CLARABEL_DEFAULTS = {
+    "verbose": False,
+    "tol_gap_abs": 1e-10,
+    "tol_gap_rel": 1e-10,
+    "tol_feas": 1e-10,
+}
+
+
+#: DAQP exit flags → Drake's SolutionResult names.
+_DAQP_RESULTS = {
+    1: SolutionResult.kSolutionFound,
+    2: SolutionResult.kSolutionFound,  # soft optimal
+    -1: SolutionResult.kInfeasibleConstraints,
+    -2: SolutionResult.kSolverSpecificError,  # cycling
+    -3: SolutionResult.kUnbounded,
+    -4: SolutionResult.kIterationLimit,
+    -5: SolutionResult.kSolverSpecificError,  # non-convex
+    -6: SolutionResult.kSolverSpecificError,  # initial active set infeasible
+}
+#: Bound DAQP reads as "no bound".
+_DAQP_INF = 1e30
+
+
+class DaqpBackend(QpBackend):
+    """A persistent DAQP workspace, updated in place and warm-started from the Context.
+
+    DAQP is a dense dual active-set solver: exact up to round-off at its
+    solution (no tolerance-limited first-order iterations), cheap when warm
+    started from the previous active set. Setup happens at the first solve;
+    afterwards every tick's matrices are loaded with ``Model.update``, and the
+    initial working set is the active set of the previous tick (kept in the
+    controller's state), so the result depends only on the Context.
+
+    Args:
+        options: DAQP settings (``iter_limit``, ``primal_tol``, ...).
+
+    Raises:
+        InvalidInputError: for an unknown setting or a missing ``daqp`` package.
+    """
+
+    name = "daqp"
+
+    def __init__(self, options: dict | None = None):
+        try:
+            import daqp
+        except ImportError:  # pragma: no cover - a dependency of ocra_drake
+            raise InvalidInputError(
+                "solver='daqp' needs the daqp package (pip install daqp)"
+            ) from None
+        self._daqp = daqp
+        self._options = {**_DAQP_DEFAULTS, **(options or {})}
+        probe = daqp.Model()
+        unknown = set(self._options) - set(probe.settings)
+        if unknown:
+            raise InvalidInputError(
+                f"solver_options={options!r} for daqp: unknown settings {sorted(unknown)}; "
+                f"valid: {sorted(probe.settings)}"
+            )
+        self._model = None
+
+    def solve(
+        self, qp: QpMatrices, x_guess: np.ndarray | None, active_guess: np.ndarray | None = None
+    ) -> QpSolution:
+        start = time.perf_counter()
+        lower = np.where(np.isfinite(qp.lower), qp.lower, -_DAQP_INF)
+        upper = np.where(np.isfinite(qp.upper), qp.upper, _DAQP_INF)
+        sense = np.where(qp.lower == qp.upper, 5, 0).astype(np.int32)
+        if active_guess is not None:
+            sense |= (active_guess > 0.5).astype(np.int32) & (sense == 0)
+        if self._model is None:
+            self._model = self._daqp.Model()
+            self._model.settings = self._options
+            self._model.setup(qp.H, qp.g, qp.A, upper, lower, sense)
+        else:
+            self._model.update(H=qp.H, f=qp.g, A=qp.A, bupper=upper, blower=lower, sense=sense)
+        loaded = time.perf_counter()
+        x, _, flag, info = self._model.solve()
+        solved = time.perf_counter()
+        result = _DAQP_RESULTS.get(int(flag), SolutionResult.kSolverSpecificError)
+        success = result == SolutionResult.kSolutionFound and bool(np.all(np.isfinite(x)))
+        lam = np.asarray(info["lam"]) if success else None
+        return QpSolution(
+            x=np.asarray(x) if success else np.full(qp.H.shape[0], np.nan),
+            success=success,
+            status=result.name,
+            status_code=int(result),
+            solve_time=solved - loaded,
+            update_time=loaded - start,
+            active=None if lam is None else (lam != 0.0).astype(float),
+            iterations=int(info.get("iterations", -1)),
+        )
+
+
+# DAQP: iter_limit bounds a failing tick; its default tolerances are those of the
+# docs (primal 1e-6 on constraint rows).
+_DAQP_DEFAULTS = {"iter_limit": 1000, "eq_reduction": 1}
 
 
 def make_backend(
@@ -166,4 +295,8 @@ def make_backend(
         InvalidInputError: for an unknown solver, a bad option, or cones
             with a solver that cannot take them.
     """
+    if solver == "daqp":
+        if cones:
+            DrakeProgramBackend(solver, options, cones=cones)  # raises the cone message
+        return DaqpBackend(options)
     return DrakeProgramBackend(solver, options, cones=cones)

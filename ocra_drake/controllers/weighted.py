@@ -17,6 +17,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.solvers import SolutionResult
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
+from ocra_drake.controllers.formulations import FORMULATIONS, Formulation
 from ocra_drake.controllers.qp import QpAssembler, Regularization, VariableLayout
 from ocra_drake.controllers.solvers import make_backend
 from ocra_drake.exceptions import InvalidInputError
@@ -102,8 +103,9 @@ class _Workspace:
 
     def __init__(self, *args):
         self.args = args
-        layout, shapes, regularization, solver, solver_options, cones = args
-        self.assembler = QpAssembler(layout, shapes, regularization)
+        layout, shapes, regularization, solver, solver_options, cones, formulation, model = args
+        self.formulation = Formulation(formulation, layout, model)
+        self.assembler = QpAssembler(layout, shapes, regularization, self.formulation)
         self.backend = make_backend(solver, solver_options, cones=cones)
         self.last_split = dict.fromkeys(_TIMING_KEYS, 0.0)
         self.last_status = ""
@@ -134,7 +136,8 @@ class WeightedController(LeafSystem):
     - ``torques`` (na, N·m, actuator order): the command, always within the
       actuator limits;
     - ``accelerations`` (nv): the QP's ν̇ (NaN after a failed QP);
-    - ``contact_forces`` (3 per contact, N, world axes, force on the robot),
+    - ``contact_forces`` (each contact's force variables: 3 for a point contact,
+      3 per corner for a planar one; N, world axes, force on the robot),
       in the order of :attr:`contact_names` (NaN after a failed QP);
     - ``status``: abstract :class:`ControllerStatus`;
     - ``solve_time`` (1, s): wall time of the last solve.
@@ -154,6 +157,9 @@ class WeightedController(LeafSystem):
         fallback: The safe command used when the QP fails.
         torque_limit_scale: Fraction of the effort limits the command may
             use (the output clip and the fallback use the same limits).
+        formulation: The solver's variables: "full" (x = [ν̇; τ; f]),
+            "acc-force" (τ eliminated) or "reduced" (ν̇ eliminated); see
+            :mod:`ocra_drake.controllers.formulations`.
     """
 
     #: What the controller itself reads from the robot state (the fallback's gravity).
@@ -171,8 +177,13 @@ class WeightedController(LeafSystem):
         regularization: Regularization = Regularization(),
         fallback: FallbackPolicy = FallbackPolicy(),
         torque_limit_scale: float = 1.0,
+        formulation: str = "full",
     ):
         super().__init__()
+        if formulation not in FORMULATIONS:
+            raise InvalidInputError(
+                f"formulation={formulation!r}: valid choices are {FORMULATIONS}"
+            )
         if not (np.isfinite(period) and period > 0):
             raise InvalidInputError(f"period={period!r}: expected a positive number of seconds")
         if not (np.isfinite(torque_limit_scale) and 0 < torque_limit_scale <= 1):
@@ -198,6 +209,12 @@ class WeightedController(LeafSystem):
                     raise InvalidInputError(f"variable block {block} declared twice")
                 blocks[block] = size
         self.layout = VariableLayout(blocks)
+        self.formulation = formulation
+        # Refuses an unusable formulation now, and learns the number of QP rows.
+        probe = QpAssembler(
+            self.layout, shapes, regularization, Formulation(formulation, self.layout, model)
+        )
+        num_rows = probe.qp.A.shape[0]
         self.contact_names = [b.contact for b in self.layout.force_blocks()]
         self.task_names = list(task_names)
         self.constraint_names = [c.get_name() for c in constraints]
@@ -217,15 +234,29 @@ class WeightedController(LeafSystem):
         self._tau_index = self.DeclareDiscreteState(model.na)
         # No solution before the first tick: accelerations and forces read NaN.
         self._dv_index = self.DeclareDiscreteState(np.full(model.nv, np.nan))
-        self._f_index = self.DeclareDiscreteState(np.full(3 * len(self.contact_names), np.nan))
+        num_forces = sum(self.layout.sizes[b] for b in self.layout.force_blocks())
+        self._f_index = self.DeclareDiscreteState(np.full(num_forces, np.nan))
         self._x_index = self.DeclareDiscreteState(np.full(n, np.nan))
         self._good_tau_index = self.DeclareDiscreteState(model.na)
+        # The previous solution's active set (a flag per QP row): the warm start of
+        # active-set backends, kept in the state so that a Context's result depends
+        # on the Context alone.
+        self._active_index = self.DeclareDiscreteState(np.zeros(num_rows))
         self._info_index = self.DeclareDiscreteState(_INFO_SIZE)
         self._workspace = self.DeclareCacheEntry(
             "qp_workspace",
             ValueProducer(
                 allocate=lambda: AbstractValue.Make(
-                    _Workspace(self.layout, shapes, regularization, solver, solver_options, cones)
+                    _Workspace(
+                        self.layout,
+                        shapes,
+                        regularization,
+                        solver,
+                        solver_options,
+                        cones,
+                        formulation,
+                        model,
+                    )
                 ),
                 calc=lambda context, value: None,
             ),
@@ -266,8 +297,9 @@ class WeightedController(LeafSystem):
         qp = ws.assembler.assemble(objectives, constraint_sets)
         t_assembly = time.perf_counter()
         x_prev = context.get_discrete_state(self._x_index).get_value()
-        guess = x_prev if np.all(np.isfinite(x_prev)) else None
-        solution = ws.backend.solve(qp, guess)
+        guess = ws.formulation.guess(x_prev) if np.all(np.isfinite(x_prev)) else None
+        active = context.get_discrete_state(self._active_index).get_value()
+        solution = ws.backend.solve(qp, guess, active if guess is not None else None)
         ws.last_split = {
             "model": t_model - start,
             "tasks": t_inputs - t_model,
@@ -280,7 +312,7 @@ class WeightedController(LeafSystem):
         lo, hi = self.torque_lower, self.torque_upper
         layout = self.layout
         if solution.success:
-            x = solution.x
+            x = ws.formulation.recover(solution.x)
             tau = np.clip(x[layout[TAU]], lo, hi)
             mode = ControlMode.QP
             info[_I_CONSEC] = 0
@@ -293,6 +325,8 @@ class WeightedController(LeafSystem):
                     np.concatenate(forces)
                 )
             discrete_state.get_mutable_vector(self._good_tau_index).SetFromVector(tau)
+            if solution.active is not None:
+                discrete_state.get_mutable_vector(self._active_index).SetFromVector(solution.active)
         else:
             had_success = info[_I_TICKS] > info[_I_TOTAL]
             info[_I_CONSEC] += 1
