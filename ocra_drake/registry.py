@@ -367,7 +367,11 @@ def main(argv=None) -> int:
         "(the README's table of types).",
     )
     parser.parse_args(argv)
-    print(markdown_table())
+    # Run as a script this module is __main__, a second copy whose registry the
+    # type modules do not fill: print the package's.
+    from ocra_drake import registry
+
+    print(registry.markdown_table())
     return 0
 
 

@@ -9,9 +9,17 @@ what they all declared, and the QP controller, wires them, and exports
 - input ``state``: the plant state [q; ν];
 - input ``reference_<task>``: one per task (optional: a task whose
   reference is not connected holds its desired or initial value);
+- input ``<port>_<task>`` for each port a task system lists in its
+  ``exported_inputs`` class attribute (e.g. ``measured_<task>`` of a
+  contact-wrench task; optional);
 - outputs ``torques``, ``accelerations``, ``contact_forces``, ``status``,
   ``solve_time`` (see :class:`~ocra_drake.controllers.weighted.WeightedController`)
   and ``error_<task>`` (each task's error).
+
+A task system may also map some of its input ports to controller outputs in
+a ``controller_inputs`` class attribute (input port → controller output port,
+e.g. ``{"commanded_torques": "torques"}``): the server connects them. The
+controller's outputs are held discrete state, so this adds no algebraic loop.
 """
 
 from __future__ import annotations
@@ -69,6 +77,7 @@ class WholeBodyController(Diagram):
         input_ports:
         - state
         - reference_<task> (one per task)
+        - <port>_<task> (a task's exported_inputs, e.g. measured_<task>)
         output_ports:
         - torques
         - accelerations
@@ -95,6 +104,8 @@ class WholeBodyController(Diagram):
             velocity limit constraints (for comparisons; a task set may also
             disable each with ``<constraint type="..."><params
             enabled="false"/></constraint>``).
+        formulation: The solver's variables: "full", "acc-force" or "reduced"
+            (:mod:`ocra_drake.controllers.formulations`).
         regularization: QP regularization.
         fallback: The safe command on QP failure.
 
@@ -118,6 +129,7 @@ class WholeBodyController(Diagram):
         torque_limit_scale: float = 1.0,
         friction_cone: str | None = None,
         joint_limits: bool = True,
+        formulation: str = "full",
         regularization: Regularization = Regularization(),
         fallback: FallbackPolicy = FallbackPolicy(),
     ):
@@ -172,6 +184,7 @@ class WholeBodyController(Diagram):
             regularization=regularization,
             fallback=fallback,
             torque_limit_scale=torque_limit_scale,
+            formulation=formulation,
         )
         terms = [s.term for s in (*self.tasks.values(), *constraint_systems)]
         requirements = Requirements.union(
@@ -204,6 +217,12 @@ class WholeBodyController(Diagram):
             builder.ExportOutput(controller.GetOutputPort(port), port)
         for name, task in self.tasks.items():
             builder.ExportOutput(task.error_output, f"error_{name}")
+            # A task may read a controller output (e.g. the commanded torques for its error)
+            # and expose more inputs (e.g. a measurement): both declared by its system class.
+            for port, output in getattr(task, "controller_inputs", {}).items():
+                builder.Connect(controller.GetOutputPort(output), task.GetInputPort(port))
+            for port in getattr(task, "exported_inputs", ()):
+                builder.ExportInput(task.GetInputPort(port), f"{port}_{name}")
         builder.BuildInto(self)
         self.set_name("WholeBodyController")
 

@@ -16,10 +16,12 @@ from ocra_drake.robots.icub import (
     icub_standing_positions,
     make_icub_control_plant,
 )
+from ocra_drake.sensors import ContactWrenchSensor
 from ocra_drake.server import WholeBodyController
 from ocra_drake.sim.monitor import RunMonitor
 from ocra_drake.sim.report import SimReport, SimSeries, task_reports
 from ocra_drake.sim.scenario import SimScenario
+from ocra_drake.tasks.contact_wrench import ContactWrenchTask
 from ocra_drake.taskset import read_taskset, robot_names
 
 #: A contact point higher than this above the ground at the start is reported.
@@ -28,6 +30,10 @@ CONTACT_HEIGHT_WARNING = 0.01
 
 def build_simulation(scenario: SimScenario, *, meshcat=None):
     """Builds the simulation Diagram: iCub plant + ground, and the controller.
+
+    Each :class:`~ocra_drake.tasks.contact_wrench.ContactWrenchTask` gets a
+    :class:`~ocra_drake.sensors.ContactWrenchSensor` of the simulated plant on
+    its ``measured_<task>`` input (its frame's summed contact forces).
 
     Returns:
         (diagram, plant, controller, model_instance).
@@ -53,6 +59,20 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
     plant, instance = sim.plant, sim.model_instance
     builder.Connect(plant.get_state_output_port(instance), controller.GetInputPort("state"))
     builder.Connect(controller.GetOutputPort("torques"), plant.get_actuation_input_port(instance))
+    # Each contact-wrench task measures its frame's contact wrench on the simulated plant.
+    for name, task in controller.tasks.items():
+        if isinstance(task, ContactWrenchTask):
+            sensor = builder.AddNamedSystem(
+                f"wrench_sensor_{name}",
+                ContactWrenchSensor(
+                    plant=plant,
+                    frame=task.config.frame,
+                    moment=task.config.moment,
+                    model_instance=instance,
+                ),
+            )
+            sensor.connect(builder, plant)
+            builder.Connect(sensor.wrench_output, controller.GetInputPort(f"measured_{name}"))
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer
 

@@ -17,6 +17,7 @@ import argparse
 import math
 import sys
 
+from ocra_drake import registry
 from ocra_drake.exceptions import TaskSetError
 from ocra_drake.taskset.reader import read_taskset, robot_names
 from ocra_drake.taskset.spec import TaskSet, TaskSpec
@@ -49,7 +50,7 @@ def describe(spec: TaskSpec) -> list[str]:
         fields.append(f"kp={_g(params.pop('kp'))}")
         if "kd" in params:
             fields.append(f"kd={_g(params.pop('kd'))}")
-        else:
+        elif "kd" in registry.get(spec.type).xml.params:
             fields.append(f"kd={2 * math.sqrt(spec.kp):.4g}(default 2√kp)")
     if params.get("hierarchy_level") == 0:
         params.pop("hierarchy_level")
