@@ -24,6 +24,7 @@ in the world W, ``J_WP`` its translational Jacobian with respect to ν.
 from __future__ import annotations
 
 import difflib
+import functools
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -135,6 +136,13 @@ class RobotModel:
         self._body_names = tuple(
             sorted(plant.get_body(BodyIndex(i)).name() for i in range(1, plant.num_bodies()))
         )
+        #: Frame name → plant frame (looked up once, not every tick).
+        self._frame_objects = {
+            plant.get_frame(FrameIndex(i)).name(): plant.get_frame(FrameIndex(i))
+            for i in range(plant.num_frames())
+        }
+        #: Requested points, as (3, n) arrays per frame, per Requirements.points.
+        self._point_arrays = _PointArrays()
         self._frozen = True
 
     def __setattr__(self, name, value):
@@ -188,6 +196,20 @@ class RobotModel:
         """Raises ModelError naming a requested frame the robot lacks."""
         for name in {*requirements.frames, *(f for f, _ in requirements.points)}:
             self.frame(name)
+
+
+class _PointArrays(dict):
+    """points tuple → {frame: (3, n) array of its points}, filled on first use."""
+
+    def __missing__(self, points):
+        by_frame: dict[str, list] = {}
+        for frame, p in points:
+            by_frame.setdefault(frame, []).append(p)
+        value = {frame: np.array(ps, dtype=float).T for frame, ps in by_frame.items()}
+        for array in value.values():
+            array.setflags(write=False)
+        self[points] = value
+        return value
 
 
 def _frozen(values, dtype=float) -> np.ndarray:
@@ -427,12 +449,6 @@ class RobotState:
         return self.v[self.model.actuated_velocity_indices]
 
 
-def _ro(array) -> np.ndarray:
-    array = np.asarray(array)
-    array.setflags(write=False)
-    return array
-
-
 def calc_robot_state(
     model: RobotModel,
     requirements: Requirements,
@@ -452,79 +468,86 @@ def calc_robot_state(
         InvalidInputError: for a wrongly sized or non-finite state.
     """
     plant = model.plant
-    x = np.asarray(x, dtype=float)
-    if x.shape != (model.nq + model.nv,):
+    x = np.array(x, dtype=float)  # a copy: the state keeps its own q and ν
+    nq = model.nq
+    if x.shape != (nq + model.nv,):
         raise InvalidInputError(
-            f"state input has size {x.reshape(-1).shape[0]}, expected nq + nv = "
-            f"{model.nq + model.nv}"
+            f"state input has size {x.reshape(-1).shape[0]}, expected nq + nv = {nq + model.nv}"
         )
-    if not np.all(np.isfinite(x)):
+    if not np.isfinite(x).all():
         bad = np.flatnonzero(~np.isfinite(x))
         raise InvalidInputError(f"state input contains NaN or inf at indices {bad.tolist()}")
     ctx = plant.CreateDefaultContext() if plant_context is None else plant_context
     plant.SetPositionsAndVelocities(ctx, x)
-    q, v = _ro(x[: model.nq].copy()), _ro(x[model.nq :].copy())
+    x.setflags(write=False)
+    q, v = x[:nq], x[nq:]  # read-only views
     req = requirements
     W = model.world_frame
-    need_dynamics = req.dynamics or (model._base_rows is not None and (req.com or req.centroidal))
+    frames_by_name = model._frame_objects
+    base_rows = model._base_rows
+    need_dynamics = req.dynamics or (base_rows is not None and (req.com or req.centroidal))
     dynamics = None
     if need_dynamics:
         M = plant.CalcMassMatrix(ctx)
         Cv = plant.CalcBiasTerm(ctx)
         tau_g = plant.CalcGravityGeneralizedForces(ctx)
         n = Cv - tau_g + model.damping * v
-        dynamics = (_ro(M), _ro(Cv), _ro(tau_g), _ro(n))
+        for array in (M, Cv, tau_g, n):
+            array.setflags(write=False)
+        dynamics = (M, Cv, tau_g, n)
     com = None
     if req.com or req.centroidal:
         p_WCom = plant.CalcCenterOfMassPositionInWorld(ctx)
-        if model._base_rows is not None:
-            lin = model._base_rows[1]
-            J = dynamics[0][lin, :] / model.total_mass
-            Jdot_v = dynamics[1][lin] / model.total_mass
+        if base_rows is not None:
+            lin = base_rows[1]
+            J = dynamics[0][lin] * (1.0 / model.total_mass)
+            Jdot_v = dynamics[1][lin] * (1.0 / model.total_mass)
         else:
             J = plant.CalcJacobianCenterOfMassTranslationalVelocity(ctx, _KV, W, W)
             Jdot_v = plant.CalcBiasCenterOfMassTranslationalAcceleration(ctx, _KV, W, W)
-        com = ComKinematics(_ro(p_WCom), _ro(J @ v), _ro(J), _ro(Jdot_v))
+        v_WCom = J @ v
+        for array in (p_WCom, v_WCom, J, Jdot_v):
+            array.setflags(write=False)
+        com = ComKinematics(p_WCom, v_WCom, J, Jdot_v)
     centroidal = None
     if req.centroidal:
         centroidal = _centroidal(model, ctx, dynamics, com, v)
     points = {}
-    by_frame: dict[str, list] = {}
-    for key in req.points:
-        by_frame.setdefault(key[0], []).append(key)
-    for frame_name, keys in by_frame.items():
-        frame = plant.GetFrameByName(frame_name)
-        p_FP = np.array([k[1] for k in keys]).T  # (3, n)
+    for frame_name, keys in _points_by_frame(req):
+        frame = frames_by_name[frame_name]
+        p_FP = model._point_arrays[req.points][frame_name]  # (3, n)
         X_WF = frame.CalcPoseInWorld(ctx)
-        p_WP = X_WF.multiply(p_FP)
+        R_WF = X_WF.rotation().matrix()
+        p_WP = R_WF @ p_FP + X_WF.translation()[:, None]
         J = plant.CalcJacobianTranslationalVelocity(ctx, _KV, frame, p_FP, W, W)
         Jdot_v = plant.CalcBiasTranslationalAcceleration(ctx, _KV, frame, p_FP, W, W)
-        w_WF = _ro(frame.CalcSpatialVelocityInWorld(ctx).rotational())
-        R_WF = _ro(X_WF.rotation().matrix())
+        w_WF = frame.CalcSpatialVelocityInWorld(ctx).rotational()
         velocities = J @ v
+        for array in (p_WP, J, Jdot_v, w_WF, R_WF, velocities):
+            array.setflags(write=False)
         for k, key in enumerate(keys):
             points[key] = PointKinematics(
-                p_WP=_ro(p_WP[:, k].copy()),
-                v_WP=_ro(velocities[3 * k : 3 * k + 3]),
-                J_WP=_ro(J[3 * k : 3 * k + 3]),
-                Jdot_v=_ro(Jdot_v[:, k].copy()),
+                p_WP=p_WP[:, k],
+                v_WP=velocities[3 * k : 3 * k + 3],
+                J_WP=J[3 * k : 3 * k + 3],
+                Jdot_v=Jdot_v[:, k],
                 w_WF=w_WF,
                 R_WF=R_WF,
             )
     frames = {}
+    origin = _ORIGIN
     for frame_name in req.frames:
-        frame = plant.GetFrameByName(frame_name)
+        frame = frames_by_name[frame_name]
         X_WF = frame.CalcPoseInWorld(ctx)
-        J = plant.CalcJacobianSpatialVelocity(ctx, _KV, frame, np.zeros(3), W, W)
-        bias = plant.CalcBiasSpatialAcceleration(ctx, _KV, frame, np.zeros(3), W, W)
+        J = plant.CalcJacobianSpatialVelocity(ctx, _KV, frame, origin, W, W)
+        bias = plant.CalcBiasSpatialAcceleration(ctx, _KV, frame, origin, W, W).get_coeffs()
         V = J @ v
+        R_WF = X_WF.rotation().matrix()
+        p_WF = X_WF.translation()
+        for array in (J, bias, V, R_WF, p_WF):
+            array.setflags(write=False)
         frames[frame_name] = FrameKinematics(
-            R_WF=_ro(X_WF.rotation().matrix()),
-            p_WF=_ro(X_WF.translation().copy()),
-            w_WF=_ro(V[:3]),
-            v_WF=_ro(V[3:]),
-            J=_ro(J),
-            Jdot_v=_ro(bias.get_coeffs().copy()),
+            R_WF=R_WF, p_WF=p_WF, w_WF=V[:3], v_WF=V[3:], J=J, Jdot_v=bias
         )
     return RobotState(
         model=model,
@@ -537,6 +560,24 @@ def calc_robot_state(
         _points=MappingProxyType(points),
         _frames=MappingProxyType(frames),
     )
+
+
+_ORIGIN = np.zeros(3)
+
+
+def _ro(array) -> np.ndarray:
+    array = np.asarray(array)
+    array.setflags(write=False)
+    return array
+
+
+@functools.lru_cache(maxsize=256)
+def _points_by_frame(requirements: Requirements) -> tuple:
+    """The requested points grouped by frame: ((frame, (key, ...)), ...), computed once."""
+    by_frame: dict[str, list] = {}
+    for key in requirements.points:
+        by_frame.setdefault(key[0], []).append(key)
+    return tuple((frame, tuple(keys)) for frame, keys in by_frame.items())
 
 
 def _centroidal(model, ctx, dynamics, com: ComKinematics, v) -> CentroidalKinematics:

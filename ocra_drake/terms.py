@@ -73,6 +73,9 @@ class Objective:
         weight: (m,) non-negative weights.
         level: Hierarchy level (0 is the highest priority).
         active: False removes the term from the problem (weights act as 0).
+        selection: When every row of the single block's A selects one variable
+            (a posture), the index of that variable row by row; the assembler
+            then adds a diagonal instead of AᵀWA. None otherwise.
     """
 
     name: str
@@ -81,6 +84,7 @@ class Objective:
     weight: np.ndarray
     level: int = 0
     active: bool = True
+    selection: np.ndarray | None = None
 
     @property
     def num_rows(self) -> int:
@@ -145,6 +149,10 @@ class RowBlock:
         cone: True for a :class:`ConeConstraint`.
         dynamics: True for the equation of motion, which a formulation may
             solve for a block of variables instead of keeping as rows.
+        bounds: For a constraint whose rows each select one variable of its
+            single block (lower ≤ x_b[i] ≤ upper), the indices i in that block,
+            row by row: the QP then takes them as variable bounds, not rows
+            (when the formulation keeps the block as solver variables).
     """
 
     name: str
@@ -152,6 +160,7 @@ class RowBlock:
     blocks: tuple[Block, ...]
     cone: bool = False
     dynamics: bool = False
+    bounds: tuple[int, ...] | None = None
 
 
 @dataclass

@@ -44,6 +44,7 @@ CONTACT_PARAMS = {
     "mu": XmlParam(ParamKind.POSITIVE, unit="-"),
     "margin": XmlParam(ParamKind.NONNEGATIVE, unit="N"),
     "frictionCone": XmlParam(ParamKind.CHOICE, field="friction_cone", choices=FRICTION_CONES),
+    "numFacets": XmlParam(ParamKind.INTEGER, field="num_facets"),
 }
 
 #: OCRA's contact-frame orientation when none is given: z_C = −z_F (a sole

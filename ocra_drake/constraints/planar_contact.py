@@ -103,9 +103,12 @@ def corner_wrench_map(p_CoCi_W: np.ndarray) -> np.ndarray:
     """
     k = p_CoCi_W.shape[0]
     G = np.zeros((6, 3 * k))
-    for i, r in enumerate(p_CoCi_W):
-        G[:3, 3 * i : 3 * i + 3] = skew(r)
-        G[3:, 3 * i : 3 * i + 3] = np.eye(3)
+    x, y, z = p_CoCi_W[:, 0], p_CoCi_W[:, 1], p_CoCi_W[:, 2]
+    # Row blocks [r]× for each corner: [[0, -z, y], [z, 0, -x], [-y, x, 0]].
+    G[0, 1::3], G[0, 2::3] = -z, y
+    G[1, 0::3], G[1, 2::3] = z, -x
+    G[2, 0::3], G[2, 1::3] = -y, x
+    G[3, 0::3] = G[4, 1::3] = G[5, 2::3] = 1.0
     return G
 
 
@@ -132,7 +135,12 @@ class PlanarContactTerm(ContactTerm):
         name, fb = config.name, self.force_block
         n = config.num_facets
         shape = [
-            RowBlock(f"{name}/inactive_force", self.force_size, (fb,)),
+            RowBlock(
+                f"{name}/inactive_force",
+                self.force_size,
+                (fb,),
+                bounds=tuple(range(self.force_size)),
+            ),
             RowBlock(f"{name}/no_motion", 6, (DV,)),
         ]
         if self.exact_cone:
@@ -149,14 +157,28 @@ class PlanarContactTerm(ContactTerm):
         self._free6 = (np.full(6, -_INF), np.full(6, _INF))
         self._cone_lower = np.full(NUM_CORNERS * n, -_INF)
         self._cone_free = np.full(NUM_CORNERS * n, _INF)
-        self._eye4 = np.eye(NUM_CORNERS)
+        self._last = None
 
     def support_points(self) -> np.ndarray:
         """(4, 3) corners of the rectangle in F, m, in the order of the force block."""
         return self.p_FCi.copy()
 
     def contact_kinematics(self, state) -> ContactFrameKinematics:
-        """The contact frame's pose, velocity, spatial Jacobian and bias at Co, this tick."""
+        """The contact frame's pose, velocity, spatial Jacobian and bias at Co, this tick.
+
+        Both outputs of the system (constraints and Jacobian) need it at every
+        tick: it is remembered for the last robot state it was computed for (a
+        pure function of that read-only value, so the memo is the same for any
+        Context).
+        """
+        last = self._last
+        if last is not None and last[0] is state:
+            return last[1]
+        kin = self._contact_kinematics(state)
+        self._last = (state, kin)
+        return kin
+
+    def _contact_kinematics(self, state) -> ContactFrameKinematics:
         frame = state.frame(self.config.frame)
         R_WF, w = frame.R_WF, frame.w_WF
         p_FoCo_W = R_WF @ self.p_FC
@@ -214,7 +236,10 @@ class PlanarContactTerm(ContactTerm):
                 A_i[:, 3 * i : 3 * i + 3] = A
                 cones.append(ConeConstraint(f"{name}/friction_cone_{i}", {fb: A_i}, c.copy()))
             return ConstraintSet(name, [zero, no_motion], cones)
-        G = np.kron(self._eye4, cone_rows(kin.R_WC, mu, self.config.num_facets))
+        rows = cone_rows(kin.R_WC, mu, n := self.config.num_facets)
+        G = np.zeros((NUM_CORNERS * n, self.force_size))
+        for i in range(NUM_CORNERS):
+            G[i * n : (i + 1) * n, 3 * i : 3 * i + 3] = rows
         if active:
             upper = np.full(G.shape[0], -margin)
             cone = LinearConstraint(f"{name}/friction_cone", {fb: G}, self._cone_lower, upper)

@@ -49,7 +49,7 @@ class PointContactTerm(ContactTerm):
         name, fb = config.name, self.force_block
         n = config.num_facets
         shape = [
-            RowBlock(f"{name}/inactive_force", 3, (fb,)),
+            RowBlock(f"{name}/inactive_force", 3, (fb,), bounds=(0, 1, 2)),
             RowBlock(f"{name}/no_motion", 3, (DV,)),
         ]
         if self.exact_cone:

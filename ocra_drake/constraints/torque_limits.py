@@ -40,7 +40,7 @@ class TorqueLimitsTerm(ConstraintTerm):
         self.scale = float(scale)
         self.lower = scale * model.torque_min
         self.upper = scale * model.torque_max
-        self.shape = (RowBlock(config.name, model.na, (TAU,)),)
+        self.shape = (RowBlock(config.name, model.na, (TAU,), bounds=tuple(range(model.na))),)
         self._set = ConstraintSet(
             config.name,
             [LinearConstraint(config.name, {TAU: np.eye(model.na)}, self.lower, self.upper)],

@@ -59,6 +59,7 @@ class QpMatrices:
     Attributes:
         H, g: The cost ½ xᵀHx + gᵀx.
         A, lower, upper: The linear constraints.
+        var_lower, var_upper: Bounds on the variables (±inf where free).
         cone_A, cone_c: One (k, n) matrix and (k,) offset per cone constraint.
         constraint_names, constraint_rows: Name and rows of each linear
             constraint in A.
@@ -72,6 +73,8 @@ class QpMatrices:
     upper: np.ndarray
     constraint_names: list[str]
     constraint_rows: list[slice]
+    var_lower: np.ndarray = None
+    var_upper: np.ndarray = None
     cone_A: list[np.ndarray] = field(default_factory=list)
     cone_c: list[np.ndarray] = field(default_factory=list)
     cone_names: list[str] = field(default_factory=list)
@@ -169,6 +172,8 @@ class QpAssembler:
         names, rows, cone_names, cone_sizes = [], [], [], []
         self._dynamics_at = None
         self._kept = form.kept_dynamics_rows()
+        #: (constraint system index, linear index) → z indices it bounds.
+        self._bounds: dict[tuple[int, int], np.ndarray] = {}
         start = 0
         for s_index, shape in enumerate(shapes):
             linear_index = 0
@@ -179,12 +184,19 @@ class QpAssembler:
                     cone_names.append(row_block.name)
                     cone_sizes.append(row_block.num_rows)
                     continue
+                if row_block.bounds is not None and form.is_identity(row_block.blocks[0]):
+                    first = form.z_slices[row_block.blocks[0]].start
+                    self._bounds[(s_index, linear_index)] = first + np.asarray(
+                        row_block.bounds, dtype=int
+                    )
+                    linear_index += 1
+                    continue
                 count = row_block.num_rows
                 if row_block.dynamics:
                     self._dynamics_at = (s_index, linear_index)
                     count = len(self._kept)
                 names.append(row_block.name)
-                rows.append(slice(start, start + count))
+                rows.append((s_index, linear_index, slice(start, start + count)))
                 start += count
                 linear_index += 1
         if self._dynamics_at is None and form.eliminated is not None:
@@ -193,6 +205,7 @@ class QpAssembler:
             )
         self._linear_counts = [sum(not r.cone for r in s) for s in shapes]
         self._cone_counts = [sum(r.cone for r in s) for s in shapes]
+        self._row_of = {(s_i, c_i): sl for s_i, c_i, sl in rows}
         self.qp = QpMatrices(
             H=np.zeros((n, n)),
             g=np.zeros(n),
@@ -200,7 +213,9 @@ class QpAssembler:
             lower=np.zeros(start),
             upper=np.zeros(start),
             constraint_names=names,
-            constraint_rows=rows,
+            constraint_rows=[sl for _, _, sl in rows],
+            var_lower=np.full(n, -np.inf),
+            var_upper=np.full(n, np.inf),
             cone_A=[np.zeros((k, n)) for k in cone_sizes],
             cone_c=[np.zeros(k) for k in cone_sizes],
             cone_names=cone_names,
@@ -238,6 +253,11 @@ class QpAssembler:
                 ((block, A),) = obj.A.items()
                 if form.is_identity(block):
                     sl = form.z_slices[block]
+                    if obj.selection is not None:  # A = rows of the identity
+                        index = sl.start + obj.selection
+                        H[index, index] += w
+                        g[index] -= w * obj.b
+                        continue
                     WA = A * w[:, None]
                     H[sl, sl] += A.T @ WA
                     g[sl] -= WA.T @ obj.b
@@ -279,10 +299,19 @@ class QpAssembler:
         if self._internal:
             self._add_internal_force_regularization(dynamics)
         A = qp.A
-        i = k = 0
+        var_lower, var_upper = qp.var_lower, qp.var_upper
+        var_lower[:] = -np.inf
+        var_upper[:] = np.inf
+        bounds, row_of = self._bounds, self._row_of
+        k = 0
         for s, cset in enumerate(constraint_sets):
             for c_index, c in enumerate(cset.linear):
-                sl = qp.constraint_rows[i]
+                index = bounds.get((s, c_index))
+                if index is not None:  # variable bounds: intersect with the others'
+                    var_lower[index] = np.maximum(var_lower[index], c.lower)
+                    var_upper[index] = np.minimum(var_upper[index], c.upper)
+                    continue
+                sl = row_of[(s, c_index)]
                 lower, upper, blocks = c.lower, c.upper, c.A
                 if self._dynamics_at == (s, c_index) and form.name != "full":
                     kept = self._kept
@@ -299,9 +328,8 @@ class QpAssembler:
                 except ValueError as e:
                     raise OcraDrakeError(
                         f"constraint {c.name!r} does not have its declared shape "
-                        f"({sl.stop - sl.start} rows as {qp.constraint_names[i]!r}): {e}"
+                        f"({sl.stop - sl.start} rows): {e}"
                     ) from None
-                i += 1
             for c in cset.cones:
                 shift = self._map(c.A, qp.cone_A[k])
                 qp.cone_c[k][:] = c.c if shift is None else c.c + shift
@@ -312,6 +340,8 @@ class QpAssembler:
             np.isfinite(qp.H.sum() + qp.g.sum() + A.sum())
             and not np.isnan(qp.lower).any()
             and not np.isnan(qp.upper).any()
+            and not np.isnan(var_lower).any()
+            and not np.isnan(var_upper).any()
         ):
             raise InvalidInputError(_find_non_finite(objectives, constraint_sets))
         return qp

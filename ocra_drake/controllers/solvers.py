@@ -57,8 +57,9 @@ class QpSolution:
     update_time: float = 0.0
     #: ``int`` of Drake's ``SolutionResult`` (0 = kSolutionFound).
     status_code: int = 0
-    #: The active set at the solution (one flag per row of A; None if the
-    #: backend does not report one), for the next tick's warm start.
+    #: The active set at the solution (one flag per variable bound, then one
+    #: per row of A; None if the backend does not report one), for the next
+    #: tick's warm start.
     active: np.ndarray | None = None
     #: Iterations the solver took, when it reports them.
     iterations: int = -1
@@ -68,7 +69,8 @@ class QpBackend:
     """Interface of a QP backend. ``solve`` must not keep references to ``qp``'s arrays.
 
     ``x_guess`` is the previous solution and ``active_guess`` the previous
-    active set (a 0/1 flag per row of A), both from the Context state, or None.
+    active set (a 0/1 flag per variable bound, then per row of A), both from
+    the Context state, or None.
     """
 
     name = "none"
@@ -128,6 +130,7 @@ class DrakeProgramBackend(QpBackend):
         self._x = prog.NewContinuousVariables(n, "x")
         self._cost = prog.AddQuadraticCost(qp.H, qp.g, self._x, is_convex=True)
         self._constraint = prog.AddLinearConstraint(qp.A, qp.lower, qp.upper, self._x)
+        self._bounds = prog.AddBoundingBoxConstraint(qp.var_lower, qp.var_upper, self._x)
         self._cones = [
             prog.AddLorentzConeConstraint(A, c, self._x)
             for A, c in zip(qp.cone_A, qp.cone_c, strict=True)
@@ -143,6 +146,7 @@ class DrakeProgramBackend(QpBackend):
         else:
             self._cost.evaluator().UpdateCoefficients(qp.H, qp.g, 0.0, True)
             self._constraint.evaluator().UpdateCoefficients(qp.A, qp.lower, qp.upper)
+            self._bounds.evaluator().set_bounds(qp.var_lower, qp.var_upper)
             for binding, A, c in zip(self._cones, qp.cone_A, qp.cone_c, strict=True):
                 binding.evaluator().UpdateCoefficients(A, c)
         guess = x_guess if self.name == "osqp" and x_guess is not None else None
@@ -247,9 +251,12 @@ class DaqpBackend(QpBackend):
         self, qp: QpMatrices, x_guess: np.ndarray | None, active_guess: np.ndarray | None = None
     ) -> QpSolution:
         start = time.perf_counter()
-        lower = np.where(np.isfinite(qp.lower), qp.lower, -_DAQP_INF)
-        upper = np.where(np.isfinite(qp.upper), qp.upper, _DAQP_INF)
-        sense = np.where(qp.lower == qp.upper, 5, 0).astype(np.int32)
+        # DAQP takes the variable bounds as the first n entries of its bounds.
+        all_lower = np.concatenate([qp.var_lower, qp.lower])
+        all_upper = np.concatenate([qp.var_upper, qp.upper])
+        lower = np.where(np.isfinite(all_lower), all_lower, -_DAQP_INF)
+        upper = np.where(np.isfinite(all_upper), all_upper, _DAQP_INF)
+        sense = np.where(all_lower == all_upper, 5, 0).astype(np.int32)
         if active_guess is not None:
             sense |= (active_guess > 0.5).astype(np.int32) & (sense == 0)
         if self._model is None:

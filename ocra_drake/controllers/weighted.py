@@ -214,7 +214,7 @@ class WeightedController(LeafSystem):
         probe = QpAssembler(
             self.layout, shapes, regularization, Formulation(formulation, self.layout, model)
         )
-        num_rows = probe.qp.A.shape[0]
+        num_rows = probe.qp.A.shape[0] + probe.qp.H.shape[0]  # rows and variable bounds
         self.contact_names = [b.contact for b in self.layout.force_blocks()]
         self.task_names = list(task_names)
         self.constraint_names = [c.get_name() for c in constraints]

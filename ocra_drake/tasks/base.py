@@ -211,7 +211,7 @@ class TaskTerm:
         raise NotImplementedError
 
     # ----- helpers ---------------------------------------------------------------------------
-    def make_objective(self, A: dict, b: np.ndarray, params) -> Objective:
+    def make_objective(self, A: dict, b: np.ndarray, params, selection=None) -> Objective:
         active = float(params["active"][0])
         return Objective(
             name=self.config.name,
@@ -220,6 +220,7 @@ class TaskTerm:
             weight=params["weight"] * active,
             level=self.level,
             active=active > 0.0,
+            selection=selection,
         )
 
     def check_reference(self, reference: np.ndarray) -> None:
@@ -302,10 +303,14 @@ class AccelerationTerm(TaskTerm):
         kd = np.where(np.isnan(kd), 2.0 * np.sqrt(kp), kd)
         return acc + kp * e + kd * edot
 
+    #: For joint-space terms: the ν̇ index each row selects (see
+    #: :attr:`~ocra_drake.terms.Objective.selection`); None otherwise.
+    selection: np.ndarray | None = None
+
     def objective(self, state, reference, params) -> Objective:
         kin = self.kinematics(state)
         b = self.desired_acceleration(kin, reference, params["kp"], params["kd"]) - kin.Jdot_v
-        return self.make_objective({DV: kin.J}, b, params)
+        return self.make_objective({DV: kin.J}, b, params, self.selection)
 
     def error(self, state, reference) -> np.ndarray:
         e, _, _ = self.error_terms(self.kinematics(state), reference)

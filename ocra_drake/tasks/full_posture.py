@@ -94,6 +94,7 @@ class FullPostureTerm(AccelerationTerm):
         self._J = np.zeros((na, model.nv))
         self._J[np.arange(na), model.actuated_velocity_indices] = 1.0
         self._J.setflags(write=False)
+        self.selection = np.asarray(model.actuated_velocity_indices, dtype=int)
         self._zeros = np.zeros(na)
 
     def _count_message(self, what: str, count: int) -> str:

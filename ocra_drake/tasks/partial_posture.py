@@ -93,6 +93,7 @@ class PartialPostureTerm(AccelerationTerm):
         self._J = np.zeros((n, model.nv))
         self._J[np.arange(n), self._v_index] = 1.0
         self._J.setflags(write=False)
+        self.selection = np.asarray(self._v_index, dtype=int)
         self._zeros = np.zeros(n)
 
     def default_weight(self) -> np.ndarray:

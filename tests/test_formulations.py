@@ -1,0 +1,115 @@
+"""Every formulation and every solver backend gives the torques of the full problem.
+
+On a set of recorded states (the standing robot perturbed and moving), each
+(formulation, solver) pair must return the torques of the full problem
+solved by an exact active-set method within 1e-3 N·m, with a solution that
+satisfies the equation of motion to 1e-6 (checked on the recovered
+[ν̇; τ; f] against the robot state, independently of the formulation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import TASKSETS
+
+from ocra_drake.constraints.equation_of_motion import EquationOfMotionTerm
+from ocra_drake.controllers.formulations import FORMULATIONS
+from ocra_drake.controllers.solvers import SOLVERS
+from ocra_drake.server import WholeBodyController
+from ocra_drake.taskset import read_taskset
+from ocra_drake.terms import force_block
+
+TASKSET_FILES = ("standing.xml", "standing_planar.xml")
+
+
+def recorded_states(plant, standing_q, count=4, seed=5):
+    rng = np.random.default_rng(seed)
+    states = []
+    for _ in range(count):
+        q = standing_q.copy()
+        q[7:] += rng.normal(scale=0.02, size=q.size - 7)
+        v = np.zeros(plant.num_velocities())
+        v[6:] = rng.normal(scale=0.1, size=v.size - 6)
+        states.append(np.concatenate([q, v]))
+    return states
+
+
+def solve_states(plant, standing_q, taskset_file, formulation, solver):
+    wbc = WholeBodyController(
+        plant=plant,
+        taskset=read_taskset(TASKSETS / taskset_file),
+        formulation=formulation,
+        solver=solver,
+    )
+    context = wbc.CreateDefaultContext()
+    rest = np.concatenate([standing_q, np.zeros(plant.num_velocities())])
+    wbc.GetInputPort("state").FixValue(context, rest)
+    wbc.ExecuteInitializationEvents(context)
+    results = []
+    for x in recorded_states(plant, standing_q):
+        wbc.GetInputPort("state").FixValue(context, x)
+        context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
+        status = wbc.GetOutputPort("status").Eval(context)
+        assert status.success, (formulation, solver, status.solver_result)
+        results.append(solution_of(wbc, context))
+    return results
+
+
+def solution_of(wbc, context):
+    tau = wbc.GetOutputPort("torques").Eval(context).copy()
+    dv = wbc.GetOutputPort("accelerations").Eval(context).copy()
+    f = wbc.GetOutputPort("contact_forces").Eval(context).copy()
+    layout = wbc.controller.layout
+    forces, start = {}, 0
+    for block in layout.force_blocks():
+        size = layout.sizes[block]
+        forces[block] = f[start : start + size]
+        start += size
+    jacobians = [
+        c.jacobian_output.Eval(wbc.GetSubsystemContext(c, context)) for c in wbc.contacts.values()
+    ]
+    state = wbc.controller.robot_state_input.Eval(wbc.GetSubsystemContext(wbc.controller, context))
+    residual = EquationOfMotionTerm.residual(state, dv, tau, forces, jacobians)
+    return tau, residual
+
+
+@pytest.fixture(scope="module")
+def references(icub_plant, standing_q):
+    return {
+        file: solve_states(icub_plant, standing_q, file, "full", "daqp") for file in TASKSET_FILES
+    }
+
+
+@pytest.mark.parametrize("taskset_file", TASKSET_FILES)
+@pytest.mark.parametrize("formulation", FORMULATIONS)
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_formulation_and_backend_give_the_full_problem_torques(
+    taskset_file, formulation, solver, references, icub_plant, standing_q
+):
+    results = solve_states(icub_plant, standing_q, taskset_file, formulation, solver)
+    for (tau, residual), (tau_ref, _) in zip(results, references[taskset_file], strict=True):
+        assert np.abs(residual).max() <= 1e-6
+        np.testing.assert_allclose(tau, tau_ref, atol=1e-3, rtol=0)
+    # The torques are not trivially equal: the states differ and the legs work.
+    assert np.abs(results[0][0] - results[1][0]).max() > 0.05
+    assert np.abs(results[0][0]).max() > 5.0
+
+
+def test_each_formulation_keeps_its_rows_of_the_dynamics(icub_plant):
+    """full keeps the nv rows of the equation of motion, acc-force the 6 floating-base
+    rows, reduced none; the variables are [ν̇; τ; f], [ν̇; f] and [τ; f]."""
+    taskset = read_taskset(TASKSETS / "standing_planar.xml")
+    nv, na = 38, 32
+    expected = {"full": (nv, nv + na), "acc-force": (6, nv), "reduced": (0, na)}
+    for formulation, (dynamics_rows, without_forces) in expected.items():
+        wbc = WholeBodyController(plant=icub_plant, taskset=taskset, formulation=formulation)
+        context = wbc.CreateDefaultContext()
+        qp = wbc.controller._ws(wbc.GetSubsystemContext(wbc.controller, context)).assembler.qp
+        rows = {
+            name: sl.stop - sl.start
+            for name, sl in zip(qp.constraint_names, qp.constraint_rows, strict=True)
+        }
+        assert rows.get("EquationOfMotion", 0) == dynamics_rows, formulation
+        forces = sum(wbc.controller.layout.sizes[force_block(n)] for n in wbc.contacts)
+        assert qp.H.shape[0] == without_forces + forces, formulation
