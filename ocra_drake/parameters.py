@@ -108,6 +108,10 @@ class RuntimeParameters:
             )
             if spec.port:
                 self.ports[spec.name] = system.DeclareVectorInputPort(spec.name, spec.size)
+        #: (name, parameter index, port or None, check) per parameter, for :meth:`values`.
+        self._table = tuple(
+            (s.name, self._index[s.name], self.ports.get(s.name), s.check) for s in specs
+        )
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -136,6 +140,22 @@ class RuntimeParameters:
                 raise InvalidInputError(f"{self.owner}: input port {name!r} = {value!r}: {message}")
             return value
         return context.get_numeric_parameter(self._index[name]).get_value()
+
+    def values(self, context) -> dict[str, np.ndarray]:
+        """Every parameter's value in effect (name → array), as :meth:`get` gives them."""
+        out = {}
+        for name, index, port, check in self._table:
+            if port is not None and port.HasValue(context):
+                value = port.Eval(context)
+                message = check(value)
+                if message is not None:
+                    raise InvalidInputError(
+                        f"{self.owner}: input port {name!r} = {value!r}: {message}"
+                    )
+                out[name] = value
+            else:
+                out[name] = context.get_numeric_parameter(index).get_value()
+        return out
 
     def get_stored(self, context, name: str) -> np.ndarray:
         """The stored parameter value (ignoring any connected port), a copy."""

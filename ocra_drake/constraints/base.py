@@ -155,8 +155,7 @@ class ConstraintSystem(LeafSystem):
         self.parameters.set(context, name, value)
 
     def _params(self, context) -> dict:
-        get = self.parameters.get
-        return {name: get(context, name) for name in self._param_names}
+        return self.parameters.values(context)
 
     def _calc_constraints(self, context, output) -> None:
         state = self.robot_state_input.Eval(context)

@@ -158,6 +158,7 @@ class PlanarContactTerm(ContactTerm):
         self._cone_lower = np.full(NUM_CORNERS * n, -_INF)
         self._cone_free = np.full(NUM_CORNERS * n, _INF)
         self._last = None
+        self._stacked_skew = np.zeros((3 * NUM_CORNERS, 3))
 
     def support_points(self) -> np.ndarray:
         """(4, 3) corners of the rectangle in F, m, in the order of the force block."""
@@ -208,8 +209,18 @@ class PlanarContactTerm(ContactTerm):
         return np.concatenate([-kin.Jdot_v[:3], cross(kin.w_WC, kin.v_WC) - kin.Jdot_v[3:]])
 
     def jacobian(self, state) -> ContactJacobian:
+        """Gᵀ J_C: the stacked corner Jacobians J_Ci = J_v − [r_i]× J_ω (12 × nv)."""
         kin = self.contact_kinematics(state)
-        return ContactJacobian(self.force_block, self.wrench_map(kin.R_WC).T @ kin.J)
+        r = self.p_CoCi_C @ kin.R_WC.T  # (4, 3) corner offsets, world axes
+        x, y, z = r[:, 0], r[:, 1], r[:, 2]
+        stacked = self._stacked_skew
+        # Rows 3i..3i+2 hold [r_i]× = [[0, -z, y], [z, 0, -x], [-y, x, 0]].
+        stacked[0::3, 1], stacked[0::3, 2] = -z, y
+        stacked[1::3, 0], stacked[1::3, 2] = z, -x
+        stacked[2::3, 0], stacked[2::3, 1] = -y, x
+        J = np.tile(kin.J[3:], (NUM_CORNERS, 1))
+        J -= stacked @ kin.J[:3]
+        return ContactJacobian(self.force_block, J)
 
     def constraints(self, state, params) -> ConstraintSet:
         name, fb = self.config.name, self.force_block

@@ -18,11 +18,12 @@ from ocra_drake.sim.monitor import CONTACT_SETTLE_TIME, FALL_HEIGHT_FRACTION, Ru
 from ocra_drake.sim.plot import plot_series
 from ocra_drake.sim.report import SimReport, SimSeries, TaskReport, format_summary
 from ocra_drake.sim.run import build_simulation, floating_contact_warnings, run_simulation
-from ocra_drake.sim.scenario import SimScenario, load_scenario
+from ocra_drake.sim.scenario import Push, SimScenario, load_scenario
 
 __all__ = [
     "CONTACT_SETTLE_TIME",
     "FALL_HEIGHT_FRACTION",
+    "Push",
     "RunMonitor",
     "SimReport",
     "SimScenario",

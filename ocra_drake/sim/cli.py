@@ -3,7 +3,8 @@
 Usage::
 
     python -m ocra_drake.sim tasksets/standing.xml [--duration 5] [--rate 1000]
-        [--solver osqp|clarabel] [--torque-limit-scale 1] [--friction-cone linear|exact]
+        [--solver osqp|clarabel|daqp] [--formulation full|acc-force|reduced]
+        [--torque-limit-scale 1] [--friction-cone linear|exact] [--push FX FY FZ START DURATION]
         [--no-joint-limit-constraints] [--no-plant-joint-limits]
         [--meshcat] [--html FILE] [--json FILE] [--plot FILE]
     python -m ocra_drake.sim diagrams/standing.yaml      # a scenario file
@@ -25,12 +26,13 @@ from pathlib import Path
 
 from ocra_drake.cli import check_output_path
 from ocra_drake.constraints.friction_cone import FRICTION_CONES
+from ocra_drake.controllers.formulations import FORMULATIONS
 from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 from ocra_drake.sim.plot import plot_series
 from ocra_drake.sim.report import format_summary
 from ocra_drake.sim.run import run_simulation
-from ocra_drake.sim.scenario import SimScenario, load_scenario
+from ocra_drake.sim.scenario import Push, SimScenario, load_scenario
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -52,6 +54,17 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--friction-cone", choices=FRICTION_CONES, help="friction cone of every contact"
+    )
+    parser.add_argument(
+        "--formulation", choices=FORMULATIONS, help="the QP's variables (default full)"
+    )
+    parser.add_argument(
+        "--push",
+        nargs=5,
+        type=float,
+        action="append",
+        metavar=("FX", "FY", "FZ", "START", "DURATION"),
+        help="push the floating base with a force (N, world axes) from START for DURATION s",
     )
     parser.add_argument(
         "--no-joint-limit-constraints",
@@ -94,6 +107,7 @@ def scenario_from_args(args) -> SimScenario:
         ("solver", "solver"),
         ("torque_limit_scale", "torque_limit_scale"),
         ("friction_cone", "friction_cone"),
+        ("formulation", "formulation"),
     ):
         value = getattr(args, option)
         if value is not None:
@@ -102,6 +116,8 @@ def scenario_from_args(args) -> SimScenario:
         scenario.joint_limit_constraints = False
     if args.no_plant_joint_limits:
         scenario.plant_joint_limits = False
+    for fx, fy, fz, start, duration in args.push or ():
+        scenario.pushes.append(Push(force=[fx, fy, fz], start=start, duration=duration))
     for f in scenario.taskset:
         if not Path(f).is_file():
             raise FileNotFoundError(f"task-set file not found: {f}")

@@ -12,9 +12,27 @@ import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 from ocra_drake.constraints.friction_cone import FRICTION_CONES
+from ocra_drake.controllers.formulations import FORMULATIONS
 from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.taskset import TASKSETS_DIR
+
+
+@dataclass
+class Push:
+    """A push on a body of the simulated robot (a constant force for a while).
+
+    Attributes:
+        force: (3,) force in world axes, N, applied at the body's origin.
+        start: When it starts, s.
+        duration: How long it lasts, s.
+        body: The body; "" for the robot's floating base.
+    """
+
+    force: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    start: float = 1.0
+    duration: float = 0.1
+    body: str = ""
 
 
 @dataclass
@@ -39,6 +57,8 @@ class SimScenario:
         plant_joint_limits: False removes the simulated plant's own joint
             position limits (which otherwise stop a joint physically and
             hide what the controller does).
+        formulation: The QP's variables: "full", "acc-force" or "reduced".
+        pushes: Pushes on the robot (:class:`Push`).
     """
 
     taskset: list[str] = field(default_factory=lambda: [str(TASKSETS_DIR / "standing.xml")])
@@ -51,6 +71,8 @@ class SimScenario:
     friction_cone: str = ""
     joint_limit_constraints: bool = True
     plant_joint_limits: bool = True
+    formulation: str = "full"
+    pushes: list[Push] = field(default_factory=list)
 
     def validate(self) -> None:
         """Raises InvalidInputError naming a bad field."""
@@ -78,6 +100,18 @@ class SimScenario:
             raise InvalidInputError(
                 f"torque_limit_scale={self.torque_limit_scale!r}: expected a fraction in (0, 1]"
             )
+        if self.formulation not in FORMULATIONS:
+            raise InvalidInputError(
+                f"formulation={self.formulation!r}: valid choices are {FORMULATIONS}"
+            )
+        for i, push in enumerate(self.pushes):
+            if len(push.force) != 3 or not np.all(np.isfinite(push.force)):
+                raise InvalidInputError(f"pushes[{i}].force={push.force!r}: expected 3 numbers, N")
+            if not (push.start >= 0 and push.duration > 0):
+                raise InvalidInputError(
+                    f"pushes[{i}]: start={push.start!r}, duration={push.duration!r}: expected "
+                    "start >= 0 and duration > 0 s"
+                )
         if self.friction_cone not in ("", *FRICTION_CONES):
             raise InvalidInputError(
                 f"friction_cone={self.friction_cone!r}: valid choices are {FRICTION_CONES} "

@@ -300,7 +300,8 @@ class AccelerationTerm(TaskTerm):
     def desired_acceleration(self, kinematics, reference, kp, kd) -> np.ndarray:
         """ξ̈_des = ξ̈_ref + Kp ε + Kd ε̇ (m,); a NaN kd means 2√kp."""
         e, edot, acc = self.error_terms(kinematics, reference)
-        kd = np.where(np.isnan(kd), 2.0 * np.sqrt(kp), kd)
+        if np.isnan(kd).any():  # NaN: the default, 2√kp
+            kd = np.where(np.isnan(kd), 2.0 * np.sqrt(kp), kd)
         return acc + kp * e + kd * edot
 
     #: For joint-space terms: the ν̇ index each row selects (see
@@ -331,6 +332,7 @@ class PositionTerm(AccelerationTerm):
     def __init__(self, config, model, build=None):
         self.rows = parse_axes(config)
         self.num_rows = len(self.rows)
+        self._all_rows = self.num_rows == 3
         super().__init__(config, model, build)
 
     def point_kinematics(self, state: RobotState):
@@ -340,12 +342,14 @@ class PositionTerm(AccelerationTerm):
     def kinematics(self, state):
         p, v, J, Jdot_v = self.point_kinematics(state)
         rows = self.rows
-        if rows.size == 3:
+        if self._all_rows:
             return TaskKinematics(value=p, velocity=v, J=J, Jdot_v=Jdot_v)
         return TaskKinematics(value=p, velocity=v[rows], J=J[rows], Jdot_v=Jdot_v[rows])
 
     def error_terms(self, kinematics, reference):
-        p_ref, v_ref, a_ref = self.split_reference(reference)
+        p_ref, v_ref, a_ref = reference[:3], reference[3:6], reference[6:9]
+        if self._all_rows:
+            return p_ref - kinematics.value, v_ref - kinematics.velocity, a_ref
         rows = self.rows
         return (
             (p_ref - kinematics.value)[rows],
@@ -471,8 +475,7 @@ class TaskSystem(LeafSystem):
         return bool(self.parameters.get(context, "active")[0] > 0.0)
 
     def _params(self, context) -> dict:
-        get = self.parameters.get
-        return {name: get(context, name) for name in self._param_names}
+        return self.parameters.values(context)
 
     # ----- reference -------------------------------------------------------------------------
     def _latch_reference(self, context, discrete_state) -> EventStatus:
