@@ -1,18 +1,26 @@
 """Time the controller tick: ``python -m ocra_drake.bench [TASKSET] [--json FILE]``.
 
-Runs the whole-body controller built from a task set (default
-``tasksets/standing.xml``) on iCub's control plant for ``--ticks`` ticks
-(default 3000, after ``--warmup`` untimed ones), each tick on a new state:
-the standing posture with small, seeded joint perturbations and velocities,
-so that no cache is reused between ticks. Reports the median, p90 and p99
-tick time in µs and the median split into
+Builds the whole-body controller from a task set (default
+``tasksets/standing.xml``) on iCub's control plant once per configuration
+(every solver backend × formulation unless ``--solver``/``--formulation``
+choose), and ticks them **interleaved**: each state of a seeded sequence (the
+standing posture with small joint perturbations and velocities, a new state
+every tick so that no cache is reused) goes through every configuration in
+turn, so that the machine's slow and fast moments are shared fairly and the
+ratios between configurations can be trusted more than single figures.
 
-- ``model``: setting the plant Context and computing the shared terms
-  (M, C(q,ν)ν, gravity, CoM, point and frame kinematics);
+For each configuration it reports the tick time (median, p90, p99, max, µs),
+the median split into
+
+- ``model``: setting the plant Context and computing every declared quantity;
 - ``tasks``: every task's objective and every constraint's rows;
-- ``qp_update``: assembling the QP matrices and loading them into the
-  solver's program;
-- ``solve``: the solver call.
+- ``qp_update``: assembling the QP in the formulation's variables and
+  loading it into the solver;
+- ``solve``: the solver call;
+
+and the problem's size. The JSON keeps the default configuration's figures
+at the top level (``tick_us``, ``split_us``, sizes) and lists every
+configuration under ``configurations``.
 
 The machine is shared and noisy: compare runs made in the same session, and
 read medians and ratios rather than single figures.
@@ -28,13 +36,15 @@ from pathlib import Path
 import numpy as np
 
 from ocra_drake.cli import check_output_path
+from ocra_drake.controllers.formulations import FORMULATIONS
 from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 from ocra_drake.robots.icub import icub_standing_positions, make_icub_control_plant
-from ocra_drake.server import WholeBodyController
+from ocra_drake.server import DEFAULT_FORMULATION, DEFAULT_SOLVER, WholeBodyController
 from ocra_drake.taskset import TASKSETS_DIR, read_taskset, robot_names
 
 DEFAULT_TASKSET = TASKSETS_DIR / "standing.xml"
+_SPLIT_KEYS = ("model", "tasks", "qp_update", "solve")
 
 
 def _percentiles(samples_s) -> dict:
@@ -43,67 +53,127 @@ def _percentiles(samples_s) -> dict:
         "median": float(np.median(us)),
         "p90": float(np.percentile(us, 90)),
         "p99": float(np.percentile(us, 99)),
+        "max": float(us.max()),
     }
 
 
+class _Configuration:
+    """One controller being timed."""
+
+    def __init__(self, plant, taskset, solver, formulation, rest):
+        self.solver, self.formulation = solver, formulation
+        self.wbc = wbc = WholeBodyController(
+            plant=plant, taskset=taskset, solver=solver, formulation=formulation
+        )
+        self.context = wbc.CreateDefaultContext()
+        self.ctrl_context = wbc.GetSubsystemContext(wbc.controller, self.context)
+        self.state_port = wbc.GetInputPort("state")
+        self.state_port.FixValue(self.context, rest)
+        wbc.ExecuteInitializationEvents(self.context)
+        self.status_port = wbc.controller.GetOutputPort("status")
+        self.ticks, self.splits, self.failures = [], {k: [] for k in _SPLIT_KEYS}, 0
+
+    def tick(self, x, record: bool) -> None:
+        self.state_port.FixValue(self.context, x)
+        self.context.SetDiscreteState(self.wbc.EvalUniquePeriodicDiscreteUpdate(self.context))
+        status = self.status_port.Eval(self.ctrl_context)
+        if not record:
+            return
+        self.failures += 0 if status.success else 1
+        self.ticks.append(status.tick_time)
+        for key, value in self.wbc.controller.last_timing_split(self.ctrl_context).items():
+            self.splits[key].append(value)
+
+    def report(self) -> dict:
+        qp = self.wbc.controller._ws(self.ctrl_context).assembler.qp
+        equal_rows = qp.lower == qp.upper
+        bounded_rows = ~equal_rows & (np.isfinite(qp.lower) | np.isfinite(qp.upper))
+        fixed = qp.var_lower == qp.var_upper
+        bounded = ~fixed & (np.isfinite(qp.var_lower) | np.isfinite(qp.var_upper))
+        return {
+            "solver": self.solver,
+            "formulation": self.formulation,
+            "tick_us": _percentiles(self.ticks),
+            "split_us": {k: float(np.median(v) * 1e6) for k, v in self.splits.items()},
+            "qp_failures": self.failures,
+            "variables": int(qp.H.shape[0]),
+            "equalities": int(equal_rows.sum() + fixed.sum()),
+            "inequalities": int(bounded_rows.sum() + bounded.sum()),
+        }
+
+
 def run_benchmark(
-    taskset_paths, *, ticks: int = 3000, warmup: int = 200, solver: str = "osqp", seed: int = 0
+    taskset_paths,
+    *,
+    ticks: int = 3000,
+    warmup: int = 200,
+    solvers=None,
+    formulations=None,
+    seed: int = 0,
 ) -> dict:
-    """Times ``ticks`` controller ticks and returns the figures (see module doc)."""
+    """Times ``ticks`` ticks of every configuration, interleaved (see the module doc).
+
+    Args:
+        taskset_paths: Task-set files.
+        ticks: Timed ticks per configuration.
+        warmup: Untimed ticks first.
+        solvers: Solver names (default: every one of :data:`SOLVERS`).
+        formulations: Formulation names (default: every one of :data:`FORMULATIONS`).
+        seed: Seed of the state sequence.
+    """
     if ticks < 1:
         raise InvalidInputError(f"ticks={ticks!r}: expected >= 1")
     if warmup < 0:
         raise InvalidInputError(f"warmup={warmup!r}: expected >= 0")
+    solvers = list(solvers or SOLVERS)
+    formulations = list(formulations or FORMULATIONS)
+    for s in solvers:
+        if s not in SOLVERS:
+            raise InvalidInputError(f"solver={s!r}: valid choices are {SOLVERS}")
+    for f in formulations:
+        if f not in FORMULATIONS:
+            raise InvalidInputError(f"formulation={f!r}: valid choices are {FORMULATIONS}")
     plant = make_icub_control_plant()
     frames, joints = robot_names(plant)
     taskset = read_taskset(*taskset_paths, frames=frames, joints=joints)
-    wbc = WholeBodyController(plant=plant, taskset=taskset, solver=solver)
-    controller = wbc.controller
-    context = wbc.CreateDefaultContext()
-    ctrl_context = wbc.GetSubsystemContext(controller, context)
     q0 = icub_standing_positions(plant)
     nq, nv = plant.num_positions(), plant.num_velocities()
-    state_port = wbc.GetInputPort("state")
-    state_port.FixValue(context, np.concatenate([q0, np.zeros(nv)]))
-    wbc.ExecuteInitializationEvents(context)
+    rest = np.concatenate([q0, np.zeros(nv)])
+    configurations = [
+        _Configuration(plant, taskset, s, f, rest) for s in solvers for f in formulations
+    ]
+    first = configurations[0].wbc
+    joint_q = first.model.actuated_position_indices
+    joint_v = first.model.actuated_velocity_indices
     rng = np.random.default_rng(seed)
-    joints = controller.model.actuated_position_indices
-    joint_v = controller.model.actuated_velocity_indices
-    tick_times, splits = [], {k: [] for k in ("model", "tasks", "qp_update", "solve")}
-    failures = 0
     for i in range(warmup + ticks):
-        x = np.concatenate([q0, np.zeros(nv)])
-        x[joints] += rng.normal(scale=0.01, size=joints.size)
+        x = rest.copy()
+        x[joint_q] += rng.normal(scale=0.01, size=joint_q.size)
         x[nq + joint_v] = rng.normal(scale=0.05, size=joint_v.size)
-        state_port.FixValue(context, x)
-        discrete = wbc.EvalUniquePeriodicDiscreteUpdate(context)
-        context.SetDiscreteState(discrete)
-        status = controller.GetOutputPort("status").Eval(ctrl_context)
-        if i < warmup:
-            continue
-        failures += 0 if status.success else 1
-        tick_times.append(status.tick_time)
-        for key, value in controller.last_timing_split(ctrl_context).items():
-            splits[key].append(value)
-    qp = (
-        controller._workspace.get_mutable_cache_entry_value(ctrl_context)
-        .GetMutableValueOrThrow()
-        .assembler.qp
+        for configuration in configurations:
+            configuration.tick(x, record=i >= warmup)
+    reports = [c.report() for c in configurations]
+    default = next(
+        (
+            r
+            for r in reports
+            if (r["solver"], r["formulation"]) == (DEFAULT_SOLVER, DEFAULT_FORMULATION)
+        ),
+        reports[0],
     )
-    equal = qp.lower == qp.upper
-    bounded = ~equal & (np.isfinite(qp.lower) | np.isfinite(qp.upper))
     return {
         "taskset": [str(p) for p in taskset_paths],
-        "solver": solver,
         "ticks": ticks,
-        "qp_failures": failures,
-        "tick_us": _percentiles(tick_times),
-        "split_us": {k: float(np.median(v) * 1e6) for k, v in splits.items()},
-        "variables": int(qp.H.shape[0]),
-        "equalities": int(equal.sum()),
-        "inequalities": int(bounded.sum()),
-        "tasks": len(wbc.tasks),
-        "contacts": len(wbc.contacts),
+        "default": {"solver": default["solver"], "formulation": default["formulation"]},
+        "tick_us": default["tick_us"],
+        "split_us": default["split_us"],
+        "qp_failures": default["qp_failures"],
+        "variables": default["variables"],
+        "equalities": default["equalities"],
+        "inequalities": default["inequalities"],
+        "tasks": len(first.tasks),
+        "contacts": len(first.contacts),
+        "configurations": reports,
     }
 
 
@@ -121,31 +191,54 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--ticks", type=int, default=3000, help="timed ticks (default 3000)")
     parser.add_argument("--warmup", type=int, default=200, help="untimed ticks first")
-    parser.add_argument("--solver", choices=SOLVERS, default="osqp")
+    parser.add_argument(
+        "--solver", choices=SOLVERS, action="append", help="a solver to time (default: all)"
+    )
+    parser.add_argument(
+        "--formulation",
+        choices=FORMULATIONS,
+        action="append",
+        help="a formulation to time (default: all)",
+    )
     parser.add_argument("--json", metavar="FILE", help="write the figures as JSON")
     args = parser.parse_args(argv)
     try:
         if args.json:
             check_output_path("--json", args.json)
         result = run_benchmark(
-            args.taskset, ticks=args.ticks, warmup=args.warmup, solver=args.solver
+            args.taskset,
+            ticks=args.ticks,
+            warmup=args.warmup,
+            solvers=args.solver,
+            formulations=args.formulation,
         )
     except (OcraDrakeError, ValueError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    t, s = result["tick_us"], result["split_us"]
     print(
-        f"controller tick over {result['ticks']} ticks ({result['solver']}, "
-        f"{result['variables']} variables, {result['equalities']} equalities, "
-        f"{result['inequalities']} inequalities, {result['tasks']} tasks, "
-        f"{result['contacts']} contacts)"
+        f"controller tick over {result['ticks']} ticks per configuration, interleaved "
+        f"({result['tasks']} tasks, {result['contacts']} contacts)"
     )
     print(
-        f"  tick   median {t['median']:8.1f} µs   p90 {t['p90']:8.1f} µs   p99 {t['p99']:8.1f} µs"
+        f"  {'solver':<9} {'formulation':<11} {'vars':>4} {'eq':>4} {'ineq':>4} "
+        f"{'median':>8} {'p90':>8} {'p99':>8} {'max':>8}   split (median µs)"
     )
-    print("  split  " + "   ".join(f"{k} {v:.1f} µs" for k, v in s.items()) + "  (medians)")
-    if result["qp_failures"]:
-        print(f"  QP failures: {result['qp_failures']}")
+    for r in result["configurations"]:
+        t, s = r["tick_us"], r["split_us"]
+        mark = (
+            " *"
+            if r["solver"] == result["default"]["solver"]
+            and (r["formulation"] == result["default"]["formulation"])
+            else "  "
+        )
+        split = " ".join(f"{k} {v:.0f}" for k, v in s.items())
+        fails = f"  {r['qp_failures']} failed QPs" if r["qp_failures"] else ""
+        print(
+            f"{mark}{r['solver']:<9} {r['formulation']:<11} {r['variables']:>4} "
+            f"{r['equalities']:>4} {r['inequalities']:>4} {t['median']:>8.1f} {t['p90']:>8.1f} "
+            f"{t['p99']:>8.1f} {t['max']:>8.1f}   {split}{fails}"
+        )
+    print("  (µs; * the default configuration)")
     if args.json:
         try:
             Path(args.json).write_text(json.dumps(result, indent=2) + "\n")

@@ -40,6 +40,12 @@ from ocra_drake.registry import BuildContext, Kind
 from ocra_drake.tasks.base import TaskSystem
 from ocra_drake.taskset.spec import TaskSet
 
+#: The solver the controller uses unless told otherwise (see the README: chosen
+#: by measurement, robustness first, then speed, among Drake's solver interfaces).
+DEFAULT_SOLVER = "osqp"
+#: The formulation the controller uses unless told otherwise.
+DEFAULT_FORMULATION = "full"
+
 
 def _located(error: Exception, config, fallback_file: str | None) -> TaskSetError:
     source = config.source
@@ -124,12 +130,12 @@ class WholeBodyController(Diagram):
         plant: MultibodyPlant,
         taskset: TaskSet | Iterable,
         period: float = 1e-3,
-        solver: str = "osqp",
+        solver: str = DEFAULT_SOLVER,
         solver_options: dict | None = None,
         torque_limit_scale: float = 1.0,
         friction_cone: str | None = None,
         joint_limits: bool = True,
-        formulation: str = "full",
+        formulation: str = DEFAULT_FORMULATION,
         regularization: Regularization = Regularization(),
         fallback: FallbackPolicy = FallbackPolicy(),
     ):
