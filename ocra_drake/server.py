@@ -9,6 +9,8 @@ what they all declared, and the QP controller, wires them, and exports
 - input ``state``: the plant state [q; ν];
 - input ``reference_<task>``: one per task (optional: a task whose
   reference is not connected holds its desired or initial value);
+- input ``qp_enabled`` (optional): 0 makes the controller skip its QP and send
+  its fallback (a deliberate solver outage, or a supervisor's stop);
 - input ``<port>_<task>`` for each port a task system lists in its
   ``exported_inputs`` class attribute (e.g. ``measured_<task>`` of a
   contact-wrench task; optional);
@@ -24,6 +26,7 @@ controller's outputs are held discrete state, so this adds no algebraic loop.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterable
 
 from pydrake.multibody.plant import MultibodyPlant
@@ -32,8 +35,9 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from ocra_drake import registry
 from ocra_drake.constraints.contact import ContactSystem
 from ocra_drake.constraints.friction_cone import FRICTION_CONES
+from ocra_drake.controllers.fallback import FallbackPolicy
 from ocra_drake.controllers.qp import Regularization
-from ocra_drake.controllers.weighted import FallbackPolicy, WeightedController
+from ocra_drake.controllers.weighted import WeightedController
 from ocra_drake.exceptions import InvalidInputError, ModelError, TaskSetError
 from ocra_drake.model import Requirements, RobotModel, RobotModelSystem
 from ocra_drake.registry import BuildContext, Kind
@@ -45,6 +49,9 @@ from ocra_drake.taskset.spec import TaskSet
 DEFAULT_SOLVER = "osqp"
 #: The formulation the controller uses unless told otherwise.
 DEFAULT_FORMULATION = "full"
+
+#: Numbers the default names of controllers, so that several fit in one Diagram.
+_CONTROLLER_COUNT = itertools.count()
 
 
 def _located(error: Exception, config, fallback_file: str | None) -> TaskSetError:
@@ -82,6 +89,7 @@ class WholeBodyController(Diagram):
         name: WholeBodyController
         input_ports:
         - state
+        - qp_enabled (optional)
         - reference_<task> (one per task)
         - <port>_<task> (a task's exported_inputs, e.g. measured_<task>)
         output_ports:
@@ -114,6 +122,9 @@ class WholeBodyController(Diagram):
             (:mod:`ocra_drake.controllers.formulations`).
         regularization: QP regularization.
         fallback: The safe command on QP failure.
+        name: The Diagram's name; by default "WholeBodyController", then
+            "WholeBodyController_1", ... for the next ones, so that several
+            controllers fit in one Diagram (Drake requires unique names).
 
     Attributes:
         model: The :class:`RobotModel`.
@@ -138,8 +149,13 @@ class WholeBodyController(Diagram):
         formulation: str = DEFAULT_FORMULATION,
         regularization: Regularization = Regularization(),
         fallback: FallbackPolicy = FallbackPolicy(),
+        name: str | None = None,
     ):
         super().__init__()
+        if name is None:
+            number = next(_CONTROLLER_COUNT)
+            name = "WholeBodyController" if number == 0 else f"WholeBodyController_{number}"
+        diagram_name = name
         if not isinstance(taskset, TaskSet):
             taskset = TaskSet.from_configs(list(taskset))
         if friction_cone is not None and friction_cone not in FRICTION_CONES:
@@ -203,6 +219,7 @@ class WholeBodyController(Diagram):
         self.model_system = model_system
         self.controller = builder.AddSystem(controller)
         builder.ExportInput(model_system.state_input, "state")
+        builder.ExportInput(controller.qp_enabled_input, "qp_enabled")
         robot_state = model_system.robot_state_output
         builder.Connect(robot_state, controller.robot_state_input)
         for name, task in self.tasks.items():
@@ -230,7 +247,7 @@ class WholeBodyController(Diagram):
             for port in getattr(task, "exported_inputs", ()):
                 builder.ExportInput(task.GetInputPort(port), f"{port}_{name}")
         builder.BuildInto(self)
-        self.set_name("WholeBodyController")
+        self.set_name(diagram_name)
 
     def _constraint_configs(self, given: list, joint_limits: bool) -> list:
         """The task set's constraints plus the default ones it does not configure."""

@@ -164,17 +164,18 @@ def test_failed_qp_falls_back_to_a_safe_command(icub_plant, standing_q):
         assert np.all(np.isnan(wbc.GetOutputPort("contact_forces").Eval(context)))
         np.testing.assert_array_equal(wbc.GetOutputPort("torques").Eval(context), good_tau)
     status = tick(wbc, context, rest)
-    assert status.mode == ControlMode.DAMPED_GRAVITY
+    assert status.mode == ControlMode.BALANCE
     assert status.total_failures == hold + 1
     tau = wbc.GetOutputPort("torques").Eval(context)
-    robot_state = controller_state(wbc, context)
-    expected = np.clip(
-        wbc.controller.damped_gravity_torques(robot_state),
-        wbc.model.torque_min,
-        wbc.model.torque_max,
-    )
-    np.testing.assert_allclose(tau, expected)
     assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= wbc.model.torque_max)
+    # Oracle, from the plant alone: at rest and at the last good posture the
+    # command must hold the robot still on its contacts, B τ + Σ J_kᵀ f_k = −τ_g
+    # for some forces, and be the smallest such torques.
+    B, tau_g, JT = static_terms(icub_plant, rest, wbc.contacts.values())
+    f, *_ = np.linalg.lstsq(JT, -tau_g - B @ tau, rcond=None)
+    assert np.abs(B @ tau + JT @ f + tau_g).max() < 1e-6
+    assert np.abs(tau_g).max() > 100.0  # gravity is really held
+    np.testing.assert_allclose(tau, min_norm_static_torques(B, tau_g, JT), atol=1e-3)
     # It recovers as soon as the QP does.
     for contact in wbc.contacts.values():
         contact.set_friction(wbc.GetMutableSubsystemContext(contact, context), margin=0.05)
@@ -183,6 +184,40 @@ def test_failed_qp_falls_back_to_a_safe_command(icub_plant, standing_q):
     assert status.solver_result == "kSolutionFound"
     assert np.all(np.isfinite(wbc.GetOutputPort("accelerations").Eval(context)))
     assert np.all(np.isfinite(wbc.GetOutputPort("contact_forces").Eval(context)))
+
+
+def static_terms(plant, x, contacts):
+    """B, τ_g(q) and the stacked contact-point Jacobians' transposes, from Drake."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    context = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(context, x)
+    W = plant.world_frame()
+    columns = []
+    for contact in contacts:
+        frame = plant.GetFrameByName(contact.frame_name)
+        for p in contact.term.support_points():
+            J = plant.CalcJacobianTranslationalVelocity(
+                context, JacobianWrtVariable.kV, frame, p, W, W
+            )
+            columns.append(J.T)
+    tau_g = plant.CalcGravityGeneralizedForces(context)
+    return plant.MakeActuationMatrix(), tau_g, np.hstack(columns)
+
+
+def min_norm_static_torques(B, tau_g, JT, eps=1e-6):
+    """min ‖τ‖² + ε‖f‖² s.t. B τ + Jᵀ f = −τ_g, solved by Clarabel (an independent path)."""
+    from pydrake.solvers import ClarabelSolver, MathematicalProgram
+
+    prog = MathematicalProgram()
+    tau = prog.NewContinuousVariables(B.shape[1])
+    f = prog.NewContinuousVariables(JT.shape[1])
+    prog.AddQuadraticCost(np.eye(B.shape[1]), np.zeros(B.shape[1]), tau, is_convex=True)
+    prog.AddQuadraticCost(eps * np.eye(JT.shape[1]), np.zeros(JT.shape[1]), f, is_convex=True)
+    prog.AddLinearEqualityConstraint(np.hstack([B, JT]), -tau_g, np.concatenate([tau, f]))
+    result = ClarabelSolver().Solve(prog)
+    assert result.is_success()
+    return result.GetSolution(tau)
 
 
 def test_nan_state_is_refused_naming_the_port(icub_plant, standing_q):

@@ -346,6 +346,13 @@ class QpAssembler:
             raise InvalidInputError(_find_non_finite(objectives, constraint_sets))
         return qp
 
+    def dynamics_constraint(self, constraint_sets: list[ConstraintSet]):
+        """The equation of motion among this tick's constraint sets, or None."""
+        if self._dynamics_at is None:
+            return None
+        s_index, c_index = self._dynamics_at
+        return constraint_sets[s_index].linear[c_index]
+
     def _add_internal_force_regularization(self, dynamics) -> None:
         """H_ff += w P, P = I − C⁺C, C the forces' columns of the floating-base rows.
 

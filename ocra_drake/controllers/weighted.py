@@ -8,7 +8,6 @@ contacts, limits). See :mod:`ocra_drake.controllers.qp` for the assembly and
 
 from __future__ import annotations
 
-import enum
 import time
 from dataclasses import dataclass
 
@@ -17,48 +16,17 @@ from pydrake.common.value import AbstractValue
 from pydrake.solvers import SolutionResult
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
+from ocra_drake.controllers.fallback import (
+    ControlMode,
+    FallbackPolicy,
+    static_balance_torques,
+)
 from ocra_drake.controllers.formulations import FORMULATIONS, Formulation
 from ocra_drake.controllers.qp import QpAssembler, Regularization, VariableLayout
-from ocra_drake.controllers.solvers import make_backend
+from ocra_drake.controllers.solvers import QpSolution, make_backend
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.model import Requirements, RobotModel
 from ocra_drake.terms import DV, TAU
-
-
-class ControlMode(enum.IntEnum):
-    """Which command the controller sends."""
-
-    #: Not yet ticked.
-    NONE = 0
-    #: The QP's torques.
-    QP = 1
-    #: The QP failed: the last good torques, held for a few ticks.
-    HOLD = 2
-    #: The QP kept failing: gravity compensation with joint damping.
-    DAMPED_GRAVITY = 3
-
-
-@dataclass(frozen=True)
-class FallbackPolicy:
-    """The documented safe command used when the QP fails.
-
-    On a failed solve the controller first holds the last good torques for
-    ``hold_ticks`` ticks, then sends gravity compensation with damping,
-    τ = −τ_g(q)[actuated] − ``damping``·q̇ (N·m), until a QP solves again.
-    Torques are always clipped to the configured (scaled) actuator limits.
-
-    The gravity term is that of the free-floating model: it carries each
-    limb's weight as if it hung from the base, so it slows a failing robot
-    down and keeps it bounded and limp, but it does not hold a standing
-    robot up (its legs would need the support forces).
-
-    Attributes:
-        hold_ticks: Ticks the last good torques are held.
-        damping: Joint damping of the gravity-compensation command, N·m·s/rad.
-    """
-
-    hold_ticks: int = 10
-    damping: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -88,6 +56,15 @@ class ControllerStatus:
     ticks: int
     solver_result: str = "kSolutionResultNotSet"
 
+
+#: What a tick with its QP disabled (``qp_enabled`` input at 0) reports.
+_DISABLED = QpSolution(
+    x=np.zeros(0),
+    success=False,
+    status="QP disabled (qp_enabled input)",
+    solve_time=0.0,
+    status_code=int(SolutionResult.kSolverSpecificError),
+)
 
 # Layout of the "info" discrete state group (no wall-clock times: those live in
 # the workspace, so that two Contexts that went through the same ticks are equal).
@@ -231,6 +208,13 @@ class WeightedController(LeafSystem):
             name: self.DeclareAbstractInputPort(f"constraints_{name}", AbstractValue.Make(object()))
             for name in self.constraint_names
         }
+        #: Optional: 0 makes every tick skip the QP and send the fallback
+        #: (a solver outage on purpose, or a supervisor's stop); 1 or unconnected: normal.
+        self.qp_enabled_input = self.DeclareVectorInputPort("qp_enabled", 1)
+        self._stiffness = fallback.stiffness * self.torque_upper
+        self._damping = fallback.damping * self.torque_upper
+        self._actuated = np.asarray(model.actuated_velocity_indices)
+        self._unactuated = np.setdiff1d(np.arange(model.nv), self._actuated)
         self._tau_index = self.DeclareDiscreteState(model.na)
         # No solution before the first tick: accelerations and forces read NaN.
         self._dv_index = self.DeclareDiscreteState(np.full(model.nv, np.nan))
@@ -238,6 +222,8 @@ class WeightedController(LeafSystem):
         self._f_index = self.DeclareDiscreteState(np.full(num_forces, np.nan))
         self._x_index = self.DeclareDiscreteState(np.full(n, np.nan))
         self._good_tau_index = self.DeclareDiscreteState(model.na)
+        # The actuated joints' positions at the last solved tick (the fallback's PD target).
+        self._good_q_index = self.DeclareDiscreteState(model.na)
         # The previous solution's active set (a flag per QP row): the warm start of
         # active-set backends, kept in the state so that a Context's result depends
         # on the Context alone.
@@ -299,7 +285,10 @@ class WeightedController(LeafSystem):
         x_prev = context.get_discrete_state(self._x_index).get_value()
         guess = ws.formulation.guess(x_prev) if np.all(np.isfinite(x_prev)) else None
         active = context.get_discrete_state(self._active_index).get_value()
-        solution = ws.backend.solve(qp, guess, active if guess is not None else None)
+        if self.qp_enabled_input.HasValue(context) and self.qp_enabled_input.Eval(context)[0] < 0.5:
+            solution = _DISABLED
+        else:
+            solution = ws.backend.solve(qp, guess, active if guess is not None else None)
         ws.last_split = {
             "model": t_model - start,
             "tasks": t_inputs - t_model,
@@ -325,6 +314,9 @@ class WeightedController(LeafSystem):
                     np.concatenate(forces)
                 )
             discrete_state.get_mutable_vector(self._good_tau_index).SetFromVector(tau)
+            discrete_state.get_mutable_vector(self._good_q_index).SetFromVector(
+                robot_state.actuated_q
+            )
             if solution.active is not None:
                 discrete_state.get_mutable_vector(self._active_index).SetFromVector(solution.active)
         else:
@@ -336,8 +328,18 @@ class WeightedController(LeafSystem):
                 mode = ControlMode.HOLD
                 tau = context.get_discrete_state(self._good_tau_index).get_value().copy()
             else:
-                mode = ControlMode.DAMPED_GRAVITY
-                tau = np.clip(self.damped_gravity_torques(robot_state), lo, hi)
+                mode = ControlMode.BALANCE
+                q_good = context.get_discrete_state(self._good_q_index).get_value()
+                if not had_success:
+                    q_good = robot_state.actuated_q  # nothing better known: hold here
+                dynamics = ws.assembler.dynamics_constraint(constraint_sets)
+                tau = np.clip(
+                    self.balance_torques(
+                        robot_state, dynamics, qp, ws.formulation.z_slices, q_good
+                    ),
+                    lo,
+                    hi,
+                )
             # Warm-starting from a failed iterate does not help: restart cold.
             # No QP solution this tick: accelerations and forces read NaN.
             for index in (self._x_index, self._dv_index, self._f_index):
@@ -353,11 +355,39 @@ class WeightedController(LeafSystem):
         discrete_state.get_mutable_vector(self._info_index).SetFromVector(info)
         return EventStatus.Succeeded()
 
-    def damped_gravity_torques(self, robot_state) -> np.ndarray:
-        """The fallback command −τ_g[actuated] − damping·q̇ (before clipping), N·m."""
-        model = self.model
-        g = robot_state.gravity_force[model.actuated_velocity_indices]
-        return -g - self.fallback.damping * robot_state.actuated_v
+    def balance_torques(self, robot_state, dynamics, qp, z_slices, q_good) -> np.ndarray:
+        """The BALANCE fallback command (before clipping), N·m: minimum-norm torques
+        holding the weight on the active contacts, plus the PD toward ``q_good``
+        (see :mod:`ocra_drake.controllers.fallback`).
+
+        Args:
+            robot_state: This tick's robot state.
+            dynamics: This tick's equation of motion (its force columns are −Jᵀ),
+                or None.
+            qp: This tick's QP (an inactive contact's forces have zero bounds).
+            z_slices: Where each force block sits in the QP's variables.
+            q_good: The PD's target, actuated joints, rad.
+        """
+        columns = []
+        if dynamics is not None:
+            for block in self.layout.force_blocks():
+                z = z_slices[block]
+                if np.all(qp.var_lower[z] == 0.0) and np.all(qp.var_upper[z] == 0.0):
+                    continue  # an inactive contact: no force
+                columns.append(-dynamics.A[block])
+        jacobian_T = np.hstack(columns) if columns else np.zeros((self.model.nv, 0))
+        tau, _ = static_balance_torques(
+            robot_state.gravity_force,
+            jacobian_T,
+            self._actuated,
+            self._unactuated,
+            self.fallback.force_regularization,
+        )
+        return (
+            tau
+            + self._stiffness * (q_good - robot_state.actuated_q)
+            - self._damping * robot_state.actuated_v
+        )
 
     # ----- outputs ---------------------------------------------------------------------------
     def _info(self, context) -> np.ndarray:

@@ -76,6 +76,13 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="remove the simulated plant's own joint limits (they would hide the controller's)",
     )
+    parser.add_argument(
+        "--solver-outage",
+        nargs=2,
+        type=float,
+        metavar=("START", "DURATION"),
+        help="a deliberate solver outage: the fallback runs instead of the QP (s)",
+    )
     parser.add_argument("--meshcat", action="store_true", help="live view in Meshcat")
     parser.add_argument("--html", metavar="FILE", help="write a self-contained replay (HTML)")
     parser.add_argument("--json", metavar="FILE", help="write the report as JSON")
@@ -116,6 +123,8 @@ def scenario_from_args(args) -> SimScenario:
         scenario.joint_limit_constraints = False
     if args.no_plant_joint_limits:
         scenario.plant_joint_limits = False
+    if args.solver_outage:
+        scenario.solver_outage = list(args.solver_outage)
     for fx, fy, fz, start, duration in args.push or ():
         scenario.pushes.append(Push(force=[fx, fy, fz], start=start, duration=duration))
     for f in scenario.taskset:

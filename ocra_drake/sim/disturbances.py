@@ -66,3 +66,32 @@ class PushSource(LeafSystem):
                 applied.F_Bq_W = SpatialForce(np.zeros(3), force)
                 forces.append(applied)
         output.set_value(forces)
+
+
+class QpOutage(LeafSystem):
+    """A solver outage on purpose: 0 on the ``qp_enabled`` output during a time window.
+
+    .. pydrake_system::
+
+        name: QpOutage
+        output_ports:
+        - qp_enabled
+
+    Args:
+        start: When the outage starts, s (≥ 0).
+        duration: How long it lasts, s (> 0).
+    """
+
+    def __init__(self, *, start: float, duration: float):
+        super().__init__()
+        if not (np.isfinite(start) and start >= 0 and np.isfinite(duration) and duration > 0):
+            raise InvalidInputError(
+                f"solver outage: start={start!r}, duration={duration!r}: expected start >= 0 "
+                "and duration > 0 s"
+            )
+        self._window = (float(start), float(start + duration))
+        self.qp_enabled_output = self.DeclareVectorOutputPort("qp_enabled", 1, self._calc)
+
+    def _calc(self, context, output) -> None:
+        start, stop = self._window
+        output.SetAtIndex(0, 0.0 if start <= context.get_time() < stop else 1.0)

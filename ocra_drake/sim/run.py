@@ -18,7 +18,7 @@ from ocra_drake.robots.icub import (
 )
 from ocra_drake.sensors import ContactWrenchSensor
 from ocra_drake.server import WholeBodyController
-from ocra_drake.sim.disturbances import PushSource
+from ocra_drake.sim.disturbances import PushSource, QpOutage
 from ocra_drake.sim.monitor import RunMonitor
 from ocra_drake.sim.report import SimReport, SimSeries, task_reports
 from ocra_drake.sim.scenario import SimScenario
@@ -64,6 +64,10 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
         pushes = [(p.body or base[0], p.force, p.start, p.duration) for p in scenario.pushes]
         source = builder.AddNamedSystem("pushes", PushSource(plant=plant, pushes=pushes))
         builder.Connect(source.spatial_forces_output, plant.get_applied_spatial_force_input_port())
+    if scenario.solver_outage:
+        start, duration = scenario.solver_outage
+        outage = builder.AddNamedSystem("solver_outage", QpOutage(start=start, duration=duration))
+        builder.Connect(outage.qp_enabled_output, controller.GetInputPort("qp_enabled"))
     builder.Connect(plant.get_state_output_port(instance), controller.GetInputPort("state"))
     builder.Connect(controller.GetOutputPort("torques"), plant.get_actuation_input_port(instance))
     # Each contact-wrench task measures its frame's contact wrench on the simulated plant.

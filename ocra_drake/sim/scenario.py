@@ -59,6 +59,8 @@ class SimScenario:
             hide what the controller does).
         formulation: The QP's variables: "full", "acc-force" or "reduced".
         pushes: Pushes on the robot (:class:`Push`).
+        solver_outage: [start, duration] in s of a deliberate solver outage
+            (the controller's fallback runs instead of its QP), or [] for none.
     """
 
     taskset: list[str] = field(default_factory=lambda: [str(TASKSETS_DIR / "standing.xml")])
@@ -73,6 +75,7 @@ class SimScenario:
     plant_joint_limits: bool = True
     formulation: str = "full"
     pushes: list[Push] = field(default_factory=list)
+    solver_outage: list[float] = field(default_factory=list)
 
     def validate(self) -> None:
         """Raises InvalidInputError naming a bad field."""
@@ -112,6 +115,13 @@ class SimScenario:
                     f"pushes[{i}]: start={push.start!r}, duration={push.duration!r}: expected "
                     "start >= 0 and duration > 0 s"
                 )
+        if self.solver_outage and (
+            len(self.solver_outage) != 2
+            or not (self.solver_outage[0] >= 0 and self.solver_outage[1] > 0)
+        ):
+            raise InvalidInputError(
+                f"solver_outage={self.solver_outage!r}: expected [start >= 0, duration > 0] s"
+            )
         if self.friction_cone not in ("", *FRICTION_CONES):
             raise InvalidInputError(
                 f"friction_cone={self.friction_cone!r}: valid choices are {FRICTION_CONES} "
