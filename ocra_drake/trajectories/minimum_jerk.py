@@ -1,0 +1,159 @@
+"""Minimum-jerk trajectories through waypoints (OCRA's ``MinimumJerkTrajectory``).
+
+Each segment from W_k to W_{k+1} (duration T) follows the quintic that
+minimizes the integrated squared jerk between rest states (Flash & Hogan
+1985): with s = τ/T ∈ [0, 1] and d = W_{k+1} ⊖ W_k,
+
+    σ(s) = 10 s³ − 15 s⁴ + 6 s⁵,
+    x = W_k ⊕ σ d,   ẋ = σ'(s) d / T,   ẍ = σ''(s) d / T².
+
+OCRA omitted the 1/T and 1/T² factors (its rates were per unit of s, not
+per second); here they are in. Orientations follow the geodesic
+exp(σ [d]×) R_k (slerp with the minimum-jerk timing), so ω = σ̇ d exactly.
+The velocity and acceleration are zero at every waypoint: the reference is
+C² (value, rate and acceleration continuous) and stops at each waypoint.
+
+With ``through_velocities=True`` (vectors only) interior waypoints are
+passed without stopping: each segment is the quintic (still minimum-jerk
+for its boundary conditions) with zero acceleration at both ends and, at
+an interior waypoint, per coordinate the harmonic mean of the two adjacent
+segments' mean velocities d/T when they have the same sign, else 0 (the
+Fritsch–Carlson choice: no overshoot beyond a waypoint where the motion
+reverses). The reference is still C²; the end waypoints are reached at
+rest. The limits rule (see :mod:`~ocra_drake.trajectories.base`) holds for
+rest-to-rest segments; with through velocities a segment's peak velocity
+may exceed it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ocra_drake.exceptions import InvalidInputError
+from ocra_drake.trajectories.base import SegmentLeg, Termination, WaypointTrajectory
+
+# Quintic Hermite basis (s ∈ [0, 1]) for zero end accelerations: position at 0, at 1, and
+# velocity (times T) at 0, at 1; coefficients in increasing powers of s.
+_P0 = np.array([1.0, 0.0, 0.0, -10.0, 15.0, -6.0])
+_P1 = np.array([0.0, 0.0, 0.0, 10.0, -15.0, 6.0])
+_V0 = np.array([0.0, 1.0, 0.0, -6.0, 8.0, -3.0])
+_V1 = np.array([0.0, 0.0, 0.0, -4.0, 7.0, -3.0])
+_POLY = np.polynomial.polynomial
+
+
+def _basis(coefficients: np.ndarray, s: float) -> np.ndarray:
+    """(b(s), b'(s), b''(s)) of a basis polynomial."""
+    return np.array(
+        [
+            _POLY.polyval(s, coefficients),
+            _POLY.polyval(s, _POLY.polyder(coefficients)),
+            _POLY.polyval(s, _POLY.polyder(coefficients, 2)),
+        ]
+    )
+
+
+def minimum_jerk_profile(s: float) -> tuple[float, float, float]:
+    """(σ, dσ/ds, d²σ/ds²) of the rest-to-rest minimum-jerk profile at s ∈ [0, 1]."""
+    s2 = s * s
+    return (
+        s2 * s * (10.0 - 15.0 * s + 6.0 * s2),
+        s2 * (30.0 - 60.0 * s + 30.0 * s2),
+        s * (60.0 - 180.0 * s + 120.0 * s2),
+    )
+
+
+def through_velocities(displacements: list[np.ndarray], durations: np.ndarray) -> np.ndarray:
+    """Waypoint velocities (n_waypoints, n): 0 at both ends, Fritsch–Carlson inside."""
+    slopes = np.array([d / T for d, T in zip(displacements, durations, strict=True)])
+    velocities = np.zeros((len(displacements) + 1, slopes.shape[1]))
+    a, b = slopes[:-1], slopes[1:]
+    same_sign = a * b > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        harmonic = np.where(same_sign, 2.0 * a * b / (a + b), 0.0)
+    velocities[1:-1] = harmonic
+    return velocities
+
+
+class MinimumJerkLeg(SegmentLeg):
+    """Minimum-jerk segments; rest at every waypoint unless velocities are given."""
+
+    def __init__(self, space, values, durations, *, pass_through: bool = False):
+        super().__init__(space, values, durations)
+        self.velocities = None
+        if pass_through and self.displacements:
+            self.velocities = through_velocities(self.displacements, self.durations)
+
+    def tangent(self, k, tau):
+        T = self.durations[k]
+        s = tau / T
+        d = self.displacements[k]
+        if self.velocities is None:
+            sigma, dsigma, ddsigma = minimum_jerk_profile(s)
+            return sigma * d, (dsigma / T) * d, (ddsigma / (T * T)) * d
+        v0, v1 = self.velocities[k], self.velocities[k + 1]
+        # c(s) = d P1(s) + T (v0 V0(s) + v1 V1(s)); each row: value, d/ds, d²/ds².
+        c = np.outer(_basis(_P1, s), d) + T * (
+            np.outer(_basis(_V0, s), v0) + np.outer(_basis(_V1, s), v1)
+        )
+        return c[0], c[1] / T, c[2] / (T * T)
+
+
+class MinimumJerkTrajectory(WaypointTrajectory):
+    """A minimum-jerk trajectory through waypoints (see the module documentation).
+
+    .. pydrake_system::
+
+        name: MinimumJerkTrajectory
+        output_ports:
+        - reference
+        - active
+
+    Args:
+        waypoints: At least two values of the kind.
+        kind: "vector", "orientation" or "pose".
+        durations: Segment duration(s), s.
+        max_velocity: Limits that time the segments instead (m/s or rad/s).
+        max_acceleration: Limits that time the segments instead (m/s² or rad/s²).
+        termination: See :class:`~ocra_drake.trajectories.base.Termination`.
+        start_time: Absolute start time, s; None: at initialization.
+        through_velocities: Pass interior waypoints without stopping (vectors only).
+    """
+
+    def __init__(
+        self,
+        *,
+        waypoints,
+        kind: str = "vector",
+        durations=None,
+        max_velocity=None,
+        max_acceleration=None,
+        termination: Termination | str = Termination.STOP,
+        start_time: float | None = None,
+        through_velocities: bool = False,
+    ):
+        self.through_velocities = bool(through_velocities)
+        super().__init__(
+            waypoints=waypoints,
+            kind=kind,
+            durations=durations,
+            max_velocity=max_velocity,
+            max_acceleration=max_acceleration,
+            termination=termination,
+            start_time=start_time,
+        )
+
+    def check_options(self):
+        if self.through_velocities and self.kind != "vector":
+            raise InvalidInputError(
+                f"{self._owner}: through_velocities=True needs kind='vector' (got "
+                f"kind={self.kind!r}: a rotation's geodesic segments meet at an angle and "
+                f"stop at each waypoint)"
+            )
+
+    def make_leg(self, values, durations):
+        return MinimumJerkLeg(
+            self.space,
+            values,
+            self.segment_durations(values, durations),
+            pass_through=self.through_velocities,
+        )
