@@ -141,13 +141,68 @@ def test_every_revolute_joint_has_an_actuator_with_a_real_effort_limit(plant):
     assert max(by_joint.values()) < 100.0
 
 
+#: The 20 torso, neck and arm joints, whose upstream velocity limit is a placeholder.
+UPPER_BODY_JOINTS = (
+    [f"torso_{j}" for j in ("pitch", "roll", "yaw")]
+    + [f"neck_{j}" for j in ("pitch", "roll", "yaw")]
+    + [
+        f"{side}_{j}"
+        for side in "lr"
+        for j in (
+            "shoulder_pitch",
+            "shoulder_roll",
+            "shoulder_yaw",
+            "elbow",
+            "wrist_prosup",
+            "wrist_pitch",
+            "wrist_yaw",
+        )
+    ]
+)
+
+
+def _readme_velocity_table() -> dict[str, float]:
+    text = README.read_text()
+    begin = text.index("VELOCITY_TABLE BEGIN")
+    end = text.index("VELOCITY_TABLE END")
+    rows = re.findall(r"^\| `([a-z_]+)` \| ([0-9.]+) \|", text[begin:end], flags=re.MULTILINE)
+    return {name: float(value) for name, value in rows}
+
+
 def test_position_and_velocity_limits_and_damping_are_upstream(plant, upstream):
-    for joint in _revolute_joints(upstream):
+    """Positions, damping and leg velocities as upstream; the upper body at 100 deg/s."""
+    assert len(UPPER_BODY_JOINTS) == 20
+    joints = _revolute_joints(upstream)
+    assert {j.name() for j in joints} >= set(UPPER_BODY_JOINTS)
+    for joint in joints:
         mine = plant.GetJointByName(joint.name())
         assert mine.position_lower_limits() == pytest.approx(joint.position_lower_limits())
         assert mine.position_upper_limits() == pytest.approx(joint.position_upper_limits())
-        assert mine.velocity_upper_limits() == pytest.approx(joint.velocity_upper_limits())
         assert mine.default_damping() == pytest.approx(joint.default_damping())
+        assert mine.velocity_lower_limits() == pytest.approx(-mine.velocity_upper_limits())
+        if joint.name() in UPPER_BODY_JOINTS:
+            # Upstream's placeholder, replaced by the documented 1.745 rad/s (100 deg/s).
+            assert joint.velocity_upper_limits()[0] == 50000.0
+            assert mine.velocity_upper_limits()[0] == pytest.approx(math.radians(100.0))
+            assert mine.velocity_upper_limits()[0] == pytest.approx(1.745, abs=5e-4)
+        else:
+            assert mine.velocity_upper_limits() == pytest.approx(joint.velocity_upper_limits())
+            assert mine.velocity_upper_limits()[0] < 10.0
+
+
+def test_readme_velocity_table_is_generated_from_the_generator_dict(plant):
+    gen = _load_generator()
+    table = _readme_velocity_table()
+    assert len(table) == 32
+    assert gen.velocity_table() in README.read_text()
+    for name, limit in gen.VELOCITY_LIMITS.items():
+        assert limit.source in gen.VELOCITY_SOURCES, "every velocity limit needs a source"
+        assert table[name] == pytest.approx(limit.value, rel=1e-3), name
+        joint = plant.GetJointByName(name)
+        assert joint.velocity_upper_limits()[0] == pytest.approx(limit.value, rel=1e-12), name
+    assert {n for n, v in gen.VELOCITY_LIMITS.items() if v.source != "upstream"} == set(
+        UPPER_BODY_JOINTS
+    )
 
 
 def test_readme_table_is_generated_from_the_generator_dict():

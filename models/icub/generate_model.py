@@ -16,10 +16,12 @@ What it does, starting from ``icub_models.get_model_file("iCubGazeboV2_5")``:
   splits: ``*_hip_3``, ``*_upper_arm``, ``*_foot``) is lumped into that ancestor
   (mass, centre of mass and rotational inertia combined exactly) and its visual is
   moved there;
-* revolute joints keep their position and velocity limits, their damping, and get an
-  actuator (URDF ``<transmission>``, actuator named like the joint) whose effort
-  limit is the real iCub value of :data:`EFFORT_LIMITS` (upstream uses a 50000
-  placeholder for the whole upper body);
+* revolute joints keep their position limits and their damping, get the velocity
+  limits of :data:`VELOCITY_LIMITS` (upstream's for the legs; the iCub 2.5 simulator's
+  control-board limit, 100 deg/s, for the upper body, where upstream has a 50000 rad/s
+  placeholder) and an actuator (URDF ``<transmission>``, actuator named like the joint)
+  whose effort limit is the real iCub value of :data:`EFFORT_LIMITS` (upstream uses a
+  50000 placeholder for the whole upper body);
 * the Gazebo ``<gazebo>``/``<sensor>`` elements and all upstream collision meshes
   are dropped; contact geometry is 4 corner spheres under each sole plus coarse
   primitives (capsules, boxes, a sphere) on the other major links, fitted to the
@@ -27,8 +29,9 @@ What it does, starting from ``icub_models.get_model_file("iCubGazeboV2_5")``:
 * the visual STL meshes (millimetres, scale 0.001) are decimated and written as
   OBJ files in ``meshes/``, referenced as ``package://ocra_drake_icub/meshes/*.obj``
   (``package.xml`` declares the package), keeping upstream origins and scale;
-* the effort-limit table of ``README.md`` (between the ``EFFORT_TABLE`` markers) is
-  rewritten from :data:`EFFORT_LIMITS`.
+* the effort-limit and velocity-limit tables of ``README.md`` (between the
+  ``EFFORT_TABLE`` and ``VELOCITY_TABLE`` markers) are rewritten from
+  :data:`EFFORT_LIMITS` and :data:`VELOCITY_LIMITS`.
 
 The output is deterministic: numbers are written with 15 significant digits and the
 mesh decimation is deterministic for a given input.
@@ -118,6 +121,61 @@ def _upper_body() -> dict[str, EffortLimit]:
 
 
 EFFORT_LIMITS: dict[str, EffortLimit] = {**_legs(), **_upper_body()}
+
+# ---------------------------------------------------------------------------------------
+# Velocity limits [rad/s], one per revolute joint, with their source. README.md's table is
+# generated from this dict; "upstream" values are checked against the upstream URDF.
+# ---------------------------------------------------------------------------------------
+VELOCITY_SOURCES = {
+    "upstream": "upstream `iCubGazeboV2_5` `<limit velocity>` (kept)",
+    "GAZEBO": (
+        "`jntVelMax 100.0` (deg/s) of the `[LIMITS]` group of the iCub 2.5 simulator's "
+        "control boards, robotology/icub-models-generator "
+        "`simmechanics/data/icub2_5/conf/gazebo_icub_{torso,head_without_eyes,"
+        "left_arm_no_hand_for_no_hand_model,right_arm_no_hand_for_no_hand_model}.ini`; "
+        "upstream's URDF has a 50000 rad/s placeholder here"
+    ),
+}
+
+
+@dataclass(frozen=True)
+class VelocityLimit:
+    """Velocity limit of one joint.
+
+    Attributes:
+        value: Limit [rad/s], applied symmetrically (±value).
+        source: Key of :data:`VELOCITY_SOURCES` that the value comes from.
+        note: Extra remark (Markdown), may be empty.
+    """
+
+    value: float
+    source: str
+    note: str = ""
+
+
+#: The iCub 2.5 simulator's upper-body joint velocity limit, 100 deg/s [rad/s].
+UPPER_BODY_VELOCITY = math.radians(100.0)
+
+
+def _leg_velocities() -> dict[str, VelocityLimit]:
+    out: dict[str, VelocityLimit] = {}
+    for side in ("l", "r"):
+        out[f"{side}_hip_pitch"] = VelocityLimit(5.1, "upstream")
+        for j in ("hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll"):
+            out[f"{side}_{j}"] = VelocityLimit(7.64, "upstream")
+    return out
+
+
+def _upper_body_velocities() -> dict[str, VelocityLimit]:
+    names = [f"torso_{j}" for j in ("pitch", "roll", "yaw")]
+    names += [f"neck_{j}" for j in ("pitch", "roll", "yaw")]
+    arm = ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")
+    arm += ("wrist_prosup", "wrist_pitch", "wrist_yaw")
+    names += [f"{side}_{j}" for side in ("l", "r") for j in arm]
+    return {name: VelocityLimit(UPPER_BODY_VELOCITY, "GAZEBO", "100 deg/s") for name in names}
+
+
+VELOCITY_LIMITS: dict[str, VelocityLimit] = {**_leg_velocities(), **_upper_body_velocities()}
 
 # ---------------------------------------------------------------------------------------
 # Contact parameters (see README.md, "Contact geometry").
@@ -638,6 +696,8 @@ def build_model(up: Upstream, mesh_names: dict[str, str]) -> tuple[etree._Elemen
         name = j.get("name")
         if name not in EFFORT_LIMITS:
             raise RuntimeError(f"no effort limit for joint {name!r}")
+        if name not in VELOCITY_LIMITS:
+            raise RuntimeError(f"no velocity limit for joint {name!r}")
         revolute.append(name)
         new = etree.SubElement(robot, "joint", name=name, type="revolute")
         parent = j.find("parent").get("link")
@@ -651,19 +711,28 @@ def build_model(up: Upstream, mesh_names: dict[str, str]) -> tuple[etree._Elemen
         etree.SubElement(new, "parent", link=pbody)
         etree.SubElement(new, "child", link=j.find("child").get("link"))
         lim = j.find("limit")
+        velocity = VELOCITY_LIMITS[name]
+        if velocity.source == "upstream" and float(lim.get("velocity")) != velocity.value:
+            raise RuntimeError(
+                f"VELOCITY_LIMITS[{name!r}] = {velocity.value!r} says upstream, but upstream "
+                f"has {lim.get('velocity')!r}"
+            )
         etree.SubElement(
             new,
             "limit",
             effort=fmt(EFFORT_LIMITS[name].value),
             lower=lim.get("lower"),
             upper=lim.get("upper"),
-            velocity=lim.get("velocity"),
+            velocity=fmt(velocity.value),
         )
         dyn = j.find("dynamics")
         if dyn is not None and dyn.get("damping") is not None:
             etree.SubElement(new, "dynamics", damping=dyn.get("damping"))
     if set(revolute) != set(EFFORT_LIMITS):
         raise RuntimeError(f"EFFORT_LIMITS names no joint: {set(EFFORT_LIMITS) - set(revolute)}")
+    if set(revolute) != set(VELOCITY_LIMITS):
+        unknown = set(VELOCITY_LIMITS) - set(revolute)
+        raise RuntimeError(f"VELOCITY_LIMITS names no joint: {unknown}")
 
     # --- frames: every upstream link that is not a body, plus the extra ones ---
     robot.append(etree.Comment(" Upstream links attached by fixed joints, as Drake frames. "))
@@ -745,9 +814,9 @@ effort limits, iCubGenova03) of robotology/icub-models
 
 Changes (made by models/icub/generate_model.py, described in README.md): links
 attached by fixed joints turned into frames, with the six massive ones lumped into
-their parent links; Gazebo plugins, sensors and collision meshes removed; actuators
-and real effort limits added; collision primitives with contact properties added;
-visual meshes decimated and converted from STL to OBJ.
+their parent links; Gazebo plugins, sensors and collision meshes removed; actuators,
+real effort limits and upper-body velocity limits added; collision primitives with
+contact properties added; visual meshes decimated and converted from STL to OBJ.
 
 This adapted material is licensed under the same license, CC BY-SA 4.0, whose full
 text follows. (generate_model.py is ocra_drake code, under the license of the
@@ -796,6 +865,17 @@ def effort_table() -> str:
     return "\n".join(rows)
 
 
+def velocity_table() -> str:
+    """The Markdown velocity-limit table of README.md (with its source definitions)."""
+    rows = ["| joint | velocity limit [rad/s] | source | note |", "|---|---:|---|---|"]
+    for name in sorted(VELOCITY_LIMITS, key=_joint_sort_key):
+        v = VELOCITY_LIMITS[name]
+        rows.append(f"| `{name}` | {v.value:.4g} | {v.source} | {v.note} |")
+    rows.append("")
+    rows += [f"* **{key}**: {text}." for key, text in VELOCITY_SOURCES.items()]
+    return "\n".join(rows)
+
+
 def _joint_sort_key(name: str):
     order = [
         "torso",
@@ -819,15 +899,23 @@ def _joint_sort_key(name: str):
 
 TABLE_BEGIN = "<!-- EFFORT_TABLE BEGIN (generated by generate_model.py, do not edit) -->"
 TABLE_END = "<!-- EFFORT_TABLE END -->"
+VELOCITY_TABLE_BEGIN = "<!-- VELOCITY_TABLE BEGIN (generated by generate_model.py, do not edit) -->"
+VELOCITY_TABLE_END = "<!-- VELOCITY_TABLE END -->"
+
+
+def _replace_table(text: str, begin: str, end: str, table: str, path: Path) -> str:
+    if begin not in text or end not in text:
+        raise RuntimeError(f"{path} lacks the markers {begin!r} and {end!r}")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    return f"{head}{begin}\n{table}\n{end}{tail}"
 
 
 def update_readme(path: Path) -> None:
     text = path.read_text()
-    if TABLE_BEGIN not in text or TABLE_END not in text:
-        raise RuntimeError(f"{path} lacks the EFFORT_TABLE markers")
-    head, rest = text.split(TABLE_BEGIN, 1)
-    _, tail = rest.split(TABLE_END, 1)
-    path.write_text(f"{head}{TABLE_BEGIN}\n{effort_table()}\n{TABLE_END}{tail}")
+    text = _replace_table(text, TABLE_BEGIN, TABLE_END, effort_table(), path)
+    text = _replace_table(text, VELOCITY_TABLE_BEGIN, VELOCITY_TABLE_END, velocity_table(), path)
+    path.write_text(text)
 
 
 def load_upstream() -> Upstream:

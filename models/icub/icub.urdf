@@ -888,7 +888,7 @@
     <axis xyz="1.0 0.0 0.0"/>
     <parent link="root_link"/>
     <child link="torso_1"/>
-    <limit effort="36" lower="-0.3490658503988659" upper="1.2217304763960306" velocity="50000"/>
+    <limit effort="36" lower="-0.3490658503988659" upper="1.2217304763960306" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="torso_roll" type="revolute">
@@ -896,7 +896,7 @@
     <axis xyz="0.0 0.0 -1.0"/>
     <parent link="torso_1"/>
     <child link="torso_2"/>
-    <limit effort="80" lower="-0.5235987755982988" upper="0.5235987755982988" velocity="50000"/>
+    <limit effort="80" lower="-0.5235987755982988" upper="0.5235987755982988" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="torso_yaw" type="revolute">
@@ -904,7 +904,7 @@
     <axis xyz="0.0 -1.0 0.0"/>
     <parent link="torso_2"/>
     <child link="chest"/>
-    <limit effort="80" lower="-0.8726646259971648" upper="0.8726646259971648" velocity="50000"/>
+    <limit effort="80" lower="-0.8726646259971648" upper="0.8726646259971648" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="neck_pitch" type="revolute">
@@ -912,7 +912,7 @@
     <axis xyz="-1.0 0.0 0.0"/>
     <parent link="chest"/>
     <child link="neck_1"/>
-    <limit effort="20" lower="-0.6981317007977318" upper="0.3839724354387525" velocity="50000"/>
+    <limit effort="20" lower="-0.6981317007977318" upper="0.3839724354387525" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="neck_roll" type="revolute">
@@ -920,7 +920,7 @@
     <axis xyz="0.0 0.0 1.0"/>
     <parent link="neck_1"/>
     <child link="neck_2"/>
-    <limit effort="20" lower="-0.3490658503988659" upper="0.3490658503988659" velocity="50000"/>
+    <limit effort="20" lower="-0.3490658503988659" upper="0.3490658503988659" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="neck_yaw" type="revolute">
@@ -928,7 +928,7 @@
     <axis xyz="0.0 1.0 0.0"/>
     <parent link="neck_2"/>
     <child link="head"/>
-    <limit effort="20" lower="-0.8726646259971648" upper="0.8726646259971648" velocity="50000"/>
+    <limit effort="20" lower="-0.8726646259971648" upper="0.8726646259971648" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="r_shoulder_pitch" type="revolute">
@@ -936,7 +936,7 @@
     <axis xyz="-0.965925926173269 0.0 0.25881927552505174"/>
     <parent link="chest"/>
     <child link="r_shoulder_1"/>
-    <limit effort="84" lower="-1.6667894356545847" upper="0.17453292519943295" velocity="50000"/>
+    <limit effort="84" lower="-1.6667894356545847" upper="0.17453292519943295" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="r_shoulder_roll" type="revolute">
@@ -944,7 +944,7 @@
     <axis xyz="-0.258819 -2.0285226262510233e-17 -0.965926"/>
     <parent link="r_shoulder_1"/>
     <child link="r_shoulder_2"/>
-    <limit effort="84" lower="0.0" upper="2.8064894372068823" velocity="50000"/>
+    <limit effort="84" lower="0.0" upper="2.8064894372068823" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="r_shoulder_yaw" type="revolute">
@@ -952,7 +952,7 @@
     <axis xyz="0.9659258438815126 -2.220446049250313e-16 -0.2588189794466167"/>
     <parent link="r_shoulder_2"/>
     <child link="r_shoulder_3"/>
-    <limit effort="34" lower="-0.6457718232379019" upper="1.3962634015954636" velocity="50000"/>
+    <limit effort="34" lower="-0.6457718232379019" upper="1.3962634015954636" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="r_elbow" type="revolute">
@@ -960,7 +960,7 @@
     <axis xyz="2.220446049250313e-16 1.0000000000000002 0.0"/>
     <parent link="r_shoulder_3"/>
     <child link="r_elbow_1"/>
-    <limit effort="20" lower="0.2617993877991494" upper="1.8500490071139892" velocity="50000"/>
+    <limit effort="20" lower="0.2617993877991494" upper="1.8500490071139892" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="r_wrist_prosup" type="revolute">
@@ -968,7 +968,7 @@
     <axis xyz="0.9659258438815126 -2.220446049250313e-16 -0.2588189794466167"/>
     <parent link="r_elbow_1"/>
     <child link="r_forearm"/>
-    <limit effort="0.45" lower="-1.0471975511965976" upper="1.0471975511965976" velocity="50000"/>
+    <limit effort="0.45" lower="-1.0471975511965976" upper="1.0471975511965976" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="r_wrist_pitch" type="revolute">
@@ -976,7 +976,7 @@
     <axis xyz="0.2588189794466167 0.0 0.9659258438815124"/>
     <parent link="r_forearm"/>
     <child link="r_wrist_1"/>
-    <limit effort="0.65" lower="-1.3962634015954636" upper="0.4363323129985824" velocity="50000"/>
+    <limit effort="0.65" lower="-1.3962634015954636" upper="0.4363323129985824" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="r_wrist_yaw" type="revolute">
@@ -984,7 +984,7 @@
     <axis xyz="-2.220446049250313e-16 -1.0000000000000002 0.0"/>
     <parent link="r_wrist_1"/>
     <child link="r_hand"/>
-    <limit effort="0.65" lower="-0.3490658503988659" upper="0.4363323129985824" velocity="50000"/>
+    <limit effort="0.65" lower="-0.3490658503988659" upper="0.4363323129985824" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="l_shoulder_pitch" type="revolute">
@@ -992,7 +992,7 @@
     <axis xyz="0.965926 0.0 0.258819"/>
     <parent link="chest"/>
     <child link="l_shoulder_1"/>
-    <limit effort="84" lower="-1.6667894356545847" upper="0.17453292519943295" velocity="50000"/>
+    <limit effort="84" lower="-1.6667894356545847" upper="0.17453292519943295" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="l_shoulder_roll" type="revolute">
@@ -1000,7 +1000,7 @@
     <axis xyz="-0.258819 2.0285226262510233e-17 0.965926"/>
     <parent link="l_shoulder_1"/>
     <child link="l_shoulder_2"/>
-    <limit effort="84" lower="0.0" upper="2.8064894372068823" velocity="50000"/>
+    <limit effort="84" lower="0.0" upper="2.8064894372068823" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="l_shoulder_yaw" type="revolute">
@@ -1008,7 +1008,7 @@
     <axis xyz="0.9659258438815126 2.220446049250313e-16 0.2588189794466167"/>
     <parent link="l_shoulder_2"/>
     <child link="l_shoulder_3"/>
-    <limit effort="34" lower="-0.6457718232379019" upper="1.3962634015954636" velocity="50000"/>
+    <limit effort="34" lower="-0.6457718232379019" upper="1.3962634015954636" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="l_elbow" type="revolute">
@@ -1016,7 +1016,7 @@
     <axis xyz="2.220446049250313e-16 -1.0000000000000002 0.0"/>
     <parent link="l_shoulder_3"/>
     <child link="l_elbow_1"/>
-    <limit effort="20" lower="0.2617993877991494" upper="1.8500490071139892" velocity="50000"/>
+    <limit effort="20" lower="0.2617993877991494" upper="1.8500490071139892" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="l_wrist_prosup" type="revolute">
@@ -1024,7 +1024,7 @@
     <axis xyz="0.9659258438815126 2.220446049250313e-16 0.2588189794466167"/>
     <parent link="l_elbow_1"/>
     <child link="l_forearm"/>
-    <limit effort="0.45" lower="-1.0471975511965976" upper="1.0471975511965976" velocity="50000"/>
+    <limit effort="0.45" lower="-1.0471975511965976" upper="1.0471975511965976" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="l_wrist_pitch" type="revolute">
@@ -1032,7 +1032,7 @@
     <axis xyz="0.2588189794466167 0.0 -0.9659258438815124"/>
     <parent link="l_forearm"/>
     <child link="l_wrist_1"/>
-    <limit effort="0.65" lower="-1.3962634015954636" upper="0.4363323129985824" velocity="50000"/>
+    <limit effort="0.65" lower="-1.3962634015954636" upper="0.4363323129985824" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="l_wrist_yaw" type="revolute">
@@ -1040,7 +1040,7 @@
     <axis xyz="-2.220446049250313e-16 1.0000000000000002 0.0"/>
     <parent link="l_wrist_1"/>
     <child link="l_hand"/>
-    <limit effort="0.65" lower="-0.3490658503988659" upper="0.4363323129985824" velocity="50000"/>
+    <limit effort="0.65" lower="-0.3490658503988659" upper="0.4363323129985824" velocity="1.74532925199433"/>
     <dynamics damping="1.0"/>
   </joint>
   <joint name="l_hip_pitch" type="revolute">

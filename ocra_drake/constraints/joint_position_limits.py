@@ -1,0 +1,580 @@
+"""Joint position limits as bounds on the actuated joints' accelerations (on by default).
+
+The QP chooses the accelerations ν̇ once per control period Δt and the robot
+holds them (zero-order hold on τ) until the next tick, so a position limit
+q_min ≤ q ≤ q_max can only be enforced through bounds on the acceleration a
+of each actuated joint, one row on the ``DV`` block per joint with a finite
+limit (the unlimited side of a one-sided joint is ±inf). Two methods
+(``method``), both written below for the upper limit q̄ = q_max − margin,
+with d = q̄ − q the distance to it (rad), v = q̇ (rad/s) and Δt the control
+period (s); the lower limit is the mirror image (q → −q, v → −v).
+
+**"viability" (the default).** Del Prete, "Joint position and velocity bounds
+in discrete-time acceleration/torque control of robot manipulators", IEEE
+RA-L 3(1), 2018. With a held for Δt the next sample is
+
+    d⁺ = d − Δt v − ½ Δt² a,     v⁺ = v + Δt a.
+
+- *Position bound*: d⁺ ≥ 0 ⇔ a ≤ 2 (d − Δt v) / Δt².
+- *Viability bound*: a state (d, v) is *viable* for a deceleration A > 0 when
+  the joint, braking at A, stops before the limit: v ≤ 0, or v² ≤ 2 A d.
+  Requiring the next sample to be viable, (v + Δt a)² ≤ 2 A d⁺, is
+
+      Δt² a² + (2 Δt v + A Δt²) a + v² + 2 A Δt v − 2 A d ≤ 0,
+
+  a convex quadratic in a whose discriminant is
+  Δt² (A² Δt² − 4 A Δt v + 8 A d), so that
+
+      a ≤ [−2 Δt v − A Δt² + Δt √(A² Δt² − 4 A Δt v + 8 A d)] / (2 Δt²).
+
+  This branch is the right one as long as the joint can come to rest within
+  the step without reaching the limit (d − ½ Δt v > 0, then the larger root
+  has v⁺ ≥ 0 and the discriminant is positive). Otherwise no a with v⁺ ≥ 0
+  is viable, and the position bound alone (which then gives v⁺ ≤ 0) is the
+  largest viable acceleration. Either way the viable accelerations are
+  a ≤ a_max with a_max the smaller of the two bounds (:func:`viability_acceleration_bound`).
+- *Why it stays feasible*: from a viable state, a = −A is always viable
+  (v⁺² − 2 A d⁺ = v² − 2 A d when a = −A, and if v⁺ < 0 then
+  d⁺ ≥ (v − A Δt)² / (2 A) ≥ 0), so the bound never asks for more than the
+  deceleration A, and a joint that follows it never passes its limit and
+  stops at it (``tests/test_joint_limits.py`` integrates this).
+- *Integration model* (``integration``): the above is exact when the
+  acceleration is constant over the period (a robot whose torques are held,
+  Del Prete's model: ``"exact"``). Drake's discrete plants integrate
+  semi-implicitly, q⁺ = q + Δt q̇⁺, so d⁺ = d − Δt v − Δt² a: an
+  acceleration moves the joint twice as far in one step. Held at its limit
+  by the exact position bound, such a plant is unstable (d_{k+1} = −d_k +
+  Δt v_k, Δt v_{k+1} = 2 d_k − Δt v_k: eigenvalues −1 ± √2), and only the
+  fallback below bounds the chattering, which flips the bounds and the QP's
+  active set every tick. For this model (``"semi_implicit"``) the position
+  bound is a ≤ (d − Δt v)/Δt² and, since d⁺ = d − Δt v⁺, viability
+  v⁺² ≤ 2A (d − Δt v⁺) is v⁺ ≤ w = −AΔt + √(A²Δt² + 2Ad), i.e.
+  a ≤ (w − v)/Δt for d ≥ 0 (the position bound alone for d < 0; viability
+  again implies the position bound, and a = −A keeps a viable state viable).
+  ``"both"``, the default, takes the smaller of the two bounds and is safe
+  for either model (both feasible sets are of the form a ≤ a_max, so the
+  smaller maximum is that of their intersection).
+
+**Why "viability" is the default.** It is exact in discrete time (the next
+sample is inside the limits and the joint can still stop), it knows the
+motors through A (while the state is viable it never asks for a deceleration
+larger than A, so the bound does not make the QP infeasible), and it leaves
+a joint free until its braking distance is reached. "ocra" ignores the
+torque limits: at its switch to the braking form it asks for v/h whatever the
+motor can do, and relies on the fallback below; it is kept for OCRA's task
+sets and for comparison.
+
+**"ocra"**: OCRA's horizon formula. With a held over a horizon h (s, default
+:data:`DEFAULT_HORIZON_PERIODS` control periods), q(t) = q + v t + ½ a t² must
+stay below q̄ for t ∈ [0, h]:
+
+- if the joint does not stop inside the horizon, the largest q(t) is at t = h:
+  a ≤ 2 (d − h v) / h² (OCRA's ν̇_max);
+- if it stops inside the horizon (v > 0 and a < −v/h), the largest q(t) is at
+  the stop, q + v² / (2|a|): a ≤ −v² / (2 d) (OCRA's q̇² / (2 (q − q_lim))).
+
+  The feasible set is a ≤ a_max (the constraint gets tighter as a grows);
+  comparing both branches with a = −v/h gives a_max = 2 (d − h v) / h² when
+  d ≥ h v / 2 and a_max = −v² / (2 d) when 0 < d < h v / 2, i.e. the
+  braking form applies when, braking to rest at the end of the horizon, the
+  joint would reach its limit inside it (:func:`ocra_acceleration_bound`).
+  The bound is continuous (both are −v/h at d = h v / 2). It is intersected
+  with the one-step position bound above (of the same integration model),
+  so that the next sample is inside.
+
+  Horizon: h ≥ Δt is required; h = Δt is the one-step bound, which lets a
+  joint approach its limit at full speed and then asks for a deceleration of
+  order v/Δt that no motor gives. A few periods smooth this (near a limit the
+  horizon bound acts like a damped spring of time constant ≈ h, so the
+  approach speed is ≈ d/h), while h stays short enough that a joint 0.1 rad
+  from its limit may still move at ≈ 10 rad/s, above any iCub velocity
+  limit: far from the limits the bound does not slow motions. The default
+  is 10 periods (10 ms at 1 kHz). The formula does not know the torque
+  limits: at the switch to the braking form it asks for a deceleration v/h
+  (e.g. 1.745 rad/s / 10 ms ≈ 175 rad/s², more than iCub's torso can do),
+  hence the fallback below.
+
+**Deceleration bounds A from the torque limits** (:func:`braking_decelerations`).
+Row k of the equation of motion, for the actuated joints, is
+Σ_i M_ki ν̇_i + n_k = τ_k + (Jᵀf)_k, with n = C(q,ν)ν − τ_g(q) + Dν at the
+current state (gravity, Coriolis and damping: the torque each joint already
+spends, or gains, before braking). Changing joint i's acceleration by −A
+while every other acceleration is kept changes every actuated torque by
+Δτ_k = −M_ki A: joint i itself (M_ii > 0) and every joint of its chain, its
+ancestors (which carry it) and its descendants (which must decelerate the
+links they carry: braking a shoulder hard needs the wrist motors to
+decelerate the hand). Joints of other branches are coupled only through the
+unactuated base, whose rows the contact forces take (M_ki = 0). Starting
+from the torques n that hold the current motion, joint k has the room
+n_k − τ_min,k to lower its torque and τ_max,k − n_k to raise it (limits
+scaled by the controller's ``torque_limit_scale``), so braking a positive
+velocity of joint i with A keeps joint k within its limits when
+
+    A ≤ room⁺_ki / |M_ki|,   room⁺_ki = n_k − τ_min,k if M_ki > 0, else τ_max,k − n_k,
+
+and a negative velocity (Δτ_k = +M_ki A) with the two rooms swapped. Two
+bounds per joint and direction, each times the safety factor
+s = ``braking_fraction`` (default 0.5) and at least ``min_deceleration``
+(default 1 rad/s², a usable value where a motor cannot even hold its bias):
+
+- the *planned* deceleration A_i = s · min over the whole chain (k = i, its
+  ancestors and its descendants): braking at A_i keeps every motor of the
+  chain within its limits with the links held together. On iCub the
+  0.45–0.65 N·m wrists set it for the arm joints (≈ 13–28 rad/s² standing,
+  where the diagonal alone, s (n_i − τ_min,i)/M_ii, would give ≈ 220–360),
+  so that the arms brake early and gently;
+- the *maximal* deceleration Ā_i = s · min over k = i and its ancestors: the
+  joint brakes with its own motor while the joints that carry it hold; the
+  descendants, if their motors are too weak to follow, let their links
+  swing (that lowers the torque joint i needs, since M_ii, the inertia with
+  the rest locked, is the largest inertia joint i can see).
+
+M_ii (locked) rather than 1/(M⁻¹)_ii (every other joint free) is the
+conservative inertia of the two. The factor s leaves the other half of each
+torque for what the estimate ignores: the torques the tasks already ask for,
+several joints braking at once, the change of gravity along the braking
+distance, and the contact forces of the joints that carry the robot (legs,
+whose chain closes through the ground).
+
+The viability bound uses A_eff = min(max(A, v²/(2d)), Ā): the planned A
+while the state is viable for it, else the deceleration the state needs to
+stop at the limit (v²/(2d), for which the state is on the boundary and the
+bound is exactly −v²/(2d): constant braking that ends at the limit), up to
+the maximal one. So a drop of A (a wrist that saturates under gravity, a
+heavier load) makes the joint brake harder, not overshoot.
+
+**Fallback, and lower ≤ upper always.** When the state is beyond what even
+Ā allows (past the limit, or arriving faster than Ā can stop it, e.g. after
+a push), the bound would ask for more than the motors give and make the QP
+infeasible. The upper bound is therefore
+
+    upper = max(a_max, −Ā⁺, (v_min − v)/Δt):
+
+brake (or, past the limit, come back) with the maximal deceleration Ā⁺, and
+never faster back than the velocity limit v_min (so that this row and
+:mod:`~ocra_drake.constraints.joint_velocity_limits` stay compatible). The
+lower bound is the mirror image, lower = min(a_min, Ā⁻, (v_max − v)/Δt).
+For a state that Ā can still stop the clamps change nothing. If the two
+sides still cross (a range narrower than the two braking distances), the
+side that opposes the current velocity wins: for v ≥ 0 lower = upper, else
+upper = lower.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+
+from ocra_drake import registry
+from ocra_drake.constraints.base import ConstraintConfig, ConstraintSystem, ConstraintTerm
+from ocra_drake.model import Requirements
+from ocra_drake.registry import Kind, ParamKind, XmlParam, XmlRules
+from ocra_drake.terms import DV, ConstraintSet, LinearConstraint, RowBlock
+
+#: The methods of :class:`JointPositionLimitsConfig`.
+POSITION_LIMIT_METHODS = ("viability", "ocra")
+#: How the next sample is predicted from the acceleration held over a period.
+INTEGRATION_MODELS = ("both", "exact", "semi_implicit")
+#: OCRA's default horizon, in control periods.
+DEFAULT_HORIZON_PERIODS = 10
+#: Default fraction s of the torque left after the bias that braking may use.
+DEFAULT_BRAKING_FRACTION = 0.5
+#: Default floor of the deceleration bounds A, rad/s².
+DEFAULT_MIN_DECELERATION = 1.0
+
+
+def check_scalar_field(config, field_name: str, **limits) -> None:
+    """Stores a scalar field as a float checked by ``normalize_rows``; refuses sequences."""
+    value = getattr(config, field_name)
+    if value is not None and np.ndim(value) != 0:
+        raise config.fail(field_name, f"{field_name}={value!r}: expected one number")
+    config.normalize_rows(field_name, **limits)
+
+
+@dataclass(frozen=True, kw_only=True)
+class JointPositionLimitsConfig(ConstraintConfig):
+    """Joint position limits as acceleration bounds.
+
+    Attributes:
+        method: "viability" (Del Prete 2018, the default) or "ocra" (OCRA's
+            horizon formula with its braking tightening).
+        horizon: OCRA's prediction horizon h, s (≥ the control period);
+            None: :data:`DEFAULT_HORIZON_PERIODS` control periods. Only
+            used by "ocra".
+        integration: How the next sample follows from the acceleration:
+            "exact" (constant acceleration over the period, Del Prete's
+            model, a torque-controlled robot), "semi_implicit" (q⁺ = q +
+            Δt q̇⁺, Drake's discrete plants) or "both" (the default: bounds
+            safe for either).
+        margin: Distance kept from each limit, rad (≥ 0).
+        braking_fraction: Fraction s ∈ (0, 1] of the torque left after the
+            bias n(q, ν) that a joint's deceleration bound A may count on.
+        min_deceleration: Floor of the deceleration bounds A, rad/s² (> 0).
+    """
+
+    #: Left out by ``WholeBodyController(joint_limits=False)``.
+    joint_limit: ClassVar[bool] = True
+
+    method: str = "viability"
+    horizon: float | None = None
+    integration: str = "both"
+    margin: float = 0.0
+    braking_fraction: float = DEFAULT_BRAKING_FRACTION
+    min_deceleration: float = DEFAULT_MIN_DECELERATION
+
+    def validate(self) -> None:
+        super().validate()
+        if self.method not in POSITION_LIMIT_METHODS:
+            raise self.fail(
+                "method",
+                f"method={self.method!r}: valid choices are {', '.join(POSITION_LIMIT_METHODS)}",
+            )
+        if self.integration not in INTEGRATION_MODELS:
+            raise self.fail(
+                "integration",
+                f"integration={self.integration!r}: valid choices are "
+                f"{', '.join(INTEGRATION_MODELS)}",
+            )
+        check_scalar_field(self, "horizon", minimum=0.0, strict=True, allow_none=True, unit="s")
+        check_scalar_field(self, "margin", minimum=0.0, unit="rad")
+        check_scalar_field(self, "braking_fraction", minimum=0.0, strict=True, maximum=1.0)
+        check_scalar_field(self, "min_deceleration", minimum=0.0, strict=True, unit="rad/s²")
+
+
+def outboard_joints(model) -> np.ndarray:
+    """out[i, k]: whether actuated joint k is outboard of (carried by) actuated joint i.
+
+    Args:
+        model: The robot model (τ order).
+    """
+    plant = model.plant
+    joints = [plant.get_joint_actuator(a).joint() for a in plant.GetJointActuatorIndices()]
+    out = np.zeros((len(joints), len(joints)), dtype=bool)
+    for i, joint in enumerate(joints):
+        bodies = set(plant.GetBodiesKinematicallyAffectedBy([joint.index()]))
+        for k, other in enumerate(joints):
+            out[i, k] = k != i and other.child_body().index() in bodies
+    return out
+
+
+class BrakingDecelerations(NamedTuple):
+    """Deceleration bounds of the actuated joints, τ order, rad/s² (see the module doc).
+
+    Attributes:
+        planned_plus, planned_minus: A⁺, A⁻, braking with every motor of the
+            chain within its limits, for a joint moving toward positive (+) or
+            negative (−) positions.
+        maximal_plus, maximal_minus: Ā⁺, Ā⁻, braking with the joint's own
+            motor while its ancestors hold (≥ the planned ones).
+    """
+
+    planned_plus: np.ndarray
+    planned_minus: np.ndarray
+    maximal_plus: np.ndarray
+    maximal_minus: np.ndarray
+
+    def select(self, joints) -> BrakingDecelerations:
+        """The bounds of some joints (τ indices)."""
+        return BrakingDecelerations(*(x[joints] for x in self))
+
+
+class JointChains:
+    """Which actuated joints brake together: the (k, i) pairs of one chain (built once).
+
+    Args:
+        model: The robot model.
+
+    Attributes:
+        outboard: :func:`outboard_joints` of the model.
+    """
+
+    def __init__(self, model):
+        self.outboard = outboard_joints(model)
+        na = len(self.outboard)
+        itself = np.eye(na, dtype=bool)
+        self.velocity_indices = model.actuated_velocity_indices
+        #: For the planned bounds: k = i, its ancestors and its descendants.
+        self.chain = self._pairs(self.outboard | self.outboard.T | itself)
+        #: For the maximal bounds: k = i and its ancestors.
+        self.carriers = self._pairs(self.outboard | itself)
+
+    def _pairs(self, mask):
+        """(k, velocity index of k, velocity index of i, start of each i) with pairs sorted by i."""
+        i, k = np.nonzero(mask.T)  # mask[k, i]; sorted by i
+        starts = np.searchsorted(i, np.arange(len(mask)))
+        v = self.velocity_indices
+        return k, v[k], v[i], starts
+
+
+def braking_decelerations(
+    state, chains: JointChains, tau_min, tau_max, fraction: float, minimum: float
+) -> BrakingDecelerations:
+    """Conservative deceleration bounds of the actuated joints at ``state``.
+
+    Args:
+        state: A :class:`~ocra_drake.model.RobotState` with dynamics.
+        chains: The model's :class:`JointChains`.
+        tau_min, tau_max: (na,) the (scaled) torque limits, τ order, N·m.
+        fraction: The safety factor s in (0, 1].
+        minimum: Floor of the bounds, rad/s².
+    """
+    M = state.mass_matrix
+    n = state.nonlinear_terms[chains.velocity_indices]
+    down, up = n - tau_min, tau_max - n  # room to lower, to raise each torque
+    tiny = 1e-12 * float(np.max(np.abs(M)))
+    result = []
+    for k, vk, vi, starts in (chains.chain, chains.carriers):
+        m = M[vk, vi]  # torque on k per unit acceleration of i
+        magnitude = np.abs(m)
+        coupled = magnitude > tiny
+        safe = np.where(coupled, magnitude, 1.0)
+        raising = m < 0  # braking a positive velocity (Δτ_k = −m A) raises τ_k
+        for room in (np.where(raising, up[k], down[k]), np.where(raising, down[k], up[k])):
+            ratio = np.where(coupled, room / safe, np.inf)
+            result.append(np.maximum(fraction * np.minimum.reduceat(ratio, starts), minimum))
+    planned_plus, planned_minus, maximal_plus, maximal_minus = result
+    return BrakingDecelerations(planned_plus, planned_minus, maximal_plus, maximal_minus)
+
+
+def inertia_scaled_rows(state, velocity_indices, lower, upper):
+    """Acceleration bounds as rows M_jj ν̇_j ∈ M_jj [lower_j, upper_j] on the ``DV`` block.
+
+    The same constraint as lower ≤ ν̇_j ≤ upper, written as the torque each
+    joint spends on its own acceleration (N·m), so that its coefficients have
+    the size of the equation of motion's in the same columns. Unit rows on
+    the light joints (wrists, M_jj ≈ 0.01 kg·m²) dominate those columns and
+    skew OSQP's equilibration: on a controller test's QP, inactive unit rows
+    took OSQP from 2.2k to 10.8k iterations, inertia-scaled ones to 3.5k.
+
+    Returns:
+        (A, lower, upper): A (m, nv) and the scaled bounds (±inf stay ±inf).
+    """
+    inertia = state.mass_matrix[velocity_indices, velocity_indices]
+    A = np.zeros((len(velocity_indices), state.model.nv))
+    A[np.arange(len(velocity_indices)), velocity_indices] = inertia
+    return A, inertia * lower, inertia * upper
+
+
+def stopping_deceleration(d, v) -> np.ndarray:
+    """v² / (2d): the constant deceleration that stops a joint at its limit (rad/s²).
+
+    0 when it moves away (v ≤ 0), +inf when it moves toward a limit it has
+    reached (d ≤ 0 < v).
+    """
+    d, v = np.asarray(d, dtype=float), np.asarray(v, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        need = np.where(d > 0.0, v * v / (2.0 * np.where(d > 0.0, d, 1.0)), np.inf)
+    return np.where(v > 0.0, need, 0.0)
+
+
+def position_acceleration_bound(d, v, dt: float, integration: str = "exact") -> np.ndarray:
+    """Largest a keeping the next sample inside the limit (rad/s²).
+
+    "exact": 2 (d − Δt v) / Δt²; "semi_implicit": (d − Δt v) / Δt²; "both":
+    the smaller of the two.
+
+    Args:
+        d: Distance to the (upper) limit, rad. v: Velocity toward it, rad/s.
+        dt: The control period, s.
+        integration: One of :data:`INTEGRATION_MODELS`.
+    """
+    d, v = np.asarray(d, dtype=float), np.asarray(v, dtype=float)
+    room = d - dt * v
+    exact, semi = 2.0 * room / dt**2, room / dt**2
+    return {"exact": exact, "semi_implicit": semi}.get(integration, np.minimum(exact, semi))
+
+
+def viability_acceleration_bound(d, v, dt: float, A, integration: str = "exact") -> np.ndarray:
+    """Largest a after which the joint can still stop before its limit braking at A.
+
+    "exact" (Del Prete 2018): the smaller of the position bound and
+    [−2Δt v − AΔt² + Δt √(A²Δt² − 4AΔt v + 8Ad)] / (2Δt²), the latter only
+    while the joint can come to rest within the step (d − ½Δt v > 0).
+    "semi_implicit": (w − v)/Δt with w = −AΔt + √(A²Δt² + 2Ad) the largest
+    viable next velocity (d ≥ 0), else the position bound. "both": the smaller
+    of the two (see the module doc).
+
+    Args:
+        d: Distance to the (upper) limit, rad (negative past it).
+        v: Velocity toward it, rad/s.
+        dt: The control period, s.
+        A: Deceleration the joint can brake with, rad/s² (> 0).
+        integration: One of :data:`INTEGRATION_MODELS`.
+
+    Returns:
+        The bound, rad/s² (+inf where d is +inf).
+    """
+    d, v, A = (np.asarray(x, dtype=float) for x in (d, v, A))
+    bounds = []
+    with np.errstate(invalid="ignore"):
+        if integration in ("exact", "both"):
+            position = position_acceleration_bound(d, v, dt, "exact")
+            disc = A * A * dt * dt - 4.0 * A * dt * v + 8.0 * A * d
+            root = (-2.0 * dt * v - A * dt * dt + dt * np.sqrt(np.maximum(disc, 0.0))) / (
+                2.0 * dt**2
+            )
+            can_rest = d - 0.5 * dt * v > 0.0
+            bounds.append(np.where(can_rest, np.minimum(position, root), position))
+        if integration in ("semi_implicit", "both"):
+            position = position_acceleration_bound(d, v, dt, "semi_implicit")
+            w = -A * dt + np.sqrt(A * A * dt * dt + 2.0 * A * np.maximum(d, 0.0))
+            bounds.append(np.where(d >= 0.0, np.minimum(position, (w - v) / dt), position))
+    return bounds[0] if len(bounds) == 1 else np.minimum(*bounds)
+
+
+def ocra_acceleration_bound(d, v, horizon: float) -> np.ndarray:
+    """OCRA's bound: 2 (d − h v) / h², or −v² / (2d) when 0 < d < h v / 2 (rad/s²).
+
+    Args:
+        d: Distance to the (upper) limit, rad. v: Velocity toward it, rad/s.
+        horizon: The horizon h, s.
+    """
+    d, v = np.asarray(d, dtype=float), np.asarray(v, dtype=float)
+    h = float(horizon)
+    over_horizon = 2.0 * (d - h * v) / h**2
+    stops_inside = (v > 0.0) & (d > 0.0) & (d < 0.5 * h * v)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        braking = -(v * v) / (2.0 * d)
+    return np.where(stops_inside, braking, over_horizon)
+
+
+class JointPositionLimitsTerm(ConstraintTerm):
+    """lower(q, ν) ≤ ν̇_j ≤ upper(q, ν) for every actuated joint j with a finite position limit."""
+
+    requirements = Requirements(dynamics=True)
+
+    def __init__(self, config: JointPositionLimitsConfig, model, build=None):
+        super().__init__(config, model, build)
+        build = registry.BuildContext() if build is None else build
+        self.period = float(build.period)
+        self.horizon = (
+            DEFAULT_HORIZON_PERIODS * self.period if config.horizon is None else config.horizon
+        )
+        if config.method == "ocra" and self.horizon < self.period * (1.0 - 1e-9):
+            raise config.fail(
+                "horizon",
+                f"horizon={config.horizon!r}: must be at least the control period "
+                f"({self.period:g} s)",
+            )
+        q_index = model.actuated_position_indices
+        lower = model.position_lower[q_index] + config.margin
+        upper = model.position_upper[q_index] - config.margin
+        limited = np.isfinite(lower) | np.isfinite(upper)
+        #: τ indices of the constrained joints (one row each).
+        self.joints = np.flatnonzero(limited)
+        names = [model.actuated_joint_names[j] for j in self.joints]
+        narrow = [
+            n for n, lo, hi in zip(names, lower[limited], upper[limited], strict=True) if lo >= hi
+        ]
+        if narrow:
+            raise config.fail(
+                "margin",
+                f"margin={config.margin!r} rad leaves no range to joints {narrow!r}",
+            )
+        self.q_index = q_index[self.joints]
+        self.v_index = model.actuated_velocity_indices[self.joints]
+        self.q_lower, self.q_upper = lower[self.joints], upper[self.joints]
+        self.v_lower = model.velocity_lower[self.v_index]
+        self.v_upper = model.velocity_upper[self.v_index]
+        # The velocity limit away from each limit, mirrored like the lower side.
+        self._w_limit = np.concatenate([self.v_lower, -self.v_upper])
+        scale = float(build.torque_limit_scale)
+        #: The scaled torque limits of every actuated joint, N·m.
+        self.tau_min, self.tau_max = scale * model.torque_min, scale * model.torque_max
+        self.chains = JointChains(model)
+        m = len(self.joints)
+        self.shape = (RowBlock(config.name, m, (DV,)),)
+
+    def decelerations(self, state) -> BrakingDecelerations:
+        """The deceleration bounds of the constrained joints at ``state``."""
+        c = self.config
+        return braking_decelerations(
+            state, self.chains, self.tau_min, self.tau_max, c.braking_fraction, c.min_deceleration
+        ).select(self.joints)
+
+    def bounds(self, state) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) acceleration bounds of the constrained joints, rad/s²."""
+        q, v = state.q[self.q_index], state.v[self.v_index]
+        dt, integration = self.period, self.config.integration
+        A = self.decelerations(state)
+        m = len(self.joints)
+        # Both sides at once, the lower limit mirrored (q → −q): distance d and
+        # velocity w toward the limit, its bounds on −a for the lower side.
+        d = np.concatenate([self.q_upper - q, q - self.q_lower])
+        w = np.concatenate([v, -v])
+        maximal = np.concatenate([A.maximal_plus, A.maximal_minus])
+        if self.config.method == "viability":
+            planned = np.concatenate([A.planned_plus, A.planned_minus])
+            braking = np.minimum(np.maximum(planned, stopping_deceleration(d, w)), maximal)
+            bound = viability_acceleration_bound(d, w, dt, braking, integration)
+        else:
+            bound = np.minimum(
+                ocra_acceleration_bound(d, w, self.horizon),
+                position_acceleration_bound(d, w, dt, integration),
+            )
+        bound = np.maximum(bound, np.maximum(-maximal, (self._w_limit - w) / dt))
+        upper, lower = bound[:m], -bound[m:]
+        crossed = lower > upper
+        if np.any(crossed):
+            upward = v >= 0.0
+            lower, upper = (
+                np.where(crossed & upward, upper, lower),
+                np.where(crossed & ~upward, lower, upper),
+            )
+        return lower, upper
+
+    def constraints(self, state, params) -> ConstraintSet:
+        """The bounds as rows M_jj ν̇_j ∈ M_jj [lower, upper] (see :func:`inertia_scaled_rows`)."""
+        lower, upper = self.bounds(state)
+        name = self.config.name
+        A, lower, upper = inertia_scaled_rows(state, self.v_index, lower, upper)
+        return ConstraintSet(name, [LinearConstraint(name, {DV: A}, lower, upper)])
+
+
+class JointPositionLimits(ConstraintSystem):
+    """Keeps every actuated joint within its position limits through acceleration bounds.
+
+    .. pydrake_system::
+
+        name: JointPositionLimits
+        input_ports:
+        - robot_state
+        output_ports:
+        - constraints
+    """
+
+    Config = JointPositionLimitsConfig
+    Term = JointPositionLimitsTerm
+
+
+INFO = registry.register(
+    registry.TypeInfo(
+        name="JointPositionLimits",
+        kind=Kind.CONSTRAINT,
+        config=JointPositionLimitsConfig,
+        system=JointPositionLimits,
+        summary=(
+            "joint position limits as acceleration bounds: Del Prete's viability with braking "
+            "from the torque limits, or OCRA's horizon formula (on by default)"
+        ),
+        xml=XmlRules(
+            params={
+                "method": XmlParam(ParamKind.CHOICE, choices=POSITION_LIMIT_METHODS),
+                "integration": XmlParam(ParamKind.CHOICE, choices=INTEGRATION_MODELS),
+                "horizon": XmlParam(ParamKind.POSITIVE, unit="s"),
+                "margin": XmlParam(ParamKind.NONNEGATIVE, unit="rad"),
+                "brakingFraction": XmlParam(ParamKind.POSITIVE, field="braking_fraction"),
+                "minDeceleration": XmlParam(
+                    ParamKind.POSITIVE, field="min_deceleration", unit="rad/s²"
+                ),
+                "enabled": XmlParam(ParamKind.BOOL),
+            }
+        ),
+        default=True,
+        example=(
+            '<constraint type="{type}"><params method="viability" margin="0.01"/></constraint>'
+        ),
+    )
+)
