@@ -36,19 +36,15 @@ from ocra_drake import registry
 from ocra_drake.constraints.contact import ContactSystem
 from ocra_drake.constraints.friction_cone import FRICTION_CONES
 from ocra_drake.controllers.fallback import FallbackPolicy
+from ocra_drake.controllers.formulations import DEFAULT_FORMULATION
 from ocra_drake.controllers.qp import Regularization
+from ocra_drake.controllers.solvers import DEFAULT_SOLVER
 from ocra_drake.controllers.weighted import WeightedController
 from ocra_drake.exceptions import InvalidInputError, ModelError, TaskSetError
 from ocra_drake.model import Requirements, RobotModel, RobotModelSystem
 from ocra_drake.registry import BuildContext, Kind
 from ocra_drake.tasks.base import TaskSystem
 from ocra_drake.taskset.spec import TaskSet
-
-#: The solver the controller uses unless told otherwise (see the README: chosen
-#: by measurement, robustness first, then speed, among Drake's solver interfaces).
-DEFAULT_SOLVER = "osqp"
-#: The formulation the controller uses unless told otherwise.
-DEFAULT_FORMULATION = "full"
 
 #: Numbers the default names of controllers, so that several fit in one Diagram.
 _CONTROLLER_COUNT = itertools.count()

@@ -35,6 +35,11 @@ from ocra_drake.terms import DV, TAU, BlockKind, LinearConstraint
 
 #: Formulations accepted by the controller and the commands.
 FORMULATIONS = ("full", "acc-force", "reduced")
+#: The default: the same solution as the full problem with 32 fewer variables
+#: and 32 fewer equality rows, and better conditioned for OSQP (on standing
+#: with a hard posture request the full problem hits OSQP's iteration limit
+#: where acc-force solves; see the README).
+DEFAULT_FORMULATION = "acc-force"
 
 
 class Formulation:

@@ -33,6 +33,9 @@ from ocra_drake.exceptions import InvalidInputError
 
 #: Solvers accepted by the ``solver`` options of the controller and CLIs.
 SOLVERS = ("osqp", "clarabel", "daqp")
+#: The default solver: a Drake solver interface, chosen by measurement
+#: (robustness first, then speed; see the README).
+DEFAULT_SOLVER = "osqp"
 #: Solvers that take second-order cone constraints (the exact friction cone).
 CONE_SOLVERS = ("clarabel",)
 

@@ -21,9 +21,9 @@ from ocra_drake.controllers.fallback import (
     FallbackPolicy,
     static_balance_torques,
 )
-from ocra_drake.controllers.formulations import FORMULATIONS, Formulation
+from ocra_drake.controllers.formulations import DEFAULT_FORMULATION, FORMULATIONS, Formulation
 from ocra_drake.controllers.qp import QpAssembler, Regularization, VariableLayout
-from ocra_drake.controllers.solvers import QpSolution, make_backend
+from ocra_drake.controllers.solvers import DEFAULT_SOLVER, QpSolution, make_backend
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.model import Requirements, RobotModel
 from ocra_drake.terms import DV, TAU
@@ -149,12 +149,12 @@ class WeightedController(LeafSystem):
         task_names,
         constraints,
         period: float = 1e-3,
-        solver: str = "osqp",
+        solver: str = DEFAULT_SOLVER,
         solver_options: dict | None = None,
         regularization: Regularization = Regularization(),
         fallback: FallbackPolicy = FallbackPolicy(),
         torque_limit_scale: float = 1.0,
-        formulation: str = "full",
+        formulation: str = DEFAULT_FORMULATION,
     ):
         super().__init__()
         if formulation not in FORMULATIONS:

@@ -12,9 +12,10 @@ import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 from ocra_drake.constraints.friction_cone import FRICTION_CONES
-from ocra_drake.controllers.formulations import FORMULATIONS
-from ocra_drake.controllers.solvers import SOLVERS
+from ocra_drake.controllers.formulations import DEFAULT_FORMULATION, FORMULATIONS
+from ocra_drake.controllers.solvers import DEFAULT_SOLVER, SOLVERS
 from ocra_drake.exceptions import InvalidInputError
+from ocra_drake.sim.disturbances import check_state_noise
 from ocra_drake.taskset import TASKSETS_DIR
 
 
@@ -61,21 +62,44 @@ class SimScenario:
         pushes: Pushes on the robot (:class:`Push`).
         solver_outage: [start, duration] in s of a deliberate solver outage
             (the controller's fallback runs instead of its QP), or [] for none.
+            Its QP failures are not held against the run (see
+            :class:`~ocra_drake.sim.report.SimReport`).
+        mass_scale: Every link's mass and inertia in the simulated robot, times
+            this factor, in [0.1, 10]; the controller's model keeps the
+            nominal values (a model error).
+        state_noise: [σ_q rad, σ_v rad/s, seed]: Gaussian noise on the joint
+            positions and velocities the controller measures, drawn once per
+            control tick, the same for the same seed
+            (:class:`~ocra_drake.sim.disturbances.StateNoise`); [] for none.
+        actuator_delay_ticks: The torques reach the plant this many control
+            periods later than they would (0, 1 or 2; on top of the one period
+            any sampled controller has), Drake's ``DiscreteTimeDelay``.
+        joint_friction: Coulomb friction, N·m in [0, 100], on every joint of the
+            simulated robot, unknown to the controller; smooth,
+            −F tanh(v / 0.01 rad/s) (:class:`~ocra_drake.sim.disturbances.JointFriction`).
+        velocity_filter_hz: Cut-off, Hz, of a first-order low-pass filter on
+            the measured velocities before the controller
+            (:class:`~ocra_drake.filters.VelocityFilter`); 0 for none.
     """
 
     taskset: list[str] = field(default_factory=lambda: [str(TASKSETS_DIR / "standing.xml")])
     duration: float = 5.0
     control_rate_hz: float = 1000.0
-    solver: str = "osqp"
+    solver: str = DEFAULT_SOLVER
     time_step: float = 1e-3
     settle_time: float = 3.0
     torque_limit_scale: float = 1.0
     friction_cone: str = ""
     joint_limit_constraints: bool = True
     plant_joint_limits: bool = True
-    formulation: str = "full"
+    formulation: str = DEFAULT_FORMULATION
     pushes: list[Push] = field(default_factory=list)
     solver_outage: list[float] = field(default_factory=list)
+    mass_scale: float = 1.0
+    state_noise: list[float] = field(default_factory=list)
+    actuator_delay_ticks: int = 0
+    joint_friction: float = 0.0
+    velocity_filter_hz: float = 0.0
 
     def validate(self) -> None:
         """Raises InvalidInputError naming a bad field."""
@@ -121,6 +145,27 @@ class SimScenario:
         ):
             raise InvalidInputError(
                 f"solver_outage={self.solver_outage!r}: expected [start >= 0, duration > 0] s"
+            )
+        if not (np.isfinite(self.mass_scale) and 0.1 <= self.mass_scale <= 10.0):
+            raise InvalidInputError(
+                f"mass_scale={self.mass_scale!r}: expected a factor in [0.1, 10]"
+            )
+        if self.state_noise:
+            check_state_noise(self.state_noise)
+        delay = self.actuator_delay_ticks
+        if isinstance(delay, bool) or not float(delay).is_integer() or not 0 <= delay <= 2:
+            raise InvalidInputError(
+                f"actuator_delay_ticks={delay!r}: expected 0, 1 or 2 control periods"
+            )
+        if not (np.isfinite(self.joint_friction) and 0.0 <= self.joint_friction <= 100.0):
+            raise InvalidInputError(
+                f"joint_friction={self.joint_friction!r}: expected a level in [0, 100] N·m"
+            )
+        nyquist = 0.5 * self.control_rate_hz
+        if not (np.isfinite(self.velocity_filter_hz) and 0 <= self.velocity_filter_hz < nyquist):
+            raise InvalidInputError(
+                f"velocity_filter_hz={self.velocity_filter_hz!r}: expected 0 (off) or a "
+                f"cut-off in (0, {nyquist:g}) Hz (below half the control rate)"
             )
         if self.friction_cone not in ("", *FRICTION_CONES):
             raise InvalidInputError(
