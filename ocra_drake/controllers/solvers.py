@@ -36,6 +36,18 @@ SOLVERS = ("osqp", "clarabel", "daqp")
 #: The default solver: a Drake solver interface, chosen by measurement
 #: (robustness first, then speed; see the README).
 DEFAULT_SOLVER = "osqp"
+#: Time budget of a warm-started solve per solver, s: a tick whose solve would
+#: take longer ends with the controller's fallback (never with a 40 ms solve).
+#: Measured on iCub's standing, reach and push cases (warm, a quiet machine):
+#: DAQP 0.02-0.2 ms, OSQP 0.4-1.5 ms (3 ms in the reduced formulation),
+#: Clarabel 3-6 ms with its 1e-10 gap tolerances (10 ms reduced). A budget is
+#: a safety net against a runaway solve, set at about 3x the slowest case so
+#: that a busy machine does not turn normal solves into failures.
+TIME_BUDGETS = {"daqp": 5e-3, "osqp": 10e-3, "clarabel": 30e-3}
+#: Time budget of a cold solve (no previous solution: the first tick), s. A
+#: cold OSQP solve of a hard problem took 8 ms; the first tick has the robot
+#: at its start, and later failures warm-start from the last good solution.
+COLD_TIME_BUDGET = 50e-3
 #: Solvers that take second-order cone constraints (the exact friction cone).
 CONE_SOLVERS = ("clarabel",)
 
@@ -108,13 +120,22 @@ class DrakeProgramBackend(QpBackend):
         self._solver = OsqpSolver() if solver == "osqp" else ClarabelSolver()
         if not self._solver.available():
             raise InvalidInputError(f"solver={solver!r} is not available in this Drake build")
-        self._options = SolverOptions()
         defaults = _OSQP_DEFAULTS if solver == "osqp" else _CLARABEL_DEFAULTS
-        for key, value in {**defaults, **(options or {})}.items():
-            self._options.SetOption(self._solver.solver_id(), key, value)
+        self._options = self._solver_options(
+            {"time_limit": TIME_BUDGETS[solver], **defaults, **(options or {})}
+        )
+        self._cold_options = self._solver_options(
+            {"time_limit": COLD_TIME_BUDGET, **defaults, **(options or {})}
+        )
         self._prog = None
         if options:
             self._check_options(options)
+
+    def _solver_options(self, values: dict) -> SolverOptions:
+        options = SolverOptions()
+        for key, value in values.items():
+            options.SetOption(self._solver.solver_id(), key, value)
+        return options
 
     def _check_options(self, options: dict) -> None:
         """Solves a one-variable QP so that a bad option fails here, not at the first tick."""
@@ -154,7 +175,8 @@ class DrakeProgramBackend(QpBackend):
                 binding.evaluator().UpdateCoefficients(A, c)
         guess = x_guess if self.name == "osqp" and x_guess is not None else None
         loaded = time.perf_counter()
-        result = self._solver.Solve(self._prog, guess, self._options)
+        options = self._options if x_guess is not None else self._cold_options
+        result = self._solver.Solve(self._prog, guess, options)
         solved = time.perf_counter()
         success = bool(result.is_success())
         x = result.GetSolution(self._x) if success else np.full(qp.H.shape[0], np.nan)
@@ -240,7 +262,8 @@ class DaqpBackend(QpBackend):
                 "solver='daqp' needs the daqp package (pip install daqp)"
             ) from None
         self._daqp = daqp
-        self._options = {**_DAQP_DEFAULTS, **(options or {})}
+        self._options = {"time_limit": TIME_BUDGETS["daqp"], **_DAQP_DEFAULTS, **(options or {})}
+        self._cold_options = {**self._options, "time_limit": COLD_TIME_BUDGET}
         probe = daqp.Model()
         unknown = set(self._options) - set(probe.settings)
         if unknown:
@@ -249,6 +272,7 @@ class DaqpBackend(QpBackend):
                 f"valid: {sorted(probe.settings)}"
             )
         self._model = None
+        self._cold = True
 
     def solve(
         self, qp: QpMatrices, x_guess: np.ndarray | None, active_guess: np.ndarray | None = None
@@ -264,9 +288,13 @@ class DaqpBackend(QpBackend):
             sense |= (active_guess > 0.5).astype(np.int32) & (sense == 0)
         if self._model is None:
             self._model = self._daqp.Model()
-            self._model.settings = self._options
+            self._model.settings = self._cold_options
             self._model.setup(qp.H, qp.g, qp.A, upper, lower, sense)
         else:
+            cold = x_guess is None
+            if cold != self._cold:  # the time budget of a cold or a warm solve
+                self._model.settings = self._cold_options if cold else self._options
+                self._cold = cold
             self._model.update(H=qp.H, f=qp.g, A=qp.A, bupper=upper, blower=lower, sense=sense)
         loaded = time.perf_counter()
         x, _, flag, info = self._model.solve()

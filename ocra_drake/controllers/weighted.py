@@ -340,9 +340,11 @@ class WeightedController(LeafSystem):
                     lo,
                     hi,
                 )
-            # Warm-starting from a failed iterate does not help: restart cold.
+            # The next tick warm-starts from the last good solution (kept in
+            # _x_index), not from a failed iterate, and not cold (a cold restart
+            # of a hard problem fails again for ticks in a row).
             # No QP solution this tick: accelerations and forces read NaN.
-            for index in (self._x_index, self._dv_index, self._f_index):
+            for index in (self._dv_index, self._f_index):
                 vector = discrete_state.get_mutable_vector(index)
                 vector.SetFromVector(np.full(vector.size(), np.nan))
         discrete_state.get_mutable_vector(self._tau_index).SetFromVector(tau)
