@@ -12,6 +12,15 @@ used again if the port is disconnected in another Diagram). A port value is
 checked each tick like a parameter value; a bad one raises
 :class:`~ocra_drake.exceptions.InvalidInputError` naming the port.
 
+**Smooth transitions.** A parameter declared with ``ramp=True`` (a task's and
+a contact's ``active``, the hierarchy's priorities) does not jump when its
+source changes: the system checks its source once per
+control period (a periodic discrete update), and when the target changed, the
+value in effect moves from where it was to the new target along a smooth
+step 3s² − 2s³ over the system's transition time T (s = elapsed / T). The
+ramp's start, end and start time are discrete state, so a Context's value
+depends on the Context alone. T = 0 switches at once (OCRA's behaviour).
+
 Typical use, inside a running simulation::
 
     wbc = ...  # a WholeBodyController in the simulated Diagram
@@ -60,6 +69,16 @@ def check_nonnegative_or_nan(value: np.ndarray) -> str | None:
     return None
 
 
+def _ramped(ramp: np.ndarray) -> np.ndarray:
+    """The value in effect of a ramp state [from (n); to (n); s]: a smooth step."""
+    n = (ramp.size - 1) // 2
+    s = ramp[-1]
+    if s >= 1.0:
+        return ramp[n : 2 * n]
+    s = s * s * (3.0 - 2.0 * s)
+    return ramp[:n] + s * (ramp[n : 2 * n] - ramp[:n])
+
+
 @dataclass(frozen=True)
 class ParameterSpec:
     """One run-time parameter.
@@ -71,6 +90,7 @@ class ParameterSpec:
         check: Returns None for a valid value, else the reason.
         port: Whether an input port of the same name may drive it.
         doc: One line saying what it is.
+        ramp: Whether changes of it ramp over the transition time.
     """
 
     name: str
@@ -79,6 +99,7 @@ class ParameterSpec:
     check: Callable[[np.ndarray], str | None]
     port: bool = False
     doc: str = ""
+    ramp: bool = False
 
     @property
     def size(self) -> int:
@@ -92,9 +113,20 @@ class RuntimeParameters:
         system: The system that owns them (its constructor calls this).
         specs: The parameters, in order.
         owner: How messages name the system, e.g. "task 'ComTask'".
+        transition_time: T of the ramped parameters, s (0: no ramp).
+        period: How often the ramped parameters' sources are checked, s (the
+            controller's period); needed when ``transition_time`` > 0.
     """
 
-    def __init__(self, system, specs: list[ParameterSpec], owner: str):
+    def __init__(
+        self,
+        system,
+        specs: list[ParameterSpec],
+        owner: str,
+        *,
+        transition_time: float = 0.0,
+        period: float | None = None,
+    ):
         self.owner = owner
         self.specs = {s.name: s for s in specs}
         self._index = {}
@@ -112,6 +144,73 @@ class RuntimeParameters:
         self._table = tuple(
             (s.name, self._index[s.name], self.ports.get(s.name), s.check) for s in specs
         )
+        if not (np.isfinite(transition_time) and transition_time >= 0):
+            raise InvalidInputError(
+                f"{owner}: transition_time={transition_time!r}: expected >= 0 s"
+            )
+        self.transition_time = float(transition_time)
+        #: name → discrete state index of its ramp [from (n); to (n); s], for ramped specs.
+        self._ramps = {}
+        ramped = [s for s in specs if s.ramp]
+        if ramped and self.transition_time > 0:
+            if period is None or not period > 0:
+                raise InvalidInputError(
+                    f"{owner}: transition_time={transition_time!r} needs the control period "
+                    "(build the system with a BuildContext)"
+                )
+            for spec in ramped:
+                self._ramps[spec.name] = system.DeclareDiscreteState(
+                    np.concatenate([spec.default, spec.default, [1.0]])
+                )
+            self._step = float(period) / self.transition_time
+            system.DeclareInitializationDiscreteUpdateEvent(self._start_ramps)
+            system.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update_ramps)
+
+    @property
+    def ramped(self) -> tuple[str, ...]:
+        """The parameters whose changes ramp (empty when the transition time is 0)."""
+        return tuple(self._ramps)
+
+    def _source(self, context, name: str) -> np.ndarray:
+        """The target of a parameter: its port's value when connected, else the stored one."""
+        port = self.ports.get(name)
+        if port is not None and port.HasValue(context):
+            value = port.Eval(context)
+            message = self.specs[name].check(value)
+            if message is not None:
+                raise InvalidInputError(f"{self.owner}: input port {name!r} = {value!r}: {message}")
+            return value
+        return context.get_numeric_parameter(self._index[name]).get_value()
+
+    def _ramp_value(self, context, name: str) -> np.ndarray:
+        return _ramped(context.get_discrete_state(self._ramps[name]).get_value())
+
+    def _start_ramps(self, context, discrete_state):
+        from pydrake.systems.framework import EventStatus
+
+        for name, index in self._ramps.items():
+            value = self._source(context, name)
+            discrete_state.get_mutable_vector(index).SetFromVector(
+                np.concatenate([value, value, [1.0]])
+            )
+        return EventStatus.Succeeded()
+
+    def _update_ramps(self, context, discrete_state):
+        from pydrake.systems.framework import EventStatus
+
+        for name, index in self._ramps.items():
+            target = self._source(context, name)
+            ramp = context.get_discrete_state(index).get_value()
+            n = target.size
+            if not np.array_equal(target, ramp[n : 2 * n]):  # a new target: start again
+                ramp = np.concatenate([_ramped(ramp), target, [0.0]])
+            elif ramp[-1] >= 1.0:
+                continue
+            else:
+                ramp = ramp.copy()
+            ramp[-1] = min(1.0, ramp[-1] + self._step)
+            discrete_state.get_mutable_vector(index).SetFromVector(ramp)
+        return EventStatus.Succeeded()
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -131,7 +230,10 @@ class RuntimeParameters:
         return self._index[name]
 
     def get(self, context, name: str) -> np.ndarray:
-        """The value in effect: the input port's when connected, else the parameter's."""
+        """The value in effect: the input port's when connected, else the parameter's
+        (for a ramped parameter, where its ramp toward that source is)."""
+        if name in self._ramps:
+            return self._ramp_value(context, name)
         port = self.ports.get(name)
         if port is not None and port.HasValue(context):
             value = port.Eval(context)
@@ -144,7 +246,11 @@ class RuntimeParameters:
     def values(self, context) -> dict[str, np.ndarray]:
         """Every parameter's value in effect (name → array), as :meth:`get` gives them."""
         out = {}
+        ramps = self._ramps
         for name, index, port, check in self._table:
+            if name in ramps:
+                out[name] = self._ramp_value(context, name)
+                continue
             if port is not None and port.HasValue(context):
                 value = port.Eval(context)
                 message = check(value)

@@ -155,6 +155,7 @@ class XmlRules:
 TASK_PARAMS = {
     "weight": XmlParam(ParamKind.NONNEGATIVE, unit="-"),
     "hierarchyLevel": XmlParam(ParamKind.INTEGER, field="hierarchy_level"),
+    "transitionTime": XmlParam(ParamKind.NONNEGATIVE, field="transition_time", unit="s"),
 }
 #: The gains of tasks with a PD law (seed eq. 1).
 GAIN_PARAMS = {
@@ -337,6 +338,10 @@ def markdown_table() -> str:
     return "\n".join(lines)
 
 
+#: The control period a system assumes when it is built outside a controller, s.
+DEFAULT_PERIOD = 1e-3
+
+
 @dataclass(frozen=True)
 class BuildContext:
     """What the server knows while it builds a controller's systems.
@@ -351,7 +356,7 @@ class BuildContext:
             are built before tasks and constraints.
     """
 
-    period: float = 1e-3
+    period: float = DEFAULT_PERIOD
     torque_limit_scale: float = 1.0
     friction_cone: str | None = None
     contacts: Mapping[str, object] = field(default_factory=dict)

@@ -259,10 +259,17 @@ def test_task_deactivation_removes_its_term(icub_plant, standing_q):
     context = initialized_context(wbc, rest)
     task = wbc.tasks["TorsoOrientationTask"]
     task_context = wbc.GetMutableSubsystemContext(task, context)
+    weight = task.objective_output.Eval(task_context).weight.copy()
     assert task.objective_output.Eval(task_context).active
     task.set_active(task_context, False)
+    # The deactivation fades the weight out over the transition time (0.1 s)...
+    assert tick(wbc, context, rest, ticks=50).success
+    halfway = task.objective_output.Eval(task_context)
+    assert halfway.active and np.all(halfway.weight < weight) and np.all(halfway.weight > 0)
+    # ...after which the task no longer counts.
+    assert tick(wbc, context, rest, ticks=60).success
     assert not task.objective_output.Eval(task_context).active
-    assert tick(wbc, context, rest).success
+    assert np.all(task.objective_output.Eval(task_context).weight == 0)
 
 
 def test_default_kd_is_critical_damping(icub_plant):
@@ -418,6 +425,7 @@ def test_deactivated_task_stops_shaping_the_solution(icub_plant, standing_q):
 
     active = residual()
     torso.set_active(torso_context, False)
+    tick(wbc, context, rest, ticks=120)  # past the transition time
     inactive = residual()
     assert inactive > 2 * active + 1e-3
 

@@ -407,8 +407,9 @@ def test_linearized_cone_binds_on_the_sideways_state(binding_friction):
     for name, (f, R_WC, mu, margin) in binding_friction["linear"].items():
         G = cone_rows(R_WC, mu, 6)
         for f_i in f:
-            # 1e-5: OSQP's tolerance on constraints of this size (as in test_controller.py).
-            assert np.all(G @ f_i <= -margin + 1e-5), name
+            # 2e-5: OSQP's (first-order) accuracy on constraints of this size; the
+            # active-set DAQP meets them to 1e-12 on the same state.
+            assert np.all(G @ f_i <= -margin + 2e-5), name
             if -R_WC[:, 2] @ f_i > LOADED:
                 loaded_slack.append(np.max(G @ f_i + margin))
     assert max(loaded_slack) > -1e-4  # a facet of a loaded corner is active

@@ -62,7 +62,7 @@ def test_a_task_on_a_fixed_robot_state_gives_the_controller_objective(icub_plant
         robot_state = task.robot_state_input.Eval(task_context)
         alone = task.CreateDefaultContext()
         task.robot_state_input.FixValue(alone, robot_state)  # a deep copy
-        alone.SetDiscreteState(task_context.get_discrete_state_vector().CopyToVector())
+        alone.SetDiscreteState(task_context.get_discrete_state())
         fixed = task.objective_output.Eval(alone)
         np.testing.assert_array_equal(fixed.b, inside.b, err_msg=name)
         np.testing.assert_array_equal(fixed.A[DV], inside.A[DV], err_msg=name)

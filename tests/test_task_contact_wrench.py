@@ -142,9 +142,9 @@ def test_the_integral_grows_by_epsilon_dt_per_tick(model, build):
     objective = task.objective_output.Eval(context)
     np.testing.assert_allclose(objective.b, desired + 0.3 * epsilon + ki * integral)
     np.testing.assert_allclose(task.error_output.Eval(context), epsilon)
-    # Inactive: the integral is reset.
+    # Inactive (after the 0.1 s transition): the integral is reset.
     task.set_active(context, False)
-    tick(task, context)
+    tick(task, context, 110)
     np.testing.assert_array_equal(task.integral(context), np.zeros(3))
 
 

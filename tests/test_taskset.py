@@ -356,7 +356,7 @@ def test_warnings_for_ignored_things():
     assert "w.xml:2: warning: task 'c': unknown parameter usesYarp=\"true\" ignored" in joined
     assert (
         "w.xml:2: warning: task 'c': unknown parameter mu=\"0.5\" ignored (known for CoM: kp, "
-        "kd, weight, hierarchyLevel, axes)" in joined
+        "kd, weight, hierarchyLevel, transitionTime, axes)" in joined
     )
     assert "w.xml:3: warning: task 'c': <segment> is not used by CoM tasks" in joined
     assert "w.xml:4: warning: task 'c': unknown element <foo> ignored" in joined
@@ -844,3 +844,116 @@ def test_validate_taskset_messages_use_the_task_line():
     assert str(info.value) == (
         "v.xml:7: task 'c': unknown segment 'zzz'; no close match; valid frames (1): l_hand"
     )
+
+
+# --------------------------------------------------------------------------
+# The validator agrees with the controller: gains at the control period,
+# the controller built and ticked, the issue's bad files
+# --------------------------------------------------------------------------
+
+STANDING = Path(__file__).resolve().parents[1] / "tasksets" / "standing.xml"
+
+
+def _variant(tmp_path, old: str, new: str, name: str = "bad.xml") -> tuple[Path, int]:
+    """standing.xml with the first ``old`` replaced by ``new``; (path, line of the change)."""
+    text = STANDING.read_text()
+    assert old in text
+    path = tmp_path / name
+    path.write_text(text.replace(old, new, 1))
+    return path, line_of(text, old)
+
+
+def test_pd_loop_stability_bound_at_the_period():
+    from ocra_drake.tasks.base import pd_gain_margin, pd_loop_radius
+
+    T = 1e-3
+    assert pd_loop_radius(60.0, 2 * math.sqrt(60.0), T) < 1.0
+    assert pd_loop_radius(1e6, 2e3, T) > 1.0
+    # Critically damped, the edge is kp T² ≈ 0.18; kd T < 1 whatever kp.
+    edge = 0.18 / T**2
+    assert pd_loop_radius(0.99 * edge, 2 * math.sqrt(0.99 * edge), T) < 1.0
+    assert pd_loop_radius(1.03 * edge, 2 * math.sqrt(1.03 * edge), T) > 1.0
+    assert pd_loop_radius(1.0, 0.99 / T, T) < 1.0 < pd_loop_radius(1.0, 1.01 / T, T)
+    # The margin of standing.xml's CoM gains is large, kp = 1e6's is below 1.
+    assert pd_gain_margin(60.0, 2 * math.sqrt(60.0), T) > 50  # kd·64 reaches kd·T = 1
+    assert pd_gain_margin(1e6, 2e3, T) < 1.0
+    # Slower control, smaller stable gains.
+    assert (
+        pd_loop_radius(1e5, 2 * math.sqrt(1e5), 1e-3)
+        < 1.0
+        < pd_loop_radius(1e5, 2 * math.sqrt(1e5), 4e-3)
+    )
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "fragments"),
+    [
+        ('<params kp="60" weight="1.0"', '<params weight="1.0"', ["kp is required"]),
+        ('mu="1.0"', 'mu="0"', ["mu='0' must be > 0"]),
+        ('margin="0.05"', 'margin="1e6"', ["margin=1000000.0", "<= 1000 (N)"]),
+        ('kp="60" weight="1.0"', 'kp="60" weight="1e160"', ["weight=1e+160", "<= 1e+06"]),
+        ('kp="60"', 'kp="６０"', ["'６０' is not a number"]),
+        (
+            'kp="60"',
+            'kp="1e6"',
+            ["kp=1e+06, kd=2000", "unstable at the control period 0.001 s", "kp < 1.8e+05"],
+        ),
+    ],
+)
+def test_the_issues_bad_files_are_refused_with_file_and_line(tmp_path, capsys, old, new, fragments):
+    path, line = _variant(tmp_path, old, new)
+    assert main([str(path)]) == 1
+    out, err = capsys.readouterr()
+    assert out == "" and "Traceback" not in err
+    assert err.startswith(f"{path}:"), err
+    # The line of the offending element (the <task> line for a missing kp).
+    reported = int(err.split(":")[1])
+    assert reported in (line, line - 1), (reported, line)
+    for fragment in fragments:
+        assert fragment in err, err
+
+
+def test_a_huge_quaternion_component_is_normalized_with_a_warning(tmp_path, capsys):
+    path, line = _variant(tmp_path, 'qx="0.707107"', 'qx="1e308"')
+    assert main([str(path)]) == 0
+    out, err = capsys.readouterr()
+    assert f"{path}:{line}: warning:" in err and "normalized" in err
+    heel = next(x for x in out.splitlines() if x.startswith("LeftSole_Heel_Inner"))
+    assert "quat(wxyz)=(0,1," in heel
+
+
+def test_gains_near_the_edge_warn_and_the_rate_matters(tmp_path, capsys):
+    # kp = 1e5 (kd = 2√kp): stable at 1 kHz, but within a factor 2 of the edge.
+    path, line = _variant(tmp_path, 'kp="60"', 'kp="1e5"')
+    assert main([str(path)]) == 0
+    err = capsys.readouterr().err
+    assert f"{path}:{line}: warning: task 'ComTask': kp=100000" in err
+    assert "close to the stability edge" in err
+    # At 250 Hz the same gains are unstable.
+    assert main([str(path), "--rate", "250"]) == 1
+    assert "unstable at the control period 0.004 s" in capsys.readouterr().err
+    assert main([str(STANDING), "--rate", "0"]) == 2
+
+
+def test_the_controller_warns_about_gains_the_validator_refuses(tmp_path):
+    from ocra_drake.robots.icub import make_icub_control_plant
+    from ocra_drake.server import WholeBodyController
+    from ocra_drake.tasks.base import GainStabilityWarning
+
+    path, line = _variant(tmp_path, 'kp="60"', 'kp="1e6"')
+    with pytest.warns(GainStabilityWarning, match=rf"{re.escape(str(path))}:{line}:.*unstable"):
+        WholeBodyController(plant=make_icub_control_plant(), taskset=read_taskset(path))
+
+
+def test_the_validator_builds_the_controller(tmp_path, capsys):
+    # Only contacts: the reader accepts it, building the controller does not.
+    text = STANDING.read_text()
+    start, stop = text.index('  <task name="FullPosture"'), text.index("  <!-- Left sole")
+    path = tmp_path / "contacts_only.xml"
+    path.write_text(text[:start] + text[stop:])
+    assert main([str(path), "--robot", "none"]) == 0
+    capsys.readouterr()
+    assert main([str(path)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"{path}:") and "no task to optimize" in err
+    assert "Traceback" not in err

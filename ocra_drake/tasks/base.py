@@ -26,6 +26,7 @@ desired value, or else its own value at the start.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,9 +43,17 @@ from ocra_drake.parameters import (
     check_nonnegative,
     check_nonnegative_or_nan,
 )
+from ocra_drake.registry import DEFAULT_PERIOD
 from ocra_drake.terms import DV, Objective
 
 _AXES = "XYZ"
+
+
+#: Default transition time of a task's or a contact's weight/activation changes, s:
+#: long enough that switching a task off or on does not jump the torques
+#: (a tenth of a second is about the robot's own balance time constant),
+#: short enough not to delay a deliberate switch.
+DEFAULT_TRANSITION_TIME = 0.1
 
 
 # ----- configurations --------------------------------------------------------------------------
@@ -57,15 +66,24 @@ class TaskConfig(EntryConfig):
         hierarchy_level: Priority level, 0 the highest (used by hierarchical
             controllers; the weighted controller sums every level).
         active: Whether the task is active at the start.
+        transition_time: How long activating or deactivating the task takes to
+            come into full effect, s: its weight fades in or out along a
+            smooth step (0: at once, as in OCRA). Weight changes themselves
+            act at once (a client driving the weight port shapes them). See
+            :mod:`ocra_drake.parameters`.
     """
 
     weight: float | tuple[float, ...] = 1.0
     hierarchy_level: int = 0
     active: bool = True
+    transition_time: float = DEFAULT_TRANSITION_TIME
 
     def validate(self) -> None:
         super().validate()
         self.normalize_rows("weight", maximum=MAX_WEIGHT)
+        self.normalize_rows("transition_time", maximum=60.0, unit="s")
+        if np.ndim(self.transition_time):
+            raise self.fail("transition_time", "transition_time is one number of seconds")
         level = self.hierarchy_level
         if isinstance(level, bool) or not isinstance(level, (int, np.integer)) or level < 0:
             raise self.fail(
@@ -126,6 +144,113 @@ def parse_axes(config: EntryConfig, field_name: str = "axes") -> np.ndarray:
 def default_kd(kp: np.ndarray) -> np.ndarray:
     """OCRA's default derivative gain, 2√kp (critical damping)."""
     return 2.0 * np.sqrt(kp)
+
+
+# ----- gain stability at the control period ---------------------------------------------------
+#: Gains that turn unstable when multiplied by less than this factor are warned about.
+GAIN_MARGIN_WARNING = 2.0
+
+
+class GainStabilityWarning(UserWarning):
+    """A task's PD gains are close to (or past) the stability edge at the control period."""
+
+
+def pd_loop_radius(kp: float, kd: float, period: float) -> float:
+    """Spectral radius of a PD-servoed task's error loop sampled at ``period`` with one
+    period of delay.
+
+    The model: a task whose acceleration the QP achieves, ë = u, with u held
+    over each period T (zero-order hold) and computed from the state measured
+    one period earlier (the controller's torques are sent at the next tick):
+    u_k = −kp e_(k−1) − kd ė_(k−1). Exactly discretized, with x_k = [e_k; ė_k],
+    x_(k+1) = A x_k + B u_k, A = [[1, T], [0, 1]], B = [T²/2; T], so that
+    [x_(k+1); x_k] = [[A, −B K], [I, 0]] [x_k; x_(k−1)], K = [kp, kd]. The loop is
+    stable when the radius of that 4 × 4 matrix is below 1 (it is 1 for kp = 0,
+    where the error does not grow but is not corrected either). In the
+    dimensionless gains a = kp T², b = kd T: with critical damping (kd = 2√kp)
+    the loop is stable for a < 0.18 (kp < 1.8e5 1/s² at 1 kHz), and b < 1 is
+    needed whatever kp.
+    """
+    T = float(period)
+    A = np.array([[1.0, T], [0.0, 1.0]])
+    B = np.array([[0.5 * T * T], [T]])
+    K = np.array([[float(kp), float(kd)]])
+    M = np.block([[A, -B @ K], [np.eye(2), np.zeros((2, 2))]])
+    return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+
+def pd_gain_margin(kp: float, kd: float, period: float) -> float:
+    """The largest factor g such that the gains g·kp, g·kd keep :func:`pd_loop_radius` ≤ 1
+    (inf when no factor up to 1e12 turns the loop unstable; < 1 for unstable gains)."""
+
+    def stable(g: float) -> bool:
+        return pd_loop_radius(g * kp, g * kd, period) <= 1.0 + 1e-9
+
+    if kp == 0 and kd == 0:
+        return math.inf
+    low, high = 0.0, 1.0
+    while stable(high):
+        low, high = high, high * 2.0
+        if high > 1e12:
+            return math.inf
+    for _ in range(50):
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if stable(mid) else (low, mid)
+    return low
+
+
+def check_gain_stability(config: ServoTaskConfig, period: float) -> list[str]:
+    """Checks a servo task's gains against the control period (:func:`pd_loop_radius`).
+
+    Each row's (kp, kd) (kd default 2√kp) is checked: gains whose loop is
+    unstable at this period are refused; gains that a factor
+    :data:`GAIN_MARGIN_WARNING` would make unstable are warned about. A bound
+    that depends on the period cannot be checked by the configuration alone:
+    the task-set validator calls this with the control rate it is given, the
+    controller with its period (as a warning). The model assumes the QP
+    achieves the task's acceleration; a low-weight task achieves less, so the
+    check is conservative.
+
+    Returns:
+        Warnings, as ``FILE:LINE: warning: task 'NAME': ...`` when the task was read
+        from a file.
+
+    Raises:
+        ConfigError: for gains unstable at ``period``, naming the task, line,
+            gains, their margin and the valid range.
+    """
+    kp = np.atleast_1d(np.asarray(config.kp, dtype=float))
+    kd = default_kd(kp) if config.kd is None else np.atleast_1d(np.asarray(config.kd, dtype=float))
+    kp, kd = np.broadcast_arrays(kp, kd)
+    rate = 1.0 / period
+    warnings = []
+    for row, (p, d) in enumerate(zip(kp.tolist(), kd.tolist(), strict=True)):
+        margin = pd_gain_margin(p, d, period)
+        which = f" (row {row})" if kp.size > 1 else ""
+        ranges = (
+            f"at {rate:g} Hz with one period of delay, stable gains need kd < {rate:g} 1/s "
+            f"(kd·T < 1) and, with kd = 2√kp, kp < {0.18 * rate * rate:.3g} 1/s² "
+            "(kp·T² < 0.18)"
+        )
+        if margin < 1.0:
+            raise config.fail(
+                "kp",
+                f"kp={p:g}, kd={d:g}{which}: unstable at the control period {period:g} s "
+                f"(the loop is stable only up to {margin:.3g} times these gains); {ranges}",
+            )
+        if margin < GAIN_MARGIN_WARNING:
+            message = (
+                f"kp={p:g}, kd={d:g}{which}: close to the stability edge at the control "
+                f"period {period:g} s (unstable beyond {margin:.3g} times these gains); {ranges}"
+            )
+            source = config.source
+            if source is not None:
+                line = config.lines.get("kp", source.line)
+                message = f"{source.file}:{line}: warning: task {config.name!r}: {message}"
+            else:
+                message = f"warning: task {config.name!r}: {message}"
+            warnings.append(message)
+    return warnings
 
 
 # ----- terms -----------------------------------------------------------------------------------
@@ -190,6 +315,7 @@ class TaskTerm:
                 check_flag,
                 port=True,
                 doc="1 active, 0 inactive (the weight is multiplied by it)",
+                ramp=True,
             ),
         ]
 
@@ -424,11 +550,15 @@ class TaskSystem(LeafSystem):
             "robot_state", AbstractValue.Make(object())
         )
         self.reference_input = self.DeclareVectorInputPort("reference", term.reference_size)
+        self._held_reference_index = self.DeclareDiscreteState(term.reference_size)
         self.parameters = RuntimeParameters(
-            self, term.parameter_specs(), owner=f"task {config.name!r}"
+            self,
+            term.parameter_specs(),
+            owner=f"task {config.name!r}",
+            transition_time=config.transition_time,
+            period=DEFAULT_PERIOD if build is None else build.period,
         )
         self._param_names = self.parameters.names
-        self._held_reference_index = self.DeclareDiscreteState(term.reference_size)
         m = term.num_rows
         self.objective_output = self.DeclareAbstractOutputPort(
             "objective",
