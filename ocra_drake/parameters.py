@@ -69,6 +69,13 @@ def check_nonnegative_or_nan(value: np.ndarray) -> str | None:
     return None
 
 
+#: Default transition time of a task's or a contact's activation changes, s:
+#: long enough that switching a task or a support off or on does not jump the
+#: torques (a tenth of a second is about the robot's own balance time
+#: constant), short enough not to delay a deliberate switch.
+DEFAULT_TRANSITION_TIME = 0.1
+
+
 def _ramped(ramp: np.ndarray) -> np.ndarray:
     """The value in effect of a ramp state [from (n); to (n); s]: a smooth step."""
     n = (ramp.size - 1) // 2

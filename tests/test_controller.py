@@ -437,7 +437,7 @@ def test_deactivated_contacts_carry_no_force(icub_plant, standing_q):
     left = [c for c in wbc.contacts.values() if c.frame_name == "l_sole"]
     for contact in left:
         contact.set_active(wbc.GetMutableSubsystemContext(contact, context), False)
-    assert tick(wbc, context, rest).success
+    assert tick(wbc, context, rest, ticks=110).success  # past the 0.1 s transition
     dv, tau, forces = solution(wbc, context)
     for contact in left:
         np.testing.assert_allclose(forces[contact.get_name()], 0.0, atol=1e-6)

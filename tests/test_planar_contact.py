@@ -81,9 +81,10 @@ def initialized_context(wbc, state):
     return context
 
 
-def tick(wbc, context, state):
+def tick(wbc, context, state, ticks=1):
     wbc.GetInputPort("state").FixValue(context, state)
-    context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
+    for _ in range(ticks):
+        context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
     return wbc.GetOutputPort("status").Eval(context)
 
 
@@ -389,7 +390,9 @@ def solve_binding_friction(icub_plant, standing_q, **kwargs):
 @pytest.fixture(scope="module")
 def binding_friction(icub_plant, standing_q):
     return {
-        "linear": solve_binding_friction(icub_plant, standing_q),
+        # DAQP (an active-set method) meets the cone rows to round-off, so that the
+        # test below checks the state, not a first-order solver's tolerance.
+        "linear": solve_binding_friction(icub_plant, standing_q, solver="daqp"),
         "exact": solve_binding_friction(
             icub_plant, standing_q, solver="clarabel", friction_cone="exact"
         ),
@@ -407,9 +410,7 @@ def test_linearized_cone_binds_on_the_sideways_state(binding_friction):
     for name, (f, R_WC, mu, margin) in binding_friction["linear"].items():
         G = cone_rows(R_WC, mu, 6)
         for f_i in f:
-            # 2e-5: OSQP's (first-order) accuracy on constraints of this size; the
-            # active-set DAQP meets them to 1e-12 on the same state.
-            assert np.all(G @ f_i <= -margin + 2e-5), name
+            assert np.all(G @ f_i <= -margin + 1e-9), name
             if -R_WC[:, 2] @ f_i > LOADED:
                 loaded_slack.append(np.max(G @ f_i + margin))
     assert max(loaded_slack) > -1e-4  # a facet of a loaded corner is active
@@ -511,8 +512,15 @@ def test_an_inactive_planar_sole_carries_no_force_and_may_move(icub_plant, stand
     context = initialized_context(wbc, rest)
     left = wbc.contacts["LeftSole"]
     assert isinstance(left, PlanarContact)
-    left.set_active(wbc.GetMutableSubsystemContext(left, context), False)
     assert tick(wbc, context, rest).success
+    start = forces_by_contact(wbc, context)["LeftSole"].reshape(4, 3)[:, 2].sum()
+    left.set_active(wbc.GetMutableSubsystemContext(left, context), False)
+    # The deactivation moves the load off the sole over its transition time (0.1 s):
+    # the cap on its normal force comes down smoothly from the robot's weight.
+    assert tick(wbc, context, rest, ticks=80).success
+    during = forces_by_contact(wbc, context)["LeftSole"].reshape(4, 3)[:, 2].sum()
+    assert 0.0 < during < 0.9 * start
+    assert tick(wbc, context, rest, ticks=30).success
     forces = forces_by_contact(wbc, context)
     np.testing.assert_allclose(forces["LeftSole"], 0.0, atol=1e-6)
     assert forces["RightSole"].reshape(4, 3)[:, 2].sum() > 0.5 * wbc.model.total_mass * 9.81

@@ -26,6 +26,7 @@ from ocra_drake.config import EntryConfig
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.model import Requirements, RobotModel, RobotState
 from ocra_drake.parameters import ParameterSpec, RuntimeParameters
+from ocra_drake.registry import DEFAULT_PERIOD
 from ocra_drake.terms import Block, ConstraintSet, RowBlock
 
 
@@ -131,7 +132,11 @@ class ConstraintSystem(LeafSystem):
             "robot_state", AbstractValue.Make(object())
         )
         self.parameters = RuntimeParameters(
-            self, self.term.parameter_specs(), owner=f"constraint {config.name!r}"
+            self,
+            self.term.parameter_specs(),
+            owner=f"constraint {config.name!r}",
+            transition_time=getattr(config, "transition_time", 0.0),
+            period=DEFAULT_PERIOD if build is None else build.period,
         )
         self._param_names = self.parameters.names
         self.constraints_output = self.DeclareAbstractOutputPort(

@@ -30,7 +30,13 @@ from pydrake.common.value import AbstractValue
 from ocra_drake.config import EntryConfig
 from ocra_drake.constraints.base import ConstraintSystem, ConstraintTerm
 from ocra_drake.constraints.friction_cone import FRICTION_CONES
-from ocra_drake.parameters import ParameterSpec, check_flag, check_nonnegative, check_positive
+from ocra_drake.parameters import (
+    DEFAULT_TRANSITION_TIME,
+    ParameterSpec,
+    check_flag,
+    check_nonnegative,
+    check_positive,
+)
 from ocra_drake.registry import ParamKind, XmlParam
 from ocra_drake.rotations import quaternion_to_matrix
 from ocra_drake.terms import ContactJacobian, force_block
@@ -45,6 +51,8 @@ CONTACT_PARAMS = {
     "margin": XmlParam(ParamKind.NONNEGATIVE, unit="N"),
     "frictionCone": XmlParam(ParamKind.CHOICE, field="friction_cone", choices=FRICTION_CONES),
     "numFacets": XmlParam(ParamKind.INTEGER, field="num_facets"),
+    "transitionTime": XmlParam(ParamKind.NONNEGATIVE, field="transition_time", unit="s"),
+    "maxNormalForce": XmlParam(ParamKind.POSITIVE, field="max_normal_force", unit="N"),
 }
 
 #: OCRA's contact-frame orientation when none is given: z_C = −z_F (a sole
@@ -69,6 +77,12 @@ class ContactConfig(EntryConfig):
         friction_cone: "linear" (a polygon inscribed in the cone; every
             solver) or "exact" (the second-order cone; needs Clarabel).
         active: Whether the contact is a support at the start.
+        transition_time: How long activating or deactivating the contact takes,
+            s. Meanwhile the contact is a support (it may not move) whose total
+            normal force is capped at s·``max_normal_force``, s the smooth step
+            from 0 to 1 (activation) or 1 to 0 (deactivation), so that the load
+            moves on or off it without a jump in the torques; 0: at once (OCRA).
+        max_normal_force: The cap's full value, N (None: the robot's weight).
     """
 
     frame: str = ""
@@ -79,11 +93,15 @@ class ContactConfig(EntryConfig):
     num_facets: int = 6
     friction_cone: str = "linear"
     active: bool = True
+    transition_time: float = DEFAULT_TRANSITION_TIME
+    max_normal_force: float | None = None
 
     def validate(self) -> None:
         super().validate()
         if not isinstance(self.frame, str) or not self.frame:
             raise self.fail("frame", f"frame={self.frame!r}: name the robot frame")
+        self.normalize_rows("transition_time", maximum=60.0, unit="s")
+        self.normalize_rows("max_normal_force", strict=True, allow_none=True, unit="N")
         self.normalize_vector("p_FC", 3)
         self.normalize_quaternion("quaternion_FC")
         self.normalize_rows("mu", minimum=0.0, strict=True, maximum=10.0)
@@ -137,6 +155,12 @@ class ContactTerm(ConstraintTerm):
         else:
             self.friction_cone = config.friction_cone
         self.exact_cone = self.friction_cone == "exact"
+        #: Whether (de)activation ramps through a normal-force cap row.
+        self.ramped = config.transition_time > 0
+        if config.max_normal_force is not None:
+            self.max_normal_force = float(config.max_normal_force)
+        else:  # the robot's weight (no model: a term made alone, for its geometry)
+            self.max_normal_force = np.inf if model is None else model.total_mass * 9.81
 
     def parameter_specs(self) -> list[ParameterSpec]:
         c = self.config
@@ -148,6 +172,7 @@ class ContactTerm(ConstraintTerm):
                 check_flag,
                 port=True,
                 doc="1: a support (pushes, does not move); 0: no force, free to move",
+                ramp=True,
             ),
             ParameterSpec("mu", np.array([c.mu]), "-", check_positive, doc="friction coefficient"),
             ParameterSpec(
@@ -158,6 +183,26 @@ class ContactTerm(ConstraintTerm):
     def jacobian(self, state) -> ContactJacobian:
         """How this contact's forces enter the equation of motion, this tick."""
         raise NotImplementedError
+
+    def cap_row_block(self):
+        """The declared shape of the normal-force cap (when (de)activation ramps)."""
+        from ocra_drake.terms import RowBlock
+
+        return RowBlock(f"{self.config.name}/normal_force_cap", 1, (self.force_block,))
+
+    def normal_force_cap(self, R_WC: np.ndarray, activity: float):
+        """Σ_i (−z_C)·f_i ≤ activity · max_normal_force (free when activity is 1)."""
+        from ocra_drake.terms import LinearConstraint
+
+        points = self.force_size // 3
+        row = np.tile(-R_WC[:, 2], points)[None, :]
+        upper = np.inf if activity >= 1.0 else activity * self.max_normal_force
+        return LinearConstraint(
+            f"{self.config.name}/normal_force_cap",
+            {self.force_block: row},
+            np.array([-np.inf]),
+            np.array([upper]),
+        )
 
     def support_points(self) -> np.ndarray:
         """(k, 3) points of F, m, where this contact may push (its support region's
@@ -186,6 +231,7 @@ class ContactSystem(ConstraintSystem):
     def __init__(self, *, model, config=None, build=None, **fields):
         super().__init__(model=model, config=config, build=build, **fields)
         term = self.term
+        self.transition_time = self.config.transition_time
         self.force_block = term.force_block
         self.jacobian_output = self.DeclareAbstractOutputPort(
             "jacobian",

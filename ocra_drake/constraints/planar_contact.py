@@ -150,6 +150,8 @@ class PlanarContactTerm(ContactTerm):
             ]
         else:
             shape.insert(0, RowBlock(f"{name}/friction_cone", NUM_CORNERS * n, (fb,)))
+        if self.ramped:
+            shape.insert(len(shape) - (NUM_CORNERS if self.exact_cone else 0), self.cap_row_block())
         self.shape = tuple(shape)
         self._eye = np.eye(self.force_size)
         self._zero = np.zeros(self.force_size)
@@ -225,8 +227,10 @@ class PlanarContactTerm(ContactTerm):
     def constraints(self, state, params) -> ConstraintSet:
         name, fb = self.config.name, self.force_block
         kin = self.contact_kinematics(state)
-        active = params["active"][0] > 0.0
+        activity = float(params["active"][0])
+        active = activity > 0.0
         mu, margin = float(params["mu"][0]), float(params["margin"][0])
+        extra = [self.normal_force_cap(kin.R_WC, activity)] if self.ramped else []
         if active:
             zero = LinearConstraint(f"{name}/inactive_force", {fb: self._eye}, *self._free)
             target = self.no_motion_target(kin)
@@ -246,7 +250,7 @@ class PlanarContactTerm(ContactTerm):
                 A_i = np.zeros((3, self.force_size))
                 A_i[:, 3 * i : 3 * i + 3] = A
                 cones.append(ConeConstraint(f"{name}/friction_cone_{i}", {fb: A_i}, c.copy()))
-            return ConstraintSet(name, [zero, no_motion], cones)
+            return ConstraintSet(name, [zero, no_motion, *extra], cones)
         rows = cone_rows(kin.R_WC, mu, n := self.config.num_facets)
         G = np.zeros((NUM_CORNERS * n, self.force_size))
         for i in range(NUM_CORNERS):
@@ -258,7 +262,7 @@ class PlanarContactTerm(ContactTerm):
             cone = LinearConstraint(
                 f"{name}/friction_cone", {fb: G}, -self._cone_free, self._cone_free
             )
-        return ConstraintSet(name, [cone, zero, no_motion])
+        return ConstraintSet(name, [cone, zero, no_motion, *extra])
 
 
 class PlanarContact(ContactSystem):

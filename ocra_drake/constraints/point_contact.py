@@ -56,6 +56,8 @@ class PointContactTerm(ContactTerm):
             shape.append(RowBlock(f"{name}/friction_cone", 3, (fb,), cone=True))
         else:
             shape.insert(0, RowBlock(f"{name}/friction_cone", n, (fb,)))
+        if self.ramped:
+            shape.insert(len(shape) - int(self.exact_cone), self.cap_row_block())
         self.shape = tuple(shape)
         self._eye3 = np.eye(3)
         self._zero3 = np.zeros(3)
@@ -80,8 +82,10 @@ class PointContactTerm(ContactTerm):
         name, fb = self.config.name, self.force_block
         point = state.point(self.point_key)
         R_WC = point.R_WF @ self.R_FC
-        active = params["active"][0] > 0.0
+        activity = float(params["active"][0])
+        active = activity > 0.0
         mu, margin = float(params["mu"][0]), float(params["margin"][0])
+        extra = [self.normal_force_cap(R_WC, activity)] if self.ramped else []
         if active:
             zero = LinearConstraint(f"{name}/inactive_force", {fb: self._eye3}, *self._free3)
             target = cross(point.w_WF, point.v_WP) - point.Jdot_v
@@ -97,7 +101,9 @@ class PointContactTerm(ContactTerm):
             else:
                 A, c = np.zeros((3, 3)), np.array([1.0, 0.0, 0.0])
             return ConstraintSet(
-                name, [zero, no_motion], [ConeConstraint(f"{name}/friction_cone", {fb: A}, c)]
+                name,
+                [zero, no_motion, *extra],
+                [ConeConstraint(f"{name}/friction_cone", {fb: A}, c)],
             )
         G = cone_rows(R_WC, mu, self.config.num_facets)
         if active:
@@ -107,7 +113,7 @@ class PointContactTerm(ContactTerm):
             cone = LinearConstraint(
                 f"{name}/friction_cone", {fb: G}, -self._cone_free, self._cone_free
             )
-        return ConstraintSet(name, [cone, zero, no_motion])
+        return ConstraintSet(name, [cone, zero, no_motion, *extra])
 
 
 class PointContact(ContactSystem):

@@ -37,6 +37,7 @@ from ocra_drake.config import MAX_WEIGHT, EntryConfig, rows_of
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.model import Requirements, RobotModel, RobotState
 from ocra_drake.parameters import (
+    DEFAULT_TRANSITION_TIME,
     ParameterSpec,
     RuntimeParameters,
     check_flag,
@@ -47,13 +48,6 @@ from ocra_drake.registry import DEFAULT_PERIOD
 from ocra_drake.terms import DV, Objective
 
 _AXES = "XYZ"
-
-
-#: Default transition time of a task's or a contact's weight/activation changes, s:
-#: long enough that switching a task off or on does not jump the torques
-#: (a tenth of a second is about the robot's own balance time constant),
-#: short enough not to delay a deliberate switch.
-DEFAULT_TRANSITION_TIME = 0.1
 
 
 # ----- configurations --------------------------------------------------------------------------
