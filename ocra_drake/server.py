@@ -11,6 +11,9 @@ what they all declared, and the QP controller, wires them, and exports
   reference is not connected holds its desired or initial value);
 - input ``qp_enabled`` (optional): 0 makes the controller skip its QP and send
   its fallback (a deliberate solver outage, or a supervisor's stop);
+- inputs ``weight_<task>``, ``active_<task>``, ``active_<contact>`` (optional):
+  a client system's commands, which win over the parameters of the same name
+  (:mod:`ocra_drake.parameters`);
 - input ``<port>_<task>`` for each port a task system lists in its
   ``exported_inputs`` class attribute (e.g. ``measured_<task>`` of a
   contact-wrench task; optional);
@@ -27,6 +30,7 @@ controller's outputs are held discrete state, so this adds no algebraic loop.
 from __future__ import annotations
 
 import itertools
+import warnings
 from collections.abc import Iterable
 
 from pydrake.multibody.plant import MultibodyPlant
@@ -40,10 +44,15 @@ from ocra_drake.controllers.formulations import DEFAULT_FORMULATION
 from ocra_drake.controllers.qp import Regularization
 from ocra_drake.controllers.solvers import DEFAULT_SOLVER
 from ocra_drake.controllers.weighted import WeightedController
-from ocra_drake.exceptions import InvalidInputError, ModelError, TaskSetError
+from ocra_drake.exceptions import ConfigError, InvalidInputError, ModelError, TaskSetError
 from ocra_drake.model import Requirements, RobotModel, RobotModelSystem
 from ocra_drake.registry import BuildContext, Kind
-from ocra_drake.tasks.base import TaskSystem
+from ocra_drake.tasks.base import (
+    GainStabilityWarning,
+    ServoTaskConfig,
+    TaskSystem,
+    check_gain_stability,
+)
 from ocra_drake.taskset.spec import TaskSet
 
 #: Numbers the default names of controllers, so that several fit in one Diagram.
@@ -77,6 +86,19 @@ def make_system(config, model: RobotModel, build: BuildContext | None = None):
         raise _located(e, config, None) from None
 
 
+def _warn_about_gains(config, period: float) -> None:
+    """Warns (:class:`GainStabilityWarning`) about PD gains unstable or near the edge at
+    ``period`` (``python -m ocra_drake.taskset`` refuses the unstable ones)."""
+    if not isinstance(config, ServoTaskConfig):
+        return
+    try:
+        messages = check_gain_stability(config, period)
+    except ConfigError as e:
+        messages = [f"{e} (the controller is built anyway)"]
+    for message in messages:
+        warnings.warn(message, GainStabilityWarning, stacklevel=3)
+
+
 class WholeBodyController(Diagram):
     """The controller Diagram for a plant and a task set (OCRA's server).
 
@@ -88,6 +110,7 @@ class WholeBodyController(Diagram):
         - qp_enabled (optional)
         - reference_<task> (one per task)
         - <port>_<task> (a task's exported_inputs, e.g. measured_<task>)
+        - weight_<task>, active_<task>, active_<contact> (optional)
         output_ports:
         - torques
         - accelerations
@@ -185,6 +208,7 @@ class WholeBodyController(Diagram):
         self.tasks: dict[str, TaskSystem] = {}
         for config in by_kind[Kind.TASK]:
             self.tasks[config.name] = make_system(config, model, build)
+            _warn_about_gains(config, period)
         if not self.tasks:
             raise TaskSetError("the task set has no task to optimize (only contacts)", file=file)
         self.constraints = {}
@@ -242,6 +266,10 @@ class WholeBodyController(Diagram):
                 builder.Connect(controller.GetOutputPort(output), task.GetInputPort(port))
             for port in getattr(task, "exported_inputs", ()):
                 builder.ExportInput(task.GetInputPort(port), f"{port}_{name}")
+        # Client systems drive a task's or a contact's port parameters (weight, active).
+        for name, system in {**self.tasks, **self.contacts}.items():
+            for parameter, port in system.parameters.ports.items():
+                builder.ExportInput(port, f"{parameter}_{name}")
         builder.BuildInto(self)
         self.set_name(diagram_name)
 
