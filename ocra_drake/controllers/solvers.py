@@ -159,6 +159,13 @@ class DrakeProgramBackend(QpBackend):
             prog.AddLorentzConeConstraint(A, c, self._x)
             for A, c in zip(qp.cone_A, qp.cone_c, strict=True)
         ]
+        if self.name == "osqp":
+            # OSQP prints "Polishing not needed" on every solve whose optimum has no
+            # active constraint (a fixed-base arm), whatever its verbosity: a spare
+            # variable held at its bound by a linear cost keeps one always active.
+            spare = prog.NewContinuousVariables(1, "spare")
+            prog.AddLinearCost([1e-3], 0.0, spare)
+            prog.AddBoundingBoxConstraint(0.0, 1.0, spare)
         self._prog = prog
 
     def solve(
@@ -173,7 +180,9 @@ class DrakeProgramBackend(QpBackend):
             self._bounds.evaluator().set_bounds(qp.var_lower, qp.var_upper)
             for binding, A, c in zip(self._cones, qp.cone_A, qp.cone_c, strict=True):
                 binding.evaluator().UpdateCoefficients(A, c)
-        guess = x_guess if self.name == "osqp" and x_guess is not None else None
+        guess = None
+        if self.name == "osqp" and x_guess is not None:
+            guess = np.append(x_guess, 0.0)  # and the spare variable at its bound
         loaded = time.perf_counter()
         options = self._options if x_guess is not None else self._cold_options
         result = self._solver.Solve(self._prog, guess, options)
