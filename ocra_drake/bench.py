@@ -3,7 +3,8 @@
 Builds the whole-body controller from a task set (default
 ``tasksets/standing.xml``) on iCub's control plant once per configuration
 (every solver backend × formulation unless ``--solver``/``--formulation``
-choose), and ticks them **interleaved**: each state of a seeded sequence (the
+choose; the weighted controller unless ``--controller`` names strategies),
+and ticks them **interleaved**: each state of a seeded sequence (the
 standing posture with small joint perturbations and velocities, a new state
 every tick so that no cache is reused) goes through every configuration in
 turn, so that the machine's slow and fast moments are shared fairly and the
@@ -35,12 +36,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ocra_drake.cli import check_output_path
+from ocra_drake.cli import check_output_path, single_threaded_blas
 from ocra_drake.controllers.formulations import FORMULATIONS
 from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 from ocra_drake.robots.icub import icub_standing_positions, make_icub_control_plant
-from ocra_drake.server import DEFAULT_FORMULATION, DEFAULT_SOLVER, WholeBodyController
+from ocra_drake.server import (
+    DEFAULT_FORMULATION,
+    DEFAULT_SOLVER,
+    DEFAULT_STRATEGY,
+    STRATEGIES,
+    WholeBodyController,
+)
 from ocra_drake.taskset import TASKSETS_DIR, read_taskset, robot_names
 
 DEFAULT_TASKSET = TASKSETS_DIR / "standing.xml"
@@ -60,10 +67,14 @@ def _percentiles(samples_s) -> dict:
 class _Configuration:
     """One controller being timed."""
 
-    def __init__(self, plant, taskset, solver, formulation, rest):
-        self.solver, self.formulation = solver, formulation
+    def __init__(self, plant, taskset, strategy, solver, formulation, rest):
+        self.strategy, self.solver, self.formulation = strategy, solver, formulation
         self.wbc = wbc = WholeBodyController(
-            plant=plant, taskset=taskset, solver=solver, formulation=formulation
+            plant=plant,
+            taskset=taskset,
+            strategy=strategy,
+            solver=solver,
+            formulation=formulation,
         )
         self.context = wbc.CreateDefaultContext()
         self.ctrl_context = wbc.GetSubsystemContext(wbc.controller, self.context)
@@ -91,6 +102,7 @@ class _Configuration:
         fixed = qp.var_lower == qp.var_upper
         bounded = ~fixed & (np.isfinite(qp.var_lower) | np.isfinite(qp.var_upper))
         return {
+            "controller": self.strategy,
             "solver": self.solver,
             "formulation": self.formulation,
             "tick_us": _percentiles(self.ticks),
@@ -109,6 +121,7 @@ def run_benchmark(
     warmup: int = 200,
     solvers=None,
     formulations=None,
+    controllers=None,
     seed: int = 0,
 ) -> dict:
     """Times ``ticks`` ticks of every configuration, interleaved (see the module doc).
@@ -119,6 +132,8 @@ def run_benchmark(
         warmup: Untimed ticks first.
         solvers: Solver names (default: every one of :data:`SOLVERS`).
         formulations: Formulation names (default: every one of :data:`FORMULATIONS`).
+        controllers: Strategies (:data:`~ocra_drake.server.STRATEGIES`; default
+            the weighted one only).
         seed: Seed of the state sequence.
     """
     if ticks < 1:
@@ -133,6 +148,10 @@ def run_benchmark(
     for f in formulations:
         if f not in FORMULATIONS:
             raise InvalidInputError(f"formulation={f!r}: valid choices are {FORMULATIONS}")
+    controllers = list(controllers or [DEFAULT_STRATEGY])
+    for c in controllers:
+        if c not in STRATEGIES:
+            raise InvalidInputError(f"controller={c!r}: valid choices are {STRATEGIES}")
     plant = make_icub_control_plant()
     frames, joints = robot_names(plant)
     taskset = read_taskset(*taskset_paths, frames=frames, joints=joints)
@@ -140,7 +159,10 @@ def run_benchmark(
     nq, nv = plant.num_positions(), plant.num_velocities()
     rest = np.concatenate([q0, np.zeros(nv)])
     configurations = [
-        _Configuration(plant, taskset, s, f, rest) for s in solvers for f in formulations
+        _Configuration(plant, taskset, c, s, f, rest)
+        for c in controllers
+        for s in solvers
+        for f in formulations
     ]
     first = configurations[0].wbc
     joint_q = first.model.actuated_position_indices
@@ -157,14 +179,19 @@ def run_benchmark(
         (
             r
             for r in reports
-            if (r["solver"], r["formulation"]) == (DEFAULT_SOLVER, DEFAULT_FORMULATION)
+            if (r["controller"], r["solver"], r["formulation"])
+            == (controllers[0], DEFAULT_SOLVER, DEFAULT_FORMULATION)
         ),
         reports[0],
     )
     return {
         "taskset": [str(p) for p in taskset_paths],
         "ticks": ticks,
-        "default": {"solver": default["solver"], "formulation": default["formulation"]},
+        "default": {
+            "controller": default["controller"],
+            "solver": default["solver"],
+            "formulation": default["formulation"],
+        },
         "tick_us": default["tick_us"],
         "split_us": default["split_us"],
         "qp_failures": default["qp_failures"],
@@ -200,8 +227,16 @@ def main(argv=None) -> int:
         action="append",
         help="a formulation to time (default: all)",
     )
+    parser.add_argument(
+        "--controller",
+        choices=STRATEGIES,
+        action="append",
+        help="a strategy to time: wocra (weighted, the default), hocra (strict "
+        "hierarchy) or ghc (generalized hierarchy); repeat to compare them interleaved",
+    )
     parser.add_argument("--json", metavar="FILE", help="write the figures as JSON")
     args = parser.parse_args(argv)
+    single_threaded_blas()
     try:
         if args.json:
             check_output_path("--json", args.json)
@@ -211,6 +246,7 @@ def main(argv=None) -> int:
             warmup=args.warmup,
             solvers=args.solver,
             formulations=args.formulation,
+            controllers=args.controller,
         )
     except (OcraDrakeError, ValueError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
@@ -220,23 +256,19 @@ def main(argv=None) -> int:
         f"({result['tasks']} tasks, {result['contacts']} contacts)"
     )
     print(
-        f"  {'solver':<9} {'formulation':<11} {'vars':>4} {'eq':>4} {'ineq':>4} "
+        f"  {'controller':<10} {'solver':<9} {'formulation':<11} {'vars':>4} {'eq':>4} {'ineq':>4} "
         f"{'median':>8} {'p90':>8} {'p99':>8} {'max':>8}   split (median µs)"
     )
     for r in result["configurations"]:
         t, s = r["tick_us"], r["split_us"]
-        mark = (
-            " *"
-            if r["solver"] == result["default"]["solver"]
-            and (r["formulation"] == result["default"]["formulation"])
-            else "  "
-        )
+        mark = " *" if all(r[k] == v for k, v in result["default"].items()) else "  "
         split = " ".join(f"{k} {v:.0f}" for k, v in s.items())
         fails = f"  {r['qp_failures']} failed QPs" if r["qp_failures"] else ""
         print(
-            f"{mark}{r['solver']:<9} {r['formulation']:<11} {r['variables']:>4} "
-            f"{r['equalities']:>4} {r['inequalities']:>4} {t['median']:>8.1f} {t['p90']:>8.1f} "
-            f"{t['p99']:>8.1f} {t['max']:>8.1f}   {split}{fails}"
+            f"{mark}{r['controller']:<10} {r['solver']:<9} {r['formulation']:<11} "
+            f"{r['variables']:>4} {r['equalities']:>4} {r['inequalities']:>4} "
+            f"{t['median']:>8.1f} {t['p90']:>8.1f} {t['p99']:>8.1f} {t['max']:>8.1f}"
+            f"   {split}{fails}"
         )
     print("  (µs; * the default configuration)")
     if args.json:

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ocra_drake.cli import single_threaded_blas
 from ocra_drake.controllers.qp import Regularization
 from ocra_drake.robots.icub import make_icub_control_plant
 from ocra_drake.rotations import cross
@@ -158,6 +159,7 @@ def main(argv=None) -> int:
     parser.add_argument("--formulation", default="acc-force")
     parser.add_argument("--name", default=None, help="peer name in the results")
     args = parser.parse_args(argv)
+    single_threaded_blas()
     sys.path.insert(0, str(Path(args.peers).resolve()))
     try:
         scenario = importlib.import_module("scenario")

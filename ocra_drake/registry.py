@@ -315,7 +315,12 @@ def type_of_system(system) -> TypeInfo | None:
 
 #: Names of the systems the server adds itself, besides the default
 #: constraints: a task or contact may not use them.
-CONTROLLER_SYSTEM_NAMES = ("robot_model", "WeightedController")
+CONTROLLER_SYSTEM_NAMES = (
+    "robot_model",
+    "WeightedController",
+    "HierarchicalController",
+    "GhcController",
+)
 
 
 def reserved_names() -> tuple[str, ...]:

@@ -33,6 +33,7 @@ import itertools
 import warnings
 from collections.abc import Iterable
 
+import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
@@ -41,11 +42,14 @@ from ocra_drake.constraints.contact import ContactSystem
 from ocra_drake.constraints.friction_cone import FRICTION_CONES
 from ocra_drake.controllers.fallback import FallbackPolicy
 from ocra_drake.controllers.formulations import DEFAULT_FORMULATION
+from ocra_drake.controllers.ghc import GhcController, priorities_from_levels
+from ocra_drake.controllers.hierarchy import DEFAULT_HIERARCHY_SOLVER, HierarchicalController
 from ocra_drake.controllers.qp import Regularization
 from ocra_drake.controllers.solvers import DEFAULT_SOLVER
 from ocra_drake.controllers.weighted import WeightedController
 from ocra_drake.exceptions import ConfigError, InvalidInputError, ModelError, TaskSetError
 from ocra_drake.model import Requirements, RobotModel, RobotModelSystem
+from ocra_drake.parameters import DEFAULT_TRANSITION_TIME
 from ocra_drake.registry import BuildContext, Kind
 from ocra_drake.tasks.base import (
     GainStabilityWarning,
@@ -54,6 +58,11 @@ from ocra_drake.tasks.base import (
     check_gain_stability,
 )
 from ocra_drake.taskset.spec import TaskSet
+
+#: The strategies that combine the tasks: weighted (OCRA's WOCRA), strict
+#: hierarchy (HOCRA) and generalized hierarchy (GHC).
+STRATEGIES = ("wocra", "hocra", "ghc")
+DEFAULT_STRATEGY = "wocra"
 
 #: Numbers the default names of controllers, so that several fit in one Diagram.
 _CONTROLLER_COUNT = itertools.count()
@@ -127,7 +136,8 @@ class WholeBodyController(Diagram):
             :class:`~ocra_drake.taskset.spec.TaskSet` (read from files) or
             an iterable of configurations.
         period: Control period, s.
-        solver: "osqp" or "clarabel".
+        solver: One of :data:`~ocra_drake.controllers.solvers.SOLVERS`; None:
+            the strategy's default ("osqp" weighted, "daqp" hierarchical).
         solver_options: Extra solver options.
         torque_limit_scale: Fraction of the effort limits the controller may
             use (QP, output clip and fallback alike).
@@ -141,6 +151,15 @@ class WholeBodyController(Diagram):
             (:mod:`ocra_drake.controllers.formulations`).
         regularization: QP regularization.
         fallback: The safe command on QP failure.
+        strategy: How the tasks are combined (:data:`STRATEGIES`): "wocra"
+            (weighted sum, the default), "hocra" (strict hierarchy by each
+            task's ``hierarchy_level``, one QP per level) or "ghc"
+            (generalized hierarchy: a priority matrix α that ramps when changed).
+        priorities: GHC only: overrides of α from the levels' default,
+            {(task, under): α} (how much ``task`` yields to ``under``);
+            None: the task set's ``<priority>`` entries, if any.
+        priority_transition_time: GHC only: how long a change of α takes to
+            complete, s (a smooth step; 0: at once).
         name: The Diagram's name; by default "WholeBodyController", then
             "WholeBodyController_1", ... for the next ones, so that several
             controllers fit in one Diagram (Drake requires unique names).
@@ -151,7 +170,8 @@ class WholeBodyController(Diagram):
         tasks: Task name → task system.
         contacts: Contact name → contact system.
         constraints: Constraint name → constraint system (contacts excluded).
-        controller: The :class:`WeightedController`.
+        controller: The controller system (:class:`WeightedController`,
+            :class:`HierarchicalController` or :class:`GhcController`).
     """
 
     def __init__(
@@ -160,7 +180,7 @@ class WholeBodyController(Diagram):
         plant: MultibodyPlant,
         taskset: TaskSet | Iterable,
         period: float = 1e-3,
-        solver: str = DEFAULT_SOLVER,
+        solver: str | None = None,
         solver_options: dict | None = None,
         torque_limit_scale: float = 1.0,
         friction_cone: str | None = None,
@@ -168,9 +188,20 @@ class WholeBodyController(Diagram):
         formulation: str = DEFAULT_FORMULATION,
         regularization: Regularization = Regularization(),
         fallback: FallbackPolicy = FallbackPolicy(),
+        strategy: str = DEFAULT_STRATEGY,
+        priorities: dict | None = None,
+        priority_transition_time: float = DEFAULT_TRANSITION_TIME,
         name: str | None = None,
     ):
         super().__init__()
+        if strategy not in STRATEGIES:
+            raise InvalidInputError(f"strategy={strategy!r}: valid choices are {STRATEGIES}")
+        if solver is None:
+            solver = DEFAULT_SOLVER if strategy == "wocra" else DEFAULT_HIERARCHY_SOLVER
+        if priorities is not None and strategy != "ghc":
+            raise InvalidInputError(
+                f"priorities={priorities!r} is for strategy='ghc' (strategy={strategy!r})"
+            )
         if name is None:
             number = next(_CONTROLLER_COUNT)
             name = "WholeBodyController" if number == 0 else f"WholeBodyController_{number}"
@@ -216,9 +247,8 @@ class WholeBodyController(Diagram):
             self.constraints[config.name] = make_system(config, model, build)
 
         constraint_systems = [*self.constraints.values(), *self.contacts.values()]
-        controller = WeightedController(
+        common = dict(
             model=model,
-            task_names=list(self.tasks),
             constraints=constraint_systems,
             period=period,
             solver=solver,
@@ -228,6 +258,24 @@ class WholeBodyController(Diagram):
             torque_limit_scale=torque_limit_scale,
             formulation=formulation,
         )
+        if strategy == "wocra":
+            controller = WeightedController(task_names=list(self.tasks), **common)
+        elif strategy == "hocra":
+            controller = HierarchicalController(
+                task_levels={n: t.level for n, t in self.tasks.items()},
+                task_rows={n: t.num_rows for n, t in self.tasks.items()},
+                **common,
+            )
+        else:
+            controller = GhcController(
+                task_names=list(self.tasks),
+                priorities=self._priority_matrix(
+                    taskset.priorities if priorities is None else priorities, file
+                ),
+                transition_time=priority_transition_time,
+                **common,
+            )
+        self.strategy = strategy
         terms = [s.term for s in (*self.tasks.values(), *constraint_systems)]
         requirements = Requirements.union(
             [controller.requirements, *(t.requirements for t in terms)]
@@ -240,6 +288,8 @@ class WholeBodyController(Diagram):
         self.controller = builder.AddSystem(controller)
         builder.ExportInput(model_system.state_input, "state")
         builder.ExportInput(controller.qp_enabled_input, "qp_enabled")
+        if strategy == "ghc":
+            builder.ExportInput(controller.priorities_input, "priorities")
         robot_state = model_system.robot_state_output
         builder.Connect(robot_state, controller.robot_state_input)
         for name, task in self.tasks.items():
@@ -273,6 +323,27 @@ class WholeBodyController(Diagram):
         builder.BuildInto(self)
         self.set_name(diagram_name)
 
+    def _priority_matrix(self, overrides, file) -> np.ndarray:
+        """GHC's initial α: strict by the tasks' levels, then the overrides
+        {(task, under): α} (a task set's ``<priority>`` entries)."""
+        names = list(self.tasks)
+        alpha = priorities_from_levels(names, {n: t.level for n, t in self.tasks.items()})
+        for (task, under), value in dict(overrides).items():
+            for which in (task, under):
+                if which not in self.tasks:
+                    raise TaskSetError(
+                        f"priority of {task!r} under {under!r}: no task {which!r}; tasks: {names}",
+                        file=file,
+                    )
+            if task == under or not (np.isfinite(value) and 0.0 <= value <= 1.0):
+                raise TaskSetError(
+                    f"priority of {task!r} under {under!r}: alpha={value!r}: expected a "
+                    "number in [0, 1] between two different tasks",
+                    file=file,
+                )
+            alpha[names.index(task), names.index(under)] = value
+        return alpha
+
     def _constraint_configs(self, given: list, joint_limits: bool) -> list:
         """The task set's constraints plus the default ones it does not configure."""
         configured = {registry.type_of_config(c).name: c for c in given}
@@ -291,6 +362,64 @@ class WholeBodyController(Diagram):
                 continue
             configs.append(config)
         return configs
+
+    # ----- GHC priorities ---------------------------------------------------------------------
+    def _ghc(self):
+        if self.strategy != "ghc":
+            raise InvalidInputError(
+                f"priorities are GHC's (strategy='ghc'); this controller's strategy is "
+                f"{self.strategy!r}"
+            )
+        return self.controller
+
+    def priorities(self, context) -> dict[tuple[str, str], float]:
+        """GHC: the priority matrix in effect, {(task, under): α} (α > 0 entries only)."""
+        ghc = self._ghc()
+        alpha = ghc.priorities(self.GetSubsystemContext(ghc, context))
+        names = ghc.task_names
+        return {
+            (names[i], names[j]): float(alpha[i, j])
+            for i in range(len(names))
+            for j in range(len(names))
+            if i != j and alpha[i, j] > 0
+        }
+
+    def set_priority(self, context, task: str, under: str, alpha: float) -> None:
+        """GHC: sets how much ``task`` yields to ``under`` (α in [0, 1]); the
+        matrix in effect ramps there over the priority transition time.
+
+        Raises:
+            InvalidInputError: for another strategy, an unknown task or a bad α.
+        """
+        ghc = self._ghc()
+        names = ghc.task_names
+        for which in (task, under):
+            if which not in names:
+                raise InvalidInputError(f"no task {which!r}; tasks: {names}")
+        if task == under or not (np.isfinite(alpha) and 0.0 <= alpha <= 1.0):
+            raise InvalidInputError(
+                f"priority of {task!r} under {under!r}: alpha={alpha!r}: expected a number "
+                "in [0, 1] between two different tasks"
+            )
+        sub = self.GetMutableSubsystemContext(ghc, context)
+        n = len(names)
+        matrix = ghc.parameters.get_stored(sub, "priorities").reshape(n, n)
+        matrix[names.index(task), names.index(under)] = alpha
+        ghc.set_priorities(sub, matrix)
+
+    def swap_priorities(self, context, a: str, b: str) -> None:
+        """GHC: exchanges α(a, b) and α(b, a) (e.g. puts ``a`` above ``b`` when it was
+        under it), ramped over the priority transition time."""
+        ghc = self._ghc()
+        current = ghc.parameters.get_stored(self.GetSubsystemContext(ghc, context), "priorities")
+        n = len(ghc.task_names)
+        matrix = current.reshape(n, n)
+        for which in (a, b):
+            if which not in ghc.task_names:
+                raise InvalidInputError(f"no task {which!r}; tasks: {ghc.task_names}")
+        i, j = ghc.task_names.index(a), ghc.task_names.index(b)
+        self.set_priority(context, a, b, float(matrix[j, i]))
+        self.set_priority(context, b, a, float(matrix[i, j]))
 
     # ----- run-time parameters ---------------------------------------------------------------
     def _system(self, name: str):

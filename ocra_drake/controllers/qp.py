@@ -234,6 +234,18 @@ class QpAssembler:
                 shift = Ab @ form.s
         return shift
 
+    def objective_rows(self, objective: Objective) -> tuple[np.ndarray, np.ndarray]:
+        """One objective's rows in the solver's variables: (A_z, b_z) with
+        Σ_b A_b x_b − b = A_z z − b_z for x = S z + s (unweighted; new arrays).
+
+        Uses this tick's change of variables: call it after :meth:`assemble`
+        (which updates the formulation from the equation of motion).
+        """
+        A_z = np.empty((objective.b.shape[0], self.formulation.num_z))
+        shift = self._map(objective.A, A_z)
+        b_z = objective.b.copy() if shift is None else objective.b - shift
+        return A_z, b_z
+
     def objective_terms(self, objectives: list[Objective]) -> tuple[np.ndarray, np.ndarray]:
         """H and g of Σ ‖A x − b‖²_W over the active objectives, plus regularization, in z."""
         qp, form = self.qp, self.formulation

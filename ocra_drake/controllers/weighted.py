@@ -45,6 +45,15 @@ class ControllerStatus:
         ticks: Number of ticks done.
         solver_result: The solver's result at the last tick (Drake's
             ``SolutionResult`` name, e.g. "kSolutionFound", "kIterationLimit").
+        level_residuals: Hierarchical controllers: each priority level's
+            weighted task residual ‖W^½(A x − b)‖ at the command, highest
+            level first (NaN for a level not solved); empty for the weighted one.
+        failed_level: Hierarchical controllers: the first priority level whose
+            QP failed at the last tick (the command then serves the levels
+            above it), or None.
+        level_failures: Ticks at which a lower level failed (the higher ones solved).
+        task_residuals: GHC: each task's weighted residual at the command, in
+            the controller's task order (NaN for an inactive task).
     """
 
     mode: ControlMode
@@ -55,6 +64,10 @@ class ControllerStatus:
     tick_time: float
     ticks: int
     solver_result: str = "kSolutionResultNotSet"
+    level_residuals: tuple[float, ...] = ()
+    failed_level: int | None = None
+    level_failures: int = 0
+    task_residuals: tuple[float, ...] = ()
 
 
 #: What a tick with its QP disabled (``qp_enabled`` input at 0) reports.
@@ -80,14 +93,15 @@ class _Workspace:
 
     def __init__(self, *args):
         self.args = args
-        layout, shapes, regularization, solver, solver_options, cones, formulation, model = args
+        layout, shapes, regularization, solver, options, cones, formulation, model, extend = args
         self.formulation = Formulation(formulation, layout, model)
         self.assembler = QpAssembler(layout, shapes, regularization, self.formulation)
-        self.backend = make_backend(solver, solver_options, cones=cones)
+        self.backend = make_backend(solver, options, cones=cones)
         self.last_split = dict.fromkeys(_TIMING_KEYS, 0.0)
         self.last_status = ""
         self.solve_time = 0.0
         self.tick_time = 0.0
+        extend(self)  # a subclass's solver objects (e.g. one backend per hierarchy level)
 
     def __deepcopy__(self, memo):
         return _Workspace(*self.args)
@@ -172,6 +186,9 @@ class WeightedController(LeafSystem):
         # Builds one backend now so that a bad solver or option fails here,
         # not when the first Context allocates its workspace.
         make_backend(solver, solver_options, cones=cones)
+        self._shapes = shapes
+        self._regularization = regularization
+        self._solver_options = solver_options
         self.set_name("WeightedController")
         self.model = model
         self.period = float(period)
@@ -242,6 +259,7 @@ class WeightedController(LeafSystem):
                         cones,
                         formulation,
                         model,
+                        self._extend_workspace,
                     )
                 ),
                 calc=lambda context, value: None,
@@ -280,19 +298,17 @@ class WeightedController(LeafSystem):
         objectives = [port.Eval(context) for port in self.objective_inputs.values()]
         constraint_sets = [port.Eval(context) for port in self.constraint_inputs.values()]
         t_inputs = time.perf_counter()
-        qp = ws.assembler.assemble(objectives, constraint_sets)
-        t_assembly = time.perf_counter()
-        x_prev = context.get_discrete_state(self._x_index).get_value()
-        guess = ws.formulation.guess(x_prev) if np.all(np.isfinite(x_prev)) else None
-        active = context.get_discrete_state(self._active_index).get_value()
         if self.qp_enabled_input.HasValue(context) and self.qp_enabled_input.Eval(context)[0] < 0.5:
+            ws.assembler.assemble([], constraint_sets)  # the fallback reads this tick's rows
             solution = _DISABLED
         else:
-            solution = ws.backend.solve(qp, guess, active if guess is not None else None)
+            solution = self._solve(context, ws, objectives, constraint_sets)
+        t_solved = time.perf_counter()
+        qp = ws.assembler.qp
         ws.last_split = {
             "model": t_model - start,
             "tasks": t_inputs - t_model,
-            "qp_update": t_assembly - t_inputs + solution.update_time,
+            "qp_update": t_solved - t_inputs - solution.solve_time,
             "solve": solution.solve_time,
         }
         ws.last_status = solution.status
@@ -317,8 +333,7 @@ class WeightedController(LeafSystem):
             discrete_state.get_mutable_vector(self._good_q_index).SetFromVector(
                 robot_state.actuated_q
             )
-            if solution.active is not None:
-                discrete_state.get_mutable_vector(self._active_index).SetFromVector(solution.active)
+            self._store_warm_start(context, discrete_state, ws, solution)
         else:
             had_success = info[_I_TICKS] > info[_I_TOTAL]
             info[_I_CONSEC] += 1
@@ -356,6 +371,26 @@ class WeightedController(LeafSystem):
         ws.tick_time = time.perf_counter() - start
         discrete_state.get_mutable_vector(self._info_index).SetFromVector(info)
         return EventStatus.Succeeded()
+
+    def _solve(self, context, ws, objectives, constraint_sets) -> QpSolution:
+        """This tick's solve: the weighted QP (subclasses solve a hierarchy instead).
+
+        Returns the solution in the solver's variables z (the tick maps it to
+        x with the formulation).
+        """
+        qp = ws.assembler.assemble(objectives, constraint_sets)
+        x_prev = context.get_discrete_state(self._x_index).get_value()
+        guess = ws.formulation.guess(x_prev) if np.all(np.isfinite(x_prev)) else None
+        active = context.get_discrete_state(self._active_index).get_value()
+        return ws.backend.solve(qp, guess, active if guess is not None else None)
+
+    def _extend_workspace(self, ws: _Workspace) -> None:
+        """Adds a subclass's per-Context solver objects to a new workspace."""
+
+    def _store_warm_start(self, context, discrete_state, ws, solution: QpSolution) -> None:
+        """Keeps what the next tick's solve starts from (after a successful solve)."""
+        if solution.active is not None:
+            discrete_state.get_mutable_vector(self._active_index).SetFromVector(solution.active)
 
     def balance_torques(self, robot_state, dynamics, qp, z_slices, q_good) -> np.ndarray:
         """The BALANCE fallback command (before clipping), N·m: minimum-norm torques
@@ -413,8 +448,13 @@ class WeightedController(LeafSystem):
                 solver_result=SolutionResult(int(info[_I_RESULT])).name
                 if info[_I_TICKS] > 0
                 else "kSolutionResultNotSet",
+                **self._status_extras(context),
             )
         )
+
+    def _status_extras(self, context) -> dict:
+        """Subclasses' extra :class:`ControllerStatus` fields."""
+        return {}
 
     def _calc_solve_time(self, context, output) -> None:
         output.SetAtIndex(0, self._ws(context).solve_time)

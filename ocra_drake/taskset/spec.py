@@ -128,11 +128,16 @@ class TaskSet:
         configs: The configuration of each, in the same order (see
             :mod:`ocra_drake.registry`).
         files: The files read.
+        priorities: GHC priorities the files set, {(task, under): α}: how
+            much ``task`` is projected into the null space of ``under``
+            (``<priority task="..." under="..." alpha="..."/>``; the
+            default α follows the tasks' hierarchy levels).
     """
 
     tasks: tuple[TaskSpec, ...]
     configs: tuple = ()
     files: tuple[str, ...] = field(default_factory=tuple)
+    priorities: dict = field(default_factory=dict)
 
     @staticmethod
     def from_configs(configs, *, name: str = "<configs>") -> TaskSet:

@@ -1,0 +1,80 @@
+<?xml version="1.0"?>
+<!-- ocra_drake task set: reach_far.xml's reach, 45 cm forward and 10 cm up
+     (weight 1, kp 50), in
+     a strict hierarchy: balance (the CoM, level 0) above the hand (level 1)
+     above the torso and the posture (level 2). Under the weighted controller
+     the hand's error outweighs the CoM's and iCub falls; here the CoM keeps
+     what it can achieve and the hand gets what is left:
+
+         python -m ocra_drake.sim tasksets/hierarchy.xml (strategy: hocra)
+         python -m ocra_drake.sim tasksets/hierarchy.xml (strategy: ghc)
+
+     hierarchyLevel: 0 is the highest priority (tasks of one level are
+     weighted among themselves; the weighted controller sums all levels).
+     Under GHC the default priorities follow the levels (a task yields fully
+     to every task of a higher level); <priority task="..." under="..."
+     alpha="..."/> overrides one pair (alpha in [0, 1]: how much `task` is
+     projected into the null space of `under`). -->
+<taskSet>
+  <task name="FullPosture" type="FullPosture">
+    <params kp="5.0" kd="4.5" weight="0.0001" hierarchyLevel="2"/>
+  </task>
+
+  <task name="ComTask" type="CoM">
+    <params kp="60" weight="1.0" axes="XYZ" hierarchyLevel="0"/>
+  </task>
+
+  <task name="LeftHandFarReach" type="Cartesian">
+    <segment>l_hand</segment>
+    <params kp="50" weight="1" hierarchyLevel="1"/>
+    <desired relative="true" x="0.45" z="0.10"/>
+  </task>
+
+  <task name="TorsoOrientationTask" type="Orientation">
+    <segment>torso</segment>
+    <params kp="10.0" weight="0.002" hierarchyLevel="2"/>
+  </task>
+
+  <!-- Left sole: the corners of a 8 x 4 cm rectangle in the sole frame. -->
+  <task name="LeftSole_Heel_Inner" type="PointContact">
+    <segment>l_sole</segment>
+    <params mu="1.0" margin="0.05"/>
+    <offset x="-0.02" y="-0.02" z="0" qw="0" qx="0.707107" qy="0.707107" qz="0"/>
+  </task>
+  <task name="LeftSole_Toe_Inner" type="PointContact">
+    <segment>l_sole</segment>
+    <params mu="1.0" margin="0.05"/>
+    <offset x="0.06" y="-0.02" z="0" qw="0" qx="0.707107" qy="0.707107" qz="0"/>
+  </task>
+  <task name="LeftSole_Heel_Outer" type="PointContact">
+    <segment>l_sole</segment>
+    <params mu="1.0" margin="0.05"/>
+    <offset x="-0.02" y="0.02" z="0" qw="0" qx="0.707107" qy="0.707107" qz="0"/>
+  </task>
+  <task name="LeftSole_Toe_Outer" type="PointContact">
+    <segment>l_sole</segment>
+    <params mu="1.0" margin="0.05"/>
+    <offset x="0.06" y="0.02" z="0" qw="0" qx="0.707107" qy="0.707107" qz="0"/>
+  </task>
+  <!-- Right sole: the corners of a 8 x 4 cm rectangle in the sole frame. -->
+  <task name="RightSole_Heel_Outer" type="PointContact">
+    <segment>r_sole</segment>
+    <params mu="1.0" margin="0.05"/>
+    <offset x="-0.02" y="-0.02" z="0" qw="0" qx="-0.707107" qy="-0.707107" qz="0"/>
+  </task>
+  <task name="RightSole_Toe_Outer" type="PointContact">
+    <segment>r_sole</segment>
+    <params mu="1.0" margin="0.05"/>
+    <offset x="0.06" y="-0.02" z="0" qw="0" qx="-0.707107" qy="-0.707107" qz="0"/>
+  </task>
+  <task name="RightSole_Heel_Inner" type="PointContact">
+    <segment>r_sole</segment>
+    <params mu="1.0" margin="0.05"/>
+    <offset x="-0.02" y="0.02" z="0" qw="0" qx="-0.707107" qy="-0.707107" qz="0"/>
+  </task>
+  <task name="RightSole_Toe_Inner" type="PointContact">
+    <segment>r_sole</segment>
+    <params mu="1.0" margin="0.05"/>
+    <offset x="0.06" y="0.02" z="0" qw="0" qx="-0.707107" qy="-0.707107" qz="0"/>
+  </task>
+</taskSet>

@@ -1,0 +1,265 @@
+"""The hierarchical controller systems (HOCRA, GHC) in Diagrams: they agree with the
+weighted controller where they must, keep balance above a reach it cannot make,
+and change priorities smoothly (the algorithms themselves: tests/test_hierarchy.py)."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+from conftest import TASKSETS
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from ocra_drake.exceptions import InvalidInputError, TaskSetError
+from ocra_drake.robots.arm import add_arm_simulation, arm_home_positions, make_arm_control_plant
+from ocra_drake.robots.icub import add_icub_simulation, icub_standing_positions
+from ocra_drake.server import WholeBodyController
+from ocra_drake.taskset import read_taskset, robot_names
+
+
+def tick_once(wbc, x):
+    """One controller tick from ``x``; returns (torques, status, controller Context)."""
+    context = wbc.CreateDefaultContext()
+    wbc.GetInputPort("state").FixValue(context, x)
+    wbc.ExecuteInitializationEvents(context)
+    context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
+    return (
+        wbc.GetOutputPort("torques").Eval(context).copy(),
+        wbc.GetOutputPort("status").Eval(context),
+        context,
+    )
+
+
+def icub_state(plant, q0, rng):
+    x = np.concatenate([q0, np.zeros(plant.num_velocities())])
+    x[7 : plant.num_positions()] += rng.normal(scale=0.02, size=plant.num_positions() - 7)
+    x[plant.num_positions() + 6 :] = rng.normal(scale=0.1, size=plant.num_velocities() - 6)
+    return x
+
+
+def read(plant, path):
+    frames, joints = robot_names(plant)
+    return read_taskset(path, frames=frames, joints=joints)
+
+
+@pytest.mark.parametrize("strategy", ["hocra", "ghc"])
+def test_one_level_is_the_weighted_controller(icub_plant, standing_q, rng, strategy):
+    """Every task on one level (and α = 0): the hierarchy has nothing to order, and
+    its torques are the weighted QP's, same backend."""
+    taskset = read(icub_plant, TASKSETS / "shift_and_reach.xml")
+    assert {c.hierarchy_level for c in taskset.configs if hasattr(c, "hierarchy_level")} == {0}
+    x = icub_state(icub_plant, standing_q, rng)
+    weighted = WholeBodyController(plant=icub_plant, taskset=taskset, solver="daqp")
+    other = WholeBodyController(plant=icub_plant, taskset=taskset, strategy=strategy)
+    tau_w, status_w, _ = tick_once(weighted, x)
+    tau, status, _ = tick_once(other, x)
+    assert status_w.success and status.success
+    np.testing.assert_allclose(tau, tau_w, atol=1e-5 * (1 + np.abs(tau_w).max()))
+
+
+def test_hocra_keeps_the_balance_level_and_reports_each_level(icub_plant, standing_q, rng):
+    """hierarchy.xml from a perturbed state: the CoM level (0) is met (its optimum is
+    its target, which the feet allow), the hand gets less than under weights, and the
+    status gives one residual per level."""
+    taskset = read(icub_plant, TASKSETS / "hierarchy.xml")
+    x = icub_state(icub_plant, standing_q, rng)
+    hocra = WholeBodyController(plant=icub_plant, taskset=taskset, strategy="hocra")
+    weighted = WholeBodyController(plant=icub_plant, taskset=taskset, solver="daqp")
+    _, status, context = tick_once(hocra, x)
+    assert status.success and status.failed_level is None
+    assert hocra.controller.levels == [0, 1, 2]
+    com, hand, _ = status.level_residuals
+    assert com < 1e-4
+    # The weighted controller trades the CoM away for the hand.
+    w_context = tick_once(weighted, x)[2]
+    com_rows = weighted.tasks["ComTask"]
+    w_error = _com_residual(weighted, w_context, com_rows)
+    assert w_error > 100 * max(com, 1e-6)
+    # Copies of the Context tick alike (the per-level warm starts are Context state).
+    twin = copy.deepcopy(context)
+    a = hocra.EvalUniquePeriodicDiscreteUpdate(context).get_vector(0).value().copy()
+    b = hocra.EvalUniquePeriodicDiscreteUpdate(twin).get_vector(0).value().copy()
+    np.testing.assert_array_equal(a, b)
+
+
+def _com_residual(wbc, context, task):
+    """‖A x − b‖ of a task's objective at the controller's solution x (weighted rows)."""
+    ctrl = wbc.controller
+    ctrl_context = wbc.GetSubsystemContext(ctrl, context)
+    x = ctrl_context.get_discrete_state(ctrl._x_index).get_value()
+    objective = task.objective_output.Eval(wbc.GetSubsystemContext(task, context))
+    layout = ctrl.layout
+    r = -objective.b.copy()
+    for block, A in objective.A.items():
+        r += A @ x[layout[block]]
+    return float(np.linalg.norm(np.sqrt(objective.weight) * r))
+
+
+def test_strategy_and_priority_errors(icub_plant):
+    taskset = read(icub_plant, TASKSETS / "hierarchy.xml")
+    with pytest.raises(InvalidInputError, match="valid choices"):
+        WholeBodyController(plant=icub_plant, taskset=taskset, strategy="lexicographic")
+    with pytest.raises(InvalidInputError, match="strategy='ghc'"):
+        WholeBodyController(plant=icub_plant, taskset=taskset, priorities={("a", "b"): 1.0})
+    with pytest.raises(TaskSetError, match="no task 'Nope'"):
+        WholeBodyController(
+            plant=icub_plant,
+            taskset=taskset,
+            strategy="ghc",
+            priorities={("ComTask", "Nope"): 1.0},
+        )
+    with pytest.raises(TaskSetError, match=r"alpha=1\.5"):
+        WholeBodyController(
+            plant=icub_plant,
+            taskset=taskset,
+            strategy="ghc",
+            priorities={("ComTask", "LeftHandFarReach"): 1.5},
+        )
+    wbc = WholeBodyController(plant=icub_plant, taskset=taskset, strategy="ghc")
+    context = wbc.CreateDefaultContext()
+    # The default matrix follows the levels: each task yields to every higher level.
+    assert wbc.priorities(context) == {
+        ("FullPosture", "ComTask"): 1.0,
+        ("FullPosture", "LeftHandFarReach"): 1.0,
+        ("LeftHandFarReach", "ComTask"): 1.0,
+        ("TorsoOrientationTask", "ComTask"): 1.0,
+        ("TorsoOrientationTask", "LeftHandFarReach"): 1.0,
+    }
+    with pytest.raises(InvalidInputError, match="tasks:"):
+        wbc.set_priority(context, "ComTask", "Nope", 1.0)
+    with pytest.raises(InvalidInputError, match=r"alpha=-0\.1"):
+        wbc.set_priority(context, "ComTask", "FullPosture", -0.1)
+    weighted = WholeBodyController(plant=icub_plant, taskset=taskset)
+    with pytest.raises(InvalidInputError, match="strategy is 'wocra'"):
+        weighted.priorities(weighted.CreateDefaultContext())
+
+
+ARM_LEVELS = (
+    ('<params kp="10.0" weight="0.001"/>', '<params kp="10.0" weight="1" hierarchyLevel="0"/>'),
+    (
+        '<params kp="40.0" weight="1.0" axes="XYZ"/>',
+        '<params kp="40.0" weight="1.0" axes="XYZ" hierarchyLevel="1"/>',
+    ),
+)
+
+
+def arm_priority_swap(tmp_path, transition_time: float):
+    """The arm's posture (level 0, 6 rows: all the arm's freedom) above its reach, then
+    the two swapped at 0.5 s. Returns (tick-to-tick torque steps, reach error before
+    the swap and at the end, the matrix in effect after the transition, failures)."""
+    text = (TASKSETS / "arm_reach.xml").read_text()
+    for old, new in ARM_LEVELS:
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp_path / "arm_levels.xml"
+    path.write_text(text)
+    builder = DiagramBuilder()
+    sim = add_arm_simulation(builder, time_step=1e-3)
+    control_plant = make_arm_control_plant()
+    wbc = builder.AddSystem(
+        WholeBodyController(
+            plant=control_plant,
+            taskset=read(control_plant, path),
+            strategy="ghc",
+            priority_transition_time=transition_time,
+        )
+    )
+    plant, instance = sim.plant, sim.model_instance
+    builder.Connect(plant.get_state_output_port(instance), wbc.GetInputPort("state"))
+    builder.Connect(wbc.GetOutputPort("torques"), plant.get_actuation_input_port(instance))
+    simulator = Simulator(builder.Build())
+    root = simulator.get_mutable_context()
+    plant.SetPositions(
+        plant.GetMyMutableContextFromRoot(root), instance, arm_home_positions(plant, instance)
+    )
+    torques = []
+    port = wbc.GetOutputPort("torques")
+    simulator.set_monitor(lambda r: torques.append(port.Eval(wbc.GetMyContextFromRoot(r))))
+
+    def reach_error():
+        error = wbc.GetOutputPort("error_ToolReach").Eval(wbc.GetMyContextFromRoot(root))
+        return float(np.linalg.norm(error))
+
+    simulator.AdvanceTo(0.5)
+    before = reach_error()
+    wbc.swap_priorities(wbc.GetMyMutableContextFromRoot(root), "FullPosture", "ToolReach")
+    simulator.AdvanceTo(0.5 + transition_time + 2e-3)
+    after_transition = wbc.priorities(wbc.GetMyContextFromRoot(root))
+    simulator.AdvanceTo(1.5)
+    steps = np.abs(np.diff(np.array(torques), axis=0)).max(axis=1)
+    status = wbc.GetOutputPort("status").Eval(wbc.GetMyContextFromRoot(root))
+    return steps, before, reach_error(), after_transition, status.total_failures
+
+
+def test_a_ghc_priority_swap_ramps_the_torques(tmp_path):
+    """Swapping posture and reach: at once, the torques jump (≥ 10× the steady
+    tick-to-tick change); over 0.1 s, their largest step is under a third of that
+    jump. The swap completes within its transition time and then does its job: the
+    reach, held back while under the posture, is made."""
+    instant, before, after, alpha, failures = arm_priority_swap(tmp_path, 0.0)
+    smooth, before_s, after_s, alpha_s, failures_s = arm_priority_swap(tmp_path, 0.1)
+    assert failures == failures_s == 0
+    swapped = {("FullPosture", "ToolReach"): 1.0}
+    assert alpha == swapped and alpha_s == swapped
+    steady = np.median(instant[300:495])
+    # the monitor's sample k is after tick k: the swap's first tick is sample ~501
+    jump = instant[495:700].max()
+    assert jump >= 10 * steady
+    assert smooth[495:700].max() <= jump / 3
+    # Under the posture the reach hardly moves; above it, it is made.
+    assert before > 0.04 and before_s > 0.04
+    assert after < 2e-3 and after_s < 2e-3
+
+
+@pytest.mark.slow
+def test_hierarchy_xml_stands_under_hocra_and_falls_under_wocra(icub_plant):
+    """The issue's case: a reach 45 cm forward, 10 cm up. HOCRA keeps the CoM within
+    5 mm after settling while the hand's error drops by more than a third; the
+    weighted controller gives the CoM away."""
+
+    def run(strategy, duration):
+        builder = DiagramBuilder()
+        sim = add_icub_simulation(builder, time_step=1e-3)
+        wbc = builder.AddSystem(
+            WholeBodyController(
+                plant=icub_plant,
+                taskset=read(icub_plant, TASKSETS / "hierarchy.xml"),
+                strategy=strategy,
+            )
+        )
+        plant, instance = sim.plant, sim.model_instance
+        builder.Connect(plant.get_state_output_port(instance), wbc.GetInputPort("state"))
+        builder.Connect(wbc.GetOutputPort("torques"), plant.get_actuation_input_port(instance))
+        simulator = Simulator(builder.Build())
+        root = simulator.get_mutable_context()
+        plant.SetPositions(
+            plant.GetMyMutableContextFromRoot(root),
+            instance,
+            icub_standing_positions(plant, instance),
+        )
+        simulator.Initialize()
+
+        def errors():
+            context = wbc.GetMyContextFromRoot(root)
+            return [
+                float(np.linalg.norm(wbc.GetOutputPort(f"error_{n}").Eval(context)))
+                for n in ("ComTask", "LeftHandFarReach")
+            ]
+
+        start = errors()
+        com_after_settling = []
+        t = 0.0
+        while t < duration - 1e-9:
+            t += 0.1
+            simulator.AdvanceTo(t)
+            if t > 0.95:
+                com_after_settling.append(errors()[0])
+        return start, errors(), com_after_settling
+
+    start, end, com = run("hocra", 2.0)
+    assert max(com) < 5e-3
+    assert end[1] < start[1] * 2 / 3
+    _, end_w, _ = run("wocra", 1.5)
+    assert end_w[0] > 0.05
