@@ -216,6 +216,8 @@ def add_icub_simulation(
     time_step: float = 1e-3,
     ground_friction: float = 1.0,
     joint_limits: bool = True,
+    mass_scale: float = 1.0,
+    plant_config: MultibodyPlantConfig | None = None,
 ) -> IcubSimulation:
     """Adds a simulated iCub standing on a flat ground to ``builder``.
 
@@ -227,6 +229,9 @@ def add_icub_simulation(
     Args:
         builder: The diagram builder to add the plant and scene graph to.
         time_step: Discrete time step of the plant [s], > 0.
+        plant_config: The plant's Drake configuration (time step, contact
+            model and approximation, ...); None: ``time_step`` with point contact
+            and the lagged approximation. When given, ``time_step`` is not used.
         ground_friction: Effective (robot–ground) Coulomb friction coefficient, static
             and dynamic, in (0, 2). Drake combines the two geometries' coefficients as
             2·μr·μg/(μr+μg); the ground's μg is chosen so that the result is this value
@@ -235,12 +240,17 @@ def add_icub_simulation(
             simulated plant (which otherwise stop a joint physically), so that
             a controller's own limit handling can be seen; the model files and
             the control plant keep them.
+        mass_scale: Every link's mass and rotational inertia are multiplied by
+            this factor, in [0.1, 10], in the simulated plant only (a model
+            error for a controller built on :func:`make_icub_control_plant`).
+            The centres of mass stay where they are.
 
     Returns:
         The plant, scene graph and iCub model instance.
 
     Raises:
-        InvalidInputError: If ``time_step`` or ``ground_friction`` is out of range.
+        InvalidInputError: If ``time_step``, ``ground_friction`` or ``mass_scale`` is
+            out of range.
     """
     if not (math.isfinite(time_step) and time_step > 0.0):
         raise InvalidInputError(f"add_icub_simulation: time_step must be > 0 s, got {time_step!r}")
@@ -248,13 +258,25 @@ def add_icub_simulation(
         raise InvalidInputError(
             f"add_icub_simulation: ground_friction must be in (0, 2), got {ground_friction!r}"
         )
-    config = MultibodyPlantConfig(
-        time_step=time_step,
-        discrete_contact_approximation=ICUB_CONTACT_APPROXIMATION,
-        contact_model="point",
-    )
+    if not (math.isfinite(mass_scale) and 0.1 <= mass_scale <= 10.0):
+        raise InvalidInputError(
+            f"add_icub_simulation: mass_scale must be in [0.1, 10], got {mass_scale!r}"
+        )
+    if plant_config is not None:
+        if not (math.isfinite(plant_config.time_step) and plant_config.time_step > 0.0):
+            raise InvalidInputError(
+                f"add_icub_simulation: plant_config.time_step must be > 0 s (a discrete plant), "
+                f"got {plant_config.time_step!r}"
+            )
+        config = plant_config
+    else:
+        config = MultibodyPlantConfig(
+            time_step=time_step,
+            discrete_contact_approximation=ICUB_CONTACT_APPROXIMATION,
+            contact_model="point",
+        )
     plant, scene_graph = AddMultibodyPlant(config, builder)
-    instance = add_icub(plant)
+    instance = add_icub(plant) if mass_scale == 1.0 else _add_scaled_icub(plant, mass_scale)
     if not joint_limits:
         for index in plant.GetJointIndices(instance):
             joint = plant.get_mutable_joint(index)
@@ -284,6 +306,24 @@ def add_icub_simulation(
     )
     plant.Finalize()
     return IcubSimulation(plant=plant, scene_graph=scene_graph, model_instance=instance)
+
+
+def _add_scaled_icub(plant: MultibodyPlant, mass_scale: float) -> ModelInstanceIndex:
+    """Adds the iCub with every ``<mass>`` and ``<inertia>`` of its URDF times ``mass_scale``."""
+    from lxml import etree
+
+    _require_model()
+    root = etree.parse(str(ICUB_URDF)).getroot()
+    for mass in root.iter("mass"):
+        mass.set("value", repr(float(mass.get("value")) * mass_scale))
+    for inertia in root.iter("inertia"):
+        for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+            if key in inertia.attrib:
+                inertia.set(key, repr(float(inertia.get(key)) * mass_scale))
+    parser = Parser(plant)
+    parser.package_map().AddPackageXml(str(ICUB_MODEL_DIR / "package.xml"))
+    (instance,) = parser.AddModelsFromString(etree.tostring(root, encoding="unicode"), "urdf")
+    return instance
 
 
 def icub_standing_positions(

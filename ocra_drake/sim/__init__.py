@@ -8,7 +8,10 @@ One module per concern:
   :func:`run_simulation`, the library function behind the command;
 - :mod:`~ocra_drake.sim.monitor`: :class:`RunMonitor`, what is measured after
   every step (falls, slip, limits, centre of pressure, task errors);
-- :mod:`~ocra_drake.sim.report`: :class:`SimReport` (the JSON) and the summary;
+- :mod:`~ocra_drake.sim.report`: :class:`SimReport` (the JSON, and the
+  verdict's rules: :func:`judge`) and the summary;
+- :mod:`~ocra_drake.sim.disturbances`: pushes, solver outages, joint
+  friction, sensor noise (the systems behind :class:`SimScenario`'s fields);
 - :mod:`~ocra_drake.sim.plot`: the ``--plot`` figure;
 - :mod:`~ocra_drake.sim.cli`: the command line, a thin :func:`main`.
 """
@@ -16,7 +19,7 @@ One module per concern:
 from ocra_drake.sim.cli import main
 from ocra_drake.sim.monitor import CONTACT_SETTLE_TIME, FALL_HEIGHT_FRACTION, RunMonitor
 from ocra_drake.sim.plot import plot_series
-from ocra_drake.sim.report import SimReport, SimSeries, TaskReport, format_summary
+from ocra_drake.sim.report import SimReport, SimSeries, TaskReport, format_summary, judge
 from ocra_drake.sim.run import build_simulation, floating_contact_warnings, run_simulation
 from ocra_drake.sim.scenario import Push, SimScenario, load_scenario
 
@@ -32,6 +35,7 @@ __all__ = [
     "build_simulation",
     "floating_contact_warnings",
     "format_summary",
+    "judge",
     "load_scenario",
     "main",
     "plot_series",

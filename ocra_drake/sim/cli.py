@@ -5,17 +5,23 @@ Usage::
     python -m ocra_drake.sim tasksets/standing.xml [--duration 5] [--rate 1000]
         [--solver osqp|clarabel|daqp] [--formulation full|acc-force|reduced]
         [--torque-limit-scale 1] [--friction-cone linear|exact] [--push FX FY FZ START DURATION]
-        [--no-joint-limit-constraints] [--no-plant-joint-limits]
+        [--no-joint-limit-constraints] [--no-plant-joint-limits] [--solver-outage START DURATION]
+        [--mass-scale S] [--state-noise SIGMA_Q SIGMA_V SEED] [--actuator-delay TICKS]
+        [--joint-friction NM] [--velocity-filter HZ] [--position-filter HZ]
         [--meshcat] [--html FILE] [--json FILE] [--plot FILE]
     python -m ocra_drake.sim diagrams/standing.yaml      # a scenario file
 
 The simulation plant is a discrete (1 ms) MultibodyPlant of iCub with ground
 contact; the controller (:class:`~ocra_drake.server.WholeBodyController`)
 runs on a separate control plant without geometry, at ``--rate`` Hz. At the
-end it prints a summary table; ``--json`` writes the same figures (see
-:class:`~ocra_drake.sim.report.SimReport`). The exit status is 0 when the run
-completed and the robot did not fall, 1 when it fell or the run stopped
-early, 2 on bad input (the message names the file, option or field).
+end it prints a summary table and warns (stderr) about what went wrong;
+``--json`` writes the same figures (see :class:`~ocra_drake.sim.report.SimReport`,
+which documents the verdict's rules and bounds). The exit status is 0 when
+the run completed, the robot did not fall and no rule of the verdict was
+broken (QP failures outside a deliberate outage on more than 1 % of the
+ticks, a non-finite torque, a torque over its limit, a support that lost its
+contact, a support slip over 5 mm), 1 otherwise, 2 on bad input (the message
+names the file, option or field).
 """
 
 from __future__ import annotations
@@ -83,6 +89,43 @@ def _parser() -> argparse.ArgumentParser:
         metavar=("START", "DURATION"),
         help="a deliberate solver outage: the fallback runs instead of the QP (s)",
     )
+    parser.add_argument(
+        "--mass-scale",
+        type=float,
+        metavar="S",
+        help="the simulated robot's masses and inertias times S (the controller's nominal)",
+    )
+    parser.add_argument(
+        "--state-noise",
+        nargs=3,
+        type=float,
+        metavar=("SIGMA_Q", "SIGMA_V", "SEED"),
+        help="Gaussian noise on the measured joint state (rad, rad/s, integer seed)",
+    )
+    parser.add_argument(
+        "--actuator-delay",
+        type=int,
+        metavar="TICKS",
+        help="the torques reach the plant 0, 1 or 2 control periods late",
+    )
+    parser.add_argument(
+        "--joint-friction",
+        type=float,
+        metavar="NM",
+        help="Coulomb friction on every joint, unknown to the controller (N·m)",
+    )
+    parser.add_argument(
+        "--velocity-filter",
+        type=float,
+        metavar="HZ",
+        help="low-pass the measured velocities at HZ before the controller",
+    )
+    parser.add_argument(
+        "--position-filter",
+        type=float,
+        metavar="HZ",
+        help="low-pass the measured joint angles too (needs --velocity-filter)",
+    )
     parser.add_argument("--meshcat", action="store_true", help="live view in Meshcat")
     parser.add_argument("--html", metavar="FILE", help="write a self-contained replay (HTML)")
     parser.add_argument("--json", metavar="FILE", help="write the report as JSON")
@@ -115,6 +158,11 @@ def scenario_from_args(args) -> SimScenario:
         ("torque_limit_scale", "torque_limit_scale"),
         ("friction_cone", "friction_cone"),
         ("formulation", "formulation"),
+        ("mass_scale", "mass_scale"),
+        ("actuator_delay", "actuator_delay_ticks"),
+        ("joint_friction", "joint_friction"),
+        ("velocity_filter", "velocity_filter_hz"),
+        ("position_filter", "position_filter_hz"),
     ):
         value = getattr(args, option)
         if value is not None:
@@ -125,6 +173,8 @@ def scenario_from_args(args) -> SimScenario:
         scenario.plant_joint_limits = False
     if args.solver_outage:
         scenario.solver_outage = list(args.solver_outage)
+    if args.state_noise:
+        scenario.state_noise = list(args.state_noise)
     for fx, fy, fz, start, duration in args.push or ():
         scenario.pushes.append(Push(force=[fx, fy, fz], start=start, duration=duration))
     for f in scenario.taskset:

@@ -21,6 +21,14 @@ CONTACT_SETTLE_TIME = 0.05
 #: A support carrying less than this fraction of the robot's weight has no
 #: meaningful centre of pressure.
 COP_MIN_LOAD_FRACTION = 0.05
+#: A support whose contacts are active but whose measured normal force stays
+#: below this fraction of the robot's weight (about 3 N for iCub) ...
+LOST_SUPPORT_FORCE_FRACTION = 0.01
+#: ... for at least this long, s, has lost its contact (a shorter dip is a bounce).
+LOST_SUPPORT_MIN_DURATION = 0.01
+#: The tick-to-tick torque change is measured from this time on, s (the first
+#: ticks build the torques up from zero).
+TORQUE_CHANGE_START = 0.5
 
 
 def convex_hull_2d(points: np.ndarray) -> np.ndarray:
@@ -79,6 +87,11 @@ def _area(polygon: np.ndarray) -> float:
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
+def in_outage_of(window, t: float) -> bool:
+    """Whether a tick at ``t`` falls in the outage ``window`` (start, stop) (None: no outage)."""
+    return window is not None and window[0] - 1e-9 <= t < window[1] - 1e-9
+
+
 class RunMonitor:
     """Collects the run's figures after every simulator step (a Simulator monitor).
 
@@ -88,9 +101,24 @@ class RunMonitor:
         controller: The :class:`~ocra_drake.server.WholeBodyController` in it.
         model_instance: The robot's model instance in ``plant``.
         settle_time: Errors after this time are reported separately, s.
+        outage: (start, duration) in s of a deliberate solver outage, or None:
+            the ticks in it are counted apart (``outage_ticks``,
+            ``planned_failures``).
+        time_budget: The solver's time budget per solve, s, or None: a failed
+            solve outside the outage that took 90 % of it or more counts as a
+            time-out (``timeouts``).
     """
 
-    def __init__(self, diagram, plant, controller, model_instance, settle_time):
+    def __init__(
+        self,
+        diagram,
+        plant,
+        controller,
+        model_instance,
+        settle_time,
+        outage=None,
+        time_budget=None,
+    ):
         self.diagram, self.plant, self.controller = diagram, plant, controller
         self.model_instance = model_instance
         self.settle_time = settle_time
@@ -136,6 +164,73 @@ class RunMonitor:
         self.fell = False
         self.fall_reason = None
         self.qp_failures = 0
+        # Per tick.
+        self.period = controller.controller.period
+        self.outage = None if not outage else (outage[0], outage[0] + outage[1])
+        self.solve_times: list[float] = []
+        self.solver_results: dict[str, int] = {}
+        self.planned_failures = 0
+        self.time_budget = time_budget
+        self.timeouts = 0
+        self.outage_ticks = 0
+        self.fallback_ticks = 0
+        self.nan_ticks = 0
+        self._last_tau = None
+        self._torque_change_sq = 0.0
+        self._torque_change_count = 0
+        # Centre of mass of the simulated robot.
+        self.com_start = None
+        self.com_offset_xy_max = 0.0
+        self.com_offset_xy_final = 0.0
+        self.com_sag = 0.0
+        # Lost supports: frame → time its force went below the threshold (None: it has force).
+        self._low_since: dict[str, float | None] = {s.frame.name(): None for s in self.supports}
+        self._by_name = {s.frame.name(): s for s in self.supports}
+        self.lost_support: list[dict] = []
+        self._open_loss: dict[str, dict] = {}
+
+    @property
+    def ticks(self) -> int:
+        return self.last_tick
+
+    @property
+    def torque_change_rms(self) -> float:
+        """RMS over ticks (from :data:`TORQUE_CHANGE_START`) and joints of τ_k − τ_k−1, N·m."""
+        if self._torque_change_count == 0:
+            return 0.0
+        return float(np.sqrt(self._torque_change_sq / self._torque_change_count))
+
+    def _tick(self, status, tau) -> None:
+        """Books one controller tick (its status and the torques it sent)."""
+        from ocra_drake.controllers.fallback import ControlMode
+
+        self.tick_times.append(status.tick_time)
+        self.solve_times.append(status.solve_time)
+        t_tick = (status.ticks - 1) * self.period
+        in_outage = in_outage_of(self.outage, t_tick)
+        if in_outage:
+            self.outage_ticks += 1
+        else:
+            result = status.solver_result
+            self.solver_results[result] = self.solver_results.get(result, 0) + 1
+        if not status.success and in_outage:
+            self.planned_failures += 1
+        elif (
+            not status.success
+            and self.time_budget is not None
+            and status.solve_time >= 0.9 * self.time_budget
+        ):
+            self.timeouts += 1
+        if status.mode in (ControlMode.HOLD, ControlMode.BALANCE):
+            self.fallback_ticks += 1
+        finite = bool(np.all(np.isfinite(tau)))
+        if not finite:
+            self.nan_ticks += 1
+        if finite and self._last_tau is not None and t_tick >= TORQUE_CHANGE_START:
+            change = tau - self._last_tau
+            self._torque_change_sq += float(change @ change)
+            self._torque_change_count += change.size
+        self._last_tau = tau.copy() if finite else None
 
     def __call__(self, root_context):
         diagram, plant, wbc = self.diagram, self.plant, self.controller
@@ -143,12 +238,14 @@ class RunMonitor:
         plant_context = diagram.GetSubsystemContext(plant, root_context)
         ctrl_context = diagram.GetSubsystemContext(wbc, root_context)
         status = wbc.GetOutputPort("status").Eval(ctrl_context)
+        tau = wbc.GetOutputPort("torques").Eval(ctrl_context)
         if status.ticks > self.last_tick:
             self.last_tick = status.ticks
-            self.tick_times.append(status.tick_time)
+            self._tick(status, tau)
         self.qp_failures = status.total_failures
-        tau = wbc.GetOutputPort("torques").Eval(ctrl_context)
-        torque_ratio = float(np.max(np.abs(tau) / self.limits))
+        # Non-finite torques are counted apart (nan_ticks); the ratio is that of the others.
+        ratios = np.abs(tau) / self.limits
+        torque_ratio = float(np.max(np.where(np.isfinite(ratios), ratios, 0.0)))
         self.max_torque_ratio = max(self.max_torque_ratio, torque_ratio)
 
         self._joints(plant.GetPositionsAndVelocities(plant_context, self.model_instance))
@@ -165,7 +262,8 @@ class RunMonitor:
             if support.start is None:
                 support.start = p
             self.max_slip = max(self.max_slip, float(np.linalg.norm((p - support.start)[:2])))
-        self._contacts(plant_context, t)
+        self._com(plant_context)
+        self._contacts(plant_context, ctrl_context, t)
 
         self.times.append(t)
         self.torque_ratios.append(torque_ratio)
@@ -189,7 +287,43 @@ class RunMonitor:
             self.max_velocity_ratio = float(ratio[worst])
             self.worst_velocity_joint = self.joint_names[worst]
 
-    def _contacts(self, plant_context, t: float) -> None:
+    def _com(self, plant_context) -> None:
+        p = self.plant.CalcCenterOfMassPositionInWorld(plant_context, [self.model_instance])
+        if self.com_start is None:
+            self.com_start = p.copy()
+        d = p - self.com_start
+        self.com_offset_xy_final = float(np.linalg.norm(d[:2]))
+        self.com_offset_xy_max = max(self.com_offset_xy_max, self.com_offset_xy_final)
+        self.com_sag = max(self.com_sag, float(-d[2]))
+
+    def _support_active(self, name: str, ctrl_context) -> bool:
+        wbc = self.controller
+        return any(
+            c.is_active(wbc.GetSubsystemContext(c, ctrl_context))
+            for c in self._by_name[name].contacts
+        )
+
+    def _lost_support(self, support, load: float, ctrl_context, t: float) -> None:
+        name = support.frame.name()
+        low = load < LOST_SUPPORT_FORCE_FRACTION * self.weight and self._support_active(
+            name, ctrl_context
+        )
+        since = self._low_since[name]
+        if not low:
+            self._low_since[name] = None
+            self._open_loss.pop(name, None)
+            return
+        if since is None:
+            self._low_since[name] = since = t
+        if t - since >= LOST_SUPPORT_MIN_DURATION - 1e-9:
+            entry = self._open_loss.get(name)
+            if entry is None:
+                entry = {"frame": name, "start_s": since, "duration_s": 0.0}
+                self._open_loss[name] = entry
+                self.lost_support.append(entry)
+            entry["duration_s"] = t - since
+
+    def _contacts(self, plant_context, ctrl_context, t: float) -> None:
         plant = self.plant
         contacts = plant.get_contact_results_output_port().Eval(plant_context)
         normal: dict = {}
@@ -209,6 +343,7 @@ class RunMonitor:
             return
         for support in self.supports:
             load = normal.get(support.body, 0.0)
+            self._lost_support(support, load, ctrl_context, t)
             if support.body in normal:
                 self.min_normal_force = min(self.min_normal_force, load)
             if support.polygon is None or load < COP_MIN_LOAD_FRACTION * self.weight:

@@ -5,12 +5,16 @@ from __future__ import annotations
 import dataclasses
 import sys
 import time
+import warnings
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import DiscreteTimeDelay
 
+from ocra_drake.controllers.solvers import TIME_BUDGETS
 from ocra_drake.exceptions import OcraDrakeError
+from ocra_drake.filters import VelocityFilter
 from ocra_drake.robots.icub import (
     add_icub_simulation,
     icub_standing_positions,
@@ -18,10 +22,11 @@ from ocra_drake.robots.icub import (
 )
 from ocra_drake.sensors import ContactWrenchSensor
 from ocra_drake.server import WholeBodyController
-from ocra_drake.sim.disturbances import PushSource, QpOutage
+from ocra_drake.sim.disturbances import JointFriction, PushSource, QpOutage, StateNoise
 from ocra_drake.sim.monitor import RunMonitor
-from ocra_drake.sim.report import SimReport, SimSeries, task_reports
+from ocra_drake.sim.report import SimReport, SimSeries, judge, task_reports
 from ocra_drake.sim.scenario import SimScenario
+from ocra_drake.tasks.base import GainStabilityWarning
 from ocra_drake.tasks.contact_wrench import ContactWrenchTask
 from ocra_drake.taskset import read_taskset, robot_names
 
@@ -44,14 +49,21 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
     taskset = read_taskset(*scenario.taskset, frames=frames, joints=joints)
     builder = DiagramBuilder()
     sim = add_icub_simulation(
-        builder, time_step=scenario.time_step, joint_limits=scenario.plant_joint_limits
+        builder,
+        time_step=scenario.time_step,
+        joint_limits=scenario.plant_joint_limits,
+        mass_scale=scenario.mass_scale,
     )
+    period = 1.0 / scenario.control_rate_hz
     controller = builder.AddSystem(
         WholeBodyController(
             plant=control_plant,
             taskset=taskset,
-            period=1.0 / scenario.control_rate_hz,
+            period=period,
             solver=scenario.solver,
+            solver_options=(
+                {"time_limit": scenario.solver_time_limit} if scenario.solver_time_limit else None
+            ),
             torque_limit_scale=scenario.torque_limit_scale,
             friction_cone=scenario.friction_cone or None,
             joint_limits=scenario.joint_limit_constraints,
@@ -68,8 +80,7 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
         start, duration = scenario.solver_outage
         outage = builder.AddNamedSystem("solver_outage", QpOutage(start=start, duration=duration))
         builder.Connect(outage.qp_enabled_output, controller.GetInputPort("qp_enabled"))
-    builder.Connect(plant.get_state_output_port(instance), controller.GetInputPort("state"))
-    builder.Connect(controller.GetOutputPort("torques"), plant.get_actuation_input_port(instance))
+    _connect_sensing_and_actuation(builder, scenario, plant, instance, controller, period)
     # Each contact-wrench task measures its frame's contact wrench on the simulated plant.
     for name, task in controller.tasks.items():
         if isinstance(task, ContactWrenchTask):
@@ -90,6 +101,70 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
         MeshcatVisualizer.AddToBuilder(builder, sim.scene_graph, meshcat)
     diagram = builder.Build()
     return diagram, plant, controller, instance
+
+
+def _connect_sensing_and_actuation(builder, scenario, plant, instance, controller, period):
+    """plant state → [noise] → [velocity filter] → controller → [delay] → plant, and
+    the joint friction on the plant."""
+    state = plant.get_state_output_port(instance)
+    if scenario.state_noise:
+        sigma_q, sigma_v, seed = scenario.state_noise
+        noise = builder.AddNamedSystem(
+            "state_noise",
+            StateNoise(
+                plant=plant,
+                model_instance=instance,
+                sigma_q=sigma_q,
+                sigma_v=sigma_v,
+                seed=int(seed),
+                period=period,
+            ),
+        )
+        builder.Connect(state, noise.state_input)
+        state = noise.noisy_state_output
+    if scenario.velocity_filter_hz > 0:
+        velocity_filter = builder.AddNamedSystem(
+            "velocity_filter",
+            VelocityFilter(
+                num_positions=plant.num_positions(instance),
+                num_velocities=plant.num_velocities(instance),
+                cutoff_hz=scenario.velocity_filter_hz,
+                period=period,
+                position_cutoff_hz=scenario.position_filter_hz,
+                position_indices=_joint_positions(plant, instance),
+            ),
+        )
+        builder.Connect(state, velocity_filter.state_input)
+        state = velocity_filter.filtered_state_output
+    builder.Connect(state, controller.GetInputPort("state"))
+    torques = controller.GetOutputPort("torques")
+    if scenario.actuator_delay_ticks:
+        delay = builder.AddNamedSystem(
+            "actuator_delay",
+            DiscreteTimeDelay(
+                update_sec=period,
+                delay_time_steps=int(scenario.actuator_delay_ticks),
+                vector_size=plant.num_actuated_dofs(instance),
+            ),
+        )
+        builder.Connect(torques, delay.get_input_port())
+        torques = delay.get_output_port()
+    builder.Connect(torques, plant.get_actuation_input_port(instance))
+    if scenario.joint_friction > 0:
+        friction = builder.AddNamedSystem(
+            "joint_friction", JointFriction(plant=plant, friction=scenario.joint_friction)
+        )
+        builder.Connect(plant.get_state_output_port(), friction.state_input)
+        builder.Connect(
+            friction.generalized_force_output, plant.get_applied_generalized_force_input_port()
+        )
+
+
+def _joint_positions(plant, instance) -> list[int]:
+    """Indices, in the instance's q, of its one-degree-of-freedom joints' angles."""
+    joints = [plant.get_joint(j) for j in plant.GetJointIndices(instance)]
+    start = min((j.position_start() for j in joints), default=0)
+    return [j.position_start() - start for j in joints if j.num_positions() == 1]
 
 
 def floating_contact_warnings(controller, plant, plant_context) -> list[str]:
@@ -122,26 +197,45 @@ def run_simulation(
 ) -> SimReport:
     """Runs one scenario and returns its report (the robot starts standing at rest).
 
-    ``warn``, when given, is called with each warning (task-set warnings, a
-    contact in the air) before the simulation starts; the report lists them
-    too.
+    ``warn``, when given, is called with each warning (task-set warnings,
+    gains near or past the stability edge at the control period, a contact
+    in the air) before the simulation starts, and with each message of
+    the verdict (broken rules, warnings; see :class:`SimReport`) after it; the
+    report lists them all in ``warnings``.
 
     Raises:
         TaskSetError: for a bad task set (file, line, task, valid choices).
         InvalidInputError: for a bad scenario field.
     """
     scenario.validate()
-    diagram, plant, controller, instance = build_simulation(scenario, meshcat=meshcat)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", GainStabilityWarning)
+        diagram, plant, controller, instance = build_simulation(scenario, meshcat=meshcat)
+    gain_warnings = []
+    for w in caught:
+        if issubclass(w.category, GainStabilityWarning):
+            gain_warnings.append(str(w.message))
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     simulator = Simulator(diagram)
     root = simulator.get_mutable_context()
     plant_context = diagram.GetMutableSubsystemContext(plant, root)
     plant.SetPositions(plant_context, instance, icub_standing_positions(plant, instance))
     # A ContactSet's expanded contacts share their warnings: report each once.
-    warnings = list(dict.fromkeys(w for spec in controller.taskset for w in spec.warnings))
-    warnings += floating_contact_warnings(controller, plant, plant_context)
-    for message in warnings if warn is not None else ():
+    messages = list(dict.fromkeys(w for spec in controller.taskset for w in spec.warnings))
+    messages += gain_warnings
+    messages += floating_contact_warnings(controller, plant, plant_context)
+    for message in messages if warn is not None else ():
         warn(message)
-    monitor = RunMonitor(diagram, plant, controller, instance, scenario.settle_time)
+    monitor = RunMonitor(
+        diagram,
+        plant,
+        controller,
+        instance,
+        scenario.settle_time,
+        outage=scenario.solver_outage or None,
+        time_budget=scenario.solver_time_limit or TIME_BUDGETS.get(scenario.solver),
+    )
     simulator.set_monitor(monitor)
     simulator.set_target_realtime_rate(realtime_rate)
     visualizer = None
@@ -171,13 +265,17 @@ def run_simulation(
     if visualizer is not None:
         visualizer.StopRecording()
         visualizer.PublishRecording()
-    return _report(scenario, monitor, root.get_time(), wall, error, completed, warnings)
+    report = _report(scenario, monitor, root.get_time(), wall, error, completed, messages)
+    for message in report.warnings[len(messages) :] if warn is not None else ():
+        warn(f"warning: {message}")
+    return report
 
 
 def _report(scenario, monitor: RunMonitor, simulated, wall, error, completed, warnings):
     ticks_ms = np.array(monitor.tick_times) * 1e3
+    solve_ms = np.array(monitor.solve_times) * 1e3
     cop = monitor.min_cop_margin
-    return SimReport(
+    report = SimReport(
         taskset=list(scenario.taskset),
         duration_s=scenario.duration,
         simulated_s=simulated,
@@ -214,7 +312,21 @@ def _report(scenario, monitor: RunMonitor, simulated, wall, error, completed, wa
             for k, v in task_reports(monitor.times, monitor.errors, scenario.settle_time).items()
         },
         error=error,
-        warnings=warnings,
+        warnings=list(warnings),
+        ticks=monitor.ticks,
+        qp_failures_unplanned=monitor.qp_failures - monitor.planned_failures,
+        qp_timeouts=monitor.timeouts,
+        outage_ticks=monitor.outage_ticks,
+        fallback_ticks=monitor.fallback_ticks,
+        nan_ticks=monitor.nan_ticks,
+        tick_p999_ms=float(np.percentile(ticks_ms, 99.9)) if ticks_ms.size else 0.0,
+        max_solve_ms=float(solve_ms.max()) if solve_ms.size else 0.0,
+        lost_support=[dict(loss) for loss in monitor.lost_support],
+        torque_change_rms_nm=monitor.torque_change_rms,
+        com_offset_xy_max_m=monitor.com_offset_xy_max,
+        com_offset_xy_final_m=monitor.com_offset_xy_final,
+        com_sag_m=monitor.com_sag,
+        solver_results=dict(monitor.solver_results),
         series=SimSeries(
             time=np.array(monitor.times),
             task_errors={k: np.array(v) for k, v in monitor.errors.items()},
@@ -222,6 +334,10 @@ def _report(scenario, monitor: RunMonitor, simulated, wall, error, completed, wa
             base_height=np.array(monitor.base_heights),
         ),
     )
+    problems, judged = judge(report)
+    report.problems = problems
+    report.warnings += problems + judged
+    return report
 
 
 def _progress_bar(duration: float, enabled: bool):

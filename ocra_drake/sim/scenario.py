@@ -80,6 +80,14 @@ class SimScenario:
         velocity_filter_hz: Cut-off, Hz, of a first-order low-pass filter on
             the measured velocities before the controller
             (:class:`~ocra_drake.filters.VelocityFilter`); 0 for none.
+        position_filter_hz: Cut-off, Hz, of the same filter on the measured
+            joint angles (floating base excluded); 0 for none. Needs
+            ``velocity_filter_hz`` > 0.
+        solver_time_limit: 0 keeps the controller's own time budget per solve
+            (:data:`ocra_drake.controllers.solvers.TIME_BUDGETS`, wall-clock: on
+            a busy machine some solves run out of it and fail); > 0 gives every
+            solve this budget, s, for runs whose outcome must not depend on the
+            machine's load (the tests).
     """
 
     taskset: list[str] = field(default_factory=lambda: [str(TASKSETS_DIR / "standing.xml")])
@@ -100,6 +108,8 @@ class SimScenario:
     actuator_delay_ticks: int = 0
     joint_friction: float = 0.0
     velocity_filter_hz: float = 0.0
+    position_filter_hz: float = 0.0
+    solver_time_limit: float = 0.0
 
     def validate(self) -> None:
         """Raises InvalidInputError naming a bad field."""
@@ -166,6 +176,21 @@ class SimScenario:
             raise InvalidInputError(
                 f"velocity_filter_hz={self.velocity_filter_hz!r}: expected 0 (off) or a "
                 f"cut-off in (0, {nyquist:g}) Hz (below half the control rate)"
+            )
+        if not (np.isfinite(self.position_filter_hz) and 0 <= self.position_filter_hz < nyquist):
+            raise InvalidInputError(
+                f"position_filter_hz={self.position_filter_hz!r}: expected 0 (off) or a "
+                f"cut-off in (0, {nyquist:g}) Hz (below half the control rate)"
+            )
+        if self.position_filter_hz > 0 and not self.velocity_filter_hz > 0:
+            raise InvalidInputError(
+                f"position_filter_hz={self.position_filter_hz!r} needs velocity_filter_hz > 0 "
+                "(one filter does both)"
+            )
+        if not (np.isfinite(self.solver_time_limit) and 0 <= self.solver_time_limit <= 60):
+            raise InvalidInputError(
+                f"solver_time_limit={self.solver_time_limit!r}: expected 0 (the controller's "
+                "budgets) or a budget in (0, 60] s"
             )
         if self.friction_cone not in ("", *FRICTION_CONES):
             raise InvalidInputError(

@@ -2,13 +2,29 @@
 
 Usage::
 
-    python -m ocra_drake.taskset FILE... [--robot icub|none]
+    python -m ocra_drake.taskset FILE... [--robot icub|none] [--rate HZ]
 
-With ``--robot icub`` (the default) segment and joint names are checked
-against the iCub model; ``--robot none`` checks the files alone. Warnings go
-to stderr as ``FILE:LINE: warning: ...``. Exit status 0 when every file is
-accepted, 1 otherwise (the reason on stderr as ``FILE:LINE: task 'NAME':
-...``).
+What is checked, each refusal naming ``FILE:LINE``, the task and the valid
+range:
+
+- the format and every value, as the reader does (ASCII decimal numbers
+  only, finite; weights in [0, 1e6]; μ in (0, 10]; margins in [0, 1000] N;
+  quaternions finite and normalizable, normalized with a warning; required
+  gains present; names, axes, joints);
+- the PD gains against the control period ``1/--rate`` (default 1000 Hz)
+  with the one period of delay of a sampled controller
+  (:func:`ocra_drake.tasks.base.check_gain_stability`): unstable gains are
+  refused, gains within a factor 2 of the edge are warned about;
+- with ``--robot icub`` (the default): segment and joint names against the
+  iCub model, then everything building the controller checks: a
+  :class:`~ocra_drake.server.WholeBodyController` is built on
+  :func:`~ocra_drake.robots.icub.make_icub_control_plant` from the task set
+  and ticks once at the standing posture. ``--robot none`` checks the files
+  alone.
+
+Warnings go to stderr as ``FILE:LINE: warning: ...``. Exit status 0 when
+every file is accepted, 1 otherwise (the reason on stderr as ``FILE:LINE:
+task 'NAME': ...``).
 """
 
 from __future__ import annotations
@@ -16,9 +32,12 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import warnings
+
+import numpy as np
 
 from ocra_drake import registry
-from ocra_drake.exceptions import TaskSetError
+from ocra_drake.exceptions import InvalidInputError, OcraDrakeError, TaskSetError
 from ocra_drake.taskset.reader import read_taskset, robot_names
 from ocra_drake.taskset.spec import TaskSet, TaskSpec
 
@@ -98,6 +117,106 @@ def format_taskset(taskset: TaskSet) -> list[str]:
     ]
 
 
+def check_gains(taskset: TaskSet, period: float) -> list[str]:
+    """Checks every servo task's gains at the control ``period``; returns the warnings.
+
+    Raises:
+        ConfigError: for gains unstable at that period (with the file and line).
+    """
+    from ocra_drake.tasks.base import ServoTaskConfig, check_gain_stability
+
+    messages = []
+    for config in taskset.configs:
+        if isinstance(config, ServoTaskConfig):
+            messages += check_gain_stability(config, period)
+    return messages
+
+
+def check_controller(taskset: TaskSet, plant, period: float) -> None:
+    """Builds the controller of ``taskset`` on ``plant`` and ticks it once at rest.
+
+    The state is the plant's default positions, or iCub's standing posture
+    for an iCub plant, with zero velocities.
+
+    Raises:
+        TaskSetError: for anything building or ticking the controller refuses,
+            located at the task's file and line when it is known, else at the
+            file(s).
+    """
+    from pydrake.systems.analysis import Simulator
+
+    from ocra_drake.server import WholeBodyController
+    from ocra_drake.tasks.base import GainStabilityWarning
+
+    files = ", ".join(taskset.files) or None
+    try:
+        with warnings.catch_warnings():
+            # The gains were checked (and reported) already.
+            warnings.simplefilter("ignore", GainStabilityWarning)
+            controller = WholeBodyController(plant=plant, taskset=taskset, period=period)
+        context = controller.CreateDefaultContext()
+        controller.GetInputPort("state").FixValue(context, _rest_state(plant))
+        simulator = Simulator(controller, context)
+        simulator.AdvanceTo(0.5 * period)
+        torques = controller.GetOutputPort("torques").Eval(context)
+    except TaskSetError:
+        raise
+    except (OcraDrakeError, ValueError, RuntimeError) as e:
+        raise TaskSetError(f"the controller cannot be built: {e}", file=files) from None
+    if not np.all(np.isfinite(torques)):
+        raise TaskSetError(
+            f"the controller's first tick at rest sent non-finite torques {torques!r}", file=files
+        )
+
+
+def _rest_state(plant) -> np.ndarray:
+    from ocra_drake.robots.icub import icub_standing_positions
+
+    try:
+        q = icub_standing_positions(plant)
+    except (OcraDrakeError, RuntimeError, ValueError):
+        q = plant.GetPositions(plant.CreateDefaultContext())
+    return np.concatenate([q, np.zeros(plant.num_velocities())])
+
+
+def check_files(paths, *, robot: str = "icub", rate: float = 1000.0, plant=None):
+    """Everything ``python -m ocra_drake.taskset`` checks, as a library function.
+
+    Args:
+        paths: Task-set files.
+        robot: "icub" (names, then the controller built and ticked once) or
+            "none" (the files alone).
+        rate: Control rate, Hz, for the gain check.
+        plant: The iCub control plant to use (one is made when None; pass one
+            to check many files quickly).
+
+    Returns:
+        (taskset, warnings).
+
+    Raises:
+        TaskSetError: for a refused file (with FILE:LINE when known).
+        InvalidInputError: for a bad robot or rate.
+        OSError: for a file that cannot be read.
+    """
+    if robot not in ROBOTS:
+        raise InvalidInputError(f"robot={robot!r}: valid choices are {ROBOTS}")
+    if not (math.isfinite(rate) and rate > 0):
+        raise InvalidInputError(f"rate={rate!r}: expected a control rate > 0 Hz")
+    frames = joints = None
+    if robot == "icub":
+        if plant is None:
+            from ocra_drake.robots.icub import make_icub_control_plant
+
+            plant = make_icub_control_plant()
+        frames, joints = robot_names(plant)
+    taskset = read_taskset(*paths, frames=frames, joints=joints)
+    messages = list(dict.fromkeys(w for spec in taskset.tasks for w in spec.warnings))
+    messages += check_gains(taskset, 1.0 / rate)
+    if robot == "icub":
+        check_controller(taskset, plant, 1.0 / rate)
+    return taskset, messages
+
+
 def main(argv: list[str] | None = None) -> int:
     """Runs the command line; returns the exit status."""
     parser = argparse.ArgumentParser(
@@ -109,19 +228,31 @@ def main(argv: list[str] | None = None) -> int:
         "--robot",
         choices=ROBOTS,
         default="icub",
-        help="robot whose frame and joint names to check against (default: icub)",
+        help="robot to check the names and build the controller against (default: icub)",
+    )
+    parser.add_argument(
+        "--rate",
+        type=float,
+        default=1000.0,
+        metavar="HZ",
+        help="control rate the gains must be stable at (default: 1000)",
     )
     args = parser.parse_args(argv)
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        print(f"error: --rate {args.rate!r}: expected a control rate > 0 Hz", file=sys.stderr)
+        return 2
 
-    frames = joints = None
+    plant = None
     if args.robot == "icub":
         try:
-            frames, joints = icub_names()
+            from ocra_drake.robots.icub import make_icub_control_plant
+
+            plant = make_icub_control_plant()
         except Exception as e:  # A broken model install must not look like a bad file.
             print(f"error: cannot load the iCub model: {e}", file=sys.stderr)
             return 1
     try:
-        taskset = read_taskset(*args.files, frames=frames, joints=joints)
+        taskset, messages = check_files(args.files, robot=args.robot, rate=args.rate, plant=plant)
     except TaskSetError as e:
         print(e, file=sys.stderr)
         return 1
@@ -130,12 +261,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{e.filename or args.files}: error: cannot read the file: {reason}", file=sys.stderr)
         return 1
 
-    printed = set()
-    for spec in taskset.tasks:
-        for warning in spec.warnings:
-            if warning not in printed:
-                printed.add(warning)
-                print(warning, file=sys.stderr)
+    for message in messages:
+        print(message, file=sys.stderr)
     for line in format_taskset(taskset):
         print(line)
     return 0

@@ -1,0 +1,192 @@
+"""The robustness suite (``python -m ocra_drake.robustness``), short version.
+
+What the issue promises, checked where it holds: a 100 N push from behind
+and a 130 N side push survived with no failed QP, a 400 ms solver outage
+survived, ±20 % mass stands with the centre of mass within 1 cm
+horizontally, sensor noise tamed by the filter, and in every case no torque
+above its limit and no NaN torque. Each case is simulated once (2 s) and
+shared by the tests; the slower ones are marked ``slow``. Every solve gets a
+1 s time budget (``solver_time_limit``), so that the outcome does not depend
+on how busy the machine is (the controller's own budget is wall-clock: a
+loaded machine turns a few solves into failures).
+
+What the controller does not do yet is an ``xfail(strict=True)`` with the
+figure measured.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from conftest import TASKSETS
+from lxml import etree
+
+from ocra_drake import robustness
+from ocra_drake.taskset import read_taskset
+
+STANDING = TASKSETS / "standing.xml"
+_RESULTS: dict = {}
+
+
+def case(name: str) -> dict:
+    """The summary of one case of the short suite (simulated once per test session)."""
+    if name not in _RESULTS:
+        results = robustness.run_suite(STANDING, short=True, names=[name], solver_time_limit=1.0)
+        _RESULTS[name] = results["cases"][name]
+    return _RESULTS[name]
+
+
+def _sane(row: dict) -> None:
+    assert row["error"] is None, row["error"]
+    assert row["nan_ticks"] == 0
+    assert row["max_torque_ratio"] <= 1.0 + 1e-9
+
+
+# ----- fast: the suite's pieces --------------------------------------------------------------
+def test_the_short_suite_has_every_case_and_the_promised_pushes():
+    names = [c.name for c in robustness.cases(short=True)]
+    for expected in (
+        "push +x 100 N",
+        "push +y 130 N",
+        "mass -20%",
+        "mass +20%",
+        "noise",
+        "noise + filter",
+        "delay 1",
+        "delay 2",
+        "outage 400 ms",
+        "impossible CoM",
+    ):
+        assert expected in names
+    full = [c.name for c in robustness.cases()]
+    assert len(full) > len(names)
+    # A push of 0.1 s on the floating base at t = 1 s.
+    (push,) = robustness.push_case("+y", 130.0).fields["pushes"]
+    assert push.force == [0.0, 130.0, 0.0] and push.start == 1.0 and push.duration == 0.1
+    assert push.body == ""
+
+
+def test_the_impossible_com_variant_aims_outside_the_feet(tmp_path):
+    path = robustness.impossible_com_taskset(STANDING, tmp_path)
+    taskset = read_taskset(path)
+    desired = taskset.by_name("ComTask").desired
+    assert desired.relative and desired.values[1] == pytest.approx(robustness.IMPOSSIBLE_COM_Y)
+    # The left sole's outer edge is at y = 0.11 m: 20 cm beyond it.
+    assert abs(robustness.IMPOSSIBLE_COM_Y - 0.11 - 0.2) < 0.01
+    no_com = tmp_path / "no_com.xml"
+    root = etree.fromstring(STANDING.read_bytes())
+    for task in root.findall("task"):
+        if task.get("type") == "CoM":
+            root.remove(task)
+    no_com.write_bytes(etree.tostring(root))
+    with pytest.raises(ValueError, match="no CoM task"):
+        robustness.impossible_com_taskset(no_com, tmp_path)
+
+
+def test_the_cli_refuses_bad_input(capsys):
+    assert robustness.main(["/nonexistent.xml"]) == 2
+    assert robustness.main([str(STANDING), "--cases", "walk on the moon"]) == 2
+    err = capsys.readouterr().err
+    assert "not found" in err and "unknown case 'walk on the moon'" in err
+    assert "Traceback" not in err
+
+
+def test_the_cli_prints_the_table_and_writes_every_figure(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    code = robustness.main(
+        [str(STANDING), "--cases", "mass +20%", "--duration", "0.3", "--json", str(out)]
+    )
+    assert code == 0
+    table = capsys.readouterr().out
+    assert "mass +20%" in table and "p99.9ms" in table
+    results = json.loads(out.read_text())
+    row = results["cases"]["mass +20%"]
+    for key in (
+        "fell",
+        "qp_failures",
+        "fallback_ticks",
+        "max_torque_ratio",
+        "nan_ticks",
+        "tick_p999_ms",
+        "max_solve_ms",
+        "com_offset_xy_max_m",
+        "com_sag_m",
+        "report",
+    ):
+        assert key in row
+    # The mass case's robot is heavier than the controller thinks: it sags.
+    assert row["com_sag_m"] > 1e-3
+
+
+# ----- simulations ---------------------------------------------------------------------------
+def test_a_100_n_push_from_behind_is_survived_without_a_failed_qp():
+    row = case("push +x 100 N")
+    _sane(row)
+    assert not row["fell"]
+    assert row["qp_failures"] == 0
+
+
+def test_a_400_ms_solver_outage_is_survived():
+    row = case("outage 400 ms")
+    _sane(row)
+    assert not row["fell"]
+    report = row["report"]
+    assert report["outage_ticks"] == 400
+    # The outage's own failures are not held against the run.
+    assert report["qp_failures"] >= 400 and row["qp_failures"] == 0
+    assert report["fallback_ticks"] >= 400
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="not yet: measured here (2 s, 1 s budgets): 47 of 2000 QPs fail (46 infeasible), "
+    "the r_sole is unloaded for 463 ms from t=1.022 s and slides 141 mm; in the full suite "
+    "(2.5 s, the controller's budgets) iCub falls at t=2.50 s after 179 failed QPs; the largest "
+    "side push survived is 75 N, none with an OK verdict (50 N unloads r_sole for 69 ms)",
+)
+def test_a_130_n_side_push_is_survived_without_a_failed_qp():
+    row = case("push +y 130 N")
+    _sane(row)
+    assert not row["fell"]
+    assert row["qp_failures"] == 0
+
+
+@pytest.mark.parametrize("name", [pytest.param("mass -20%", marks=pytest.mark.slow), "mass +20%"])
+def test_a_20_percent_mass_error_stands_with_the_com_within_1_cm(name):
+    row = case(name)
+    _sane(row)
+    assert not row["fell"]
+    assert row["com_offset_xy_max_m"] < 0.01
+
+
+@pytest.mark.slow
+def test_the_filter_tames_sensor_noise_and_standing_stays_ok():
+    noisy, filtered = case("noise"), case("noise + filter")
+    for row in (noisy, filtered):
+        _sane(row)
+        assert not row["fell"]
+    assert filtered["ok"], filtered["problems"]
+    # Measured: 0.094 N·m RMS without the filter, 0.011 with it.
+    assert filtered["torque_change_rms_nm"] < noisy["torque_change_rms_nm"] / 4
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["delay 1", "delay 2", "friction 1 N·m", "impossible CoM"])
+def test_the_other_cases_send_sane_torques(name):
+    _sane(case(name))
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="not yet: measured here (1 s budgets): with the CoM asked 20 cm outside the feet "
+    "iCub falls (l_hand touched the ground at t=0.725 s) after 117 of 751 QPs failed (98 "
+    "infeasible); the l_sole loses its contact from t=0.05 s",
+)
+def test_an_impossible_com_target_does_not_drop_the_robot():
+    row = case("impossible CoM")
+    assert not row["fell"], row["fall_reason"]
+    # The run must say the target was never reached (a warning, not a failure).
+    assert any("never reached its target" in w for w in row["report"]["warnings"])
