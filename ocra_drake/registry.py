@@ -156,6 +156,8 @@ TASK_PARAMS = {
     "weight": XmlParam(ParamKind.NONNEGATIVE, unit="-"),
     "hierarchyLevel": XmlParam(ParamKind.INTEGER, field="hierarchy_level"),
     "transitionTime": XmlParam(ParamKind.NONNEGATIVE, field="transition_time", unit="s"),
+    # An ocra_drake extension: false starts the task off (a client activates it).
+    "active": XmlParam(ParamKind.BOOL),
 }
 #: The gains of tasks with a PD law (seed eq. 1).
 GAIN_PARAMS = {

@@ -70,7 +70,8 @@ def test_hocra_keeps_the_balance_level_and_reports_each_level(icub_plant, standi
     _, status, context = tick_once(hocra, x)
     assert status.success and status.failed_level is None
     assert hocra.controller.levels == [0, 1, 2]
-    com, hand, _ = status.level_residuals
+    assert len(status.level_residuals) == 3
+    com = status.level_residuals[0]
     assert com < 1e-4
     # The weighted controller trades the CoM away for the hand.
     w_context = tick_once(weighted, x)[2]

@@ -356,7 +356,7 @@ def test_warnings_for_ignored_things():
     assert "w.xml:2: warning: task 'c': unknown parameter usesYarp=\"true\" ignored" in joined
     assert (
         "w.xml:2: warning: task 'c': unknown parameter mu=\"0.5\" ignored (known for CoM: kp, "
-        "kd, weight, hierarchyLevel, transitionTime, axes)" in joined
+        "kd, weight, hierarchyLevel, transitionTime, active, axes)" in joined
     )
     assert "w.xml:3: warning: task 'c': <segment> is not used by CoM tasks" in joined
     assert "w.xml:4: warning: task 'c': unknown element <foo> ignored" in joined

@@ -53,6 +53,9 @@ CONTACT_PARAMS = {
     "numFacets": XmlParam(ParamKind.INTEGER, field="num_facets"),
     "transitionTime": XmlParam(ParamKind.NONNEGATIVE, field="transition_time", unit="s"),
     "maxNormalForce": XmlParam(ParamKind.POSITIVE, field="max_normal_force", unit="N"),
+    "kd": XmlParam(ParamKind.NONNEGATIVE, unit="1/s"),
+    # An ocra_drake extension: false starts the contact off (a client activates it).
+    "active": XmlParam(ParamKind.BOOL),
 }
 
 #: OCRA's contact-frame orientation when none is given: z_C = −z_F (a sole
@@ -83,6 +86,12 @@ class ContactConfig(EntryConfig):
             from 0 to 1 (activation) or 1 to 0 (deactivation), so that the load
             moves on or off it without a jump in the torques; 0: at once (OCRA).
         max_normal_force: The cap's full value, N (None: the robot's weight).
+        kd: Velocity feedback of the no-motion rows, 1/s: they ask the contact
+            frame's acceleration to be −kd × its velocity instead of 0, so that a
+            support that moves (a foot that lands with some velocity, or slips)
+            is brought to rest rather than kept moving at its velocity in the
+            controller's model (TSID's contact tasks do the same with their Kd).
+            0 (the default): OCRA's zero acceleration.
     """
 
     frame: str = ""
@@ -95,11 +104,15 @@ class ContactConfig(EntryConfig):
     active: bool = True
     transition_time: float = DEFAULT_TRANSITION_TIME
     max_normal_force: float | None = None
+    kd: float = 0.0
 
     def validate(self) -> None:
         super().validate()
         if not isinstance(self.frame, str) or not self.frame:
             raise self.fail("frame", f"frame={self.frame!r}: name the robot frame")
+        self.normalize_rows("kd", maximum=1000.0, unit="1/s")
+        if np.ndim(self.kd):
+            raise self.fail("kd", "kd is a scalar")
         self.normalize_rows("transition_time", maximum=60.0, unit="s")
         self.normalize_rows("max_normal_force", strict=True, allow_none=True, unit="N")
         self.normalize_vector("p_FC", 3)
@@ -157,6 +170,7 @@ class ContactTerm(ConstraintTerm):
         self.exact_cone = self.friction_cone == "exact"
         #: Whether (de)activation ramps through a normal-force cap row.
         self.ramped = config.transition_time > 0
+        self._kd = float(config.kd)
         if config.max_normal_force is not None:
             self.max_normal_force = float(config.max_normal_force)
         else:  # the robot's weight (no model: a term made alone, for its geometry)

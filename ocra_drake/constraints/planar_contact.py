@@ -207,8 +207,12 @@ class PlanarContactTerm(ContactTerm):
         return corner_wrench_map(self.p_CoCi_C @ R_WC.T)
 
     def no_motion_target(self, kin: ContactFrameKinematics) -> np.ndarray:
-        """[−J̇_ω ν; ω × v_Co − J̇_v ν]: J_C ν̇ that keeps the body's spatial acceleration zero."""
-        return np.concatenate([-kin.Jdot_v[:3], cross(kin.w_WC, kin.v_WC) - kin.Jdot_v[3:]])
+        """[−J̇_ω ν; ω × v_Co − J̇_v ν]: J_C ν̇ that keeps the body's spatial acceleration
+        zero, minus kd × [ω; v_Co] (the contact's velocity feedback, when kd > 0)."""
+        target = np.concatenate([-kin.Jdot_v[:3], cross(kin.w_WC, kin.v_WC) - kin.Jdot_v[3:]])
+        if self._kd:
+            target -= self._kd * np.concatenate([kin.w_WC, kin.v_WC])
+        return target
 
     def jacobian(self, state) -> ContactJacobian:
         """Gᵀ J_C: the stacked corner Jacobians J_Ci = J_v − [r_i]× J_ω (12 × nv)."""
@@ -230,6 +234,10 @@ class PlanarContactTerm(ContactTerm):
         activity = float(params["active"][0])
         active = activity > 0.0
         mu, margin = float(params["mu"][0]), float(params["margin"][0])
+        # The margin keeps every force off the cone's surface, so it asks each force for
+        # a normal component: it fades with the normal-force cap, or a contact being
+        # switched off would need more force than its cap allows near the ramp's end.
+        margin *= min(activity, 1.0)
         extra = [self.normal_force_cap(kin.R_WC, activity)] if self.ramped else []
         if active:
             zero = LinearConstraint(f"{name}/inactive_force", {fb: self._eye}, *self._free)

@@ -70,10 +70,11 @@ class PointContactTerm(ContactTerm):
         return state.point(self.point_key).R_WF @ self.R_FC
 
     def no_motion_target(self, state) -> np.ndarray:
-        """ω_F × v_C − J̇_C ν: the acceleration of C that keeps its body's spatial
-        acceleration zero (frame independent)."""
+        """ω_F × v_C − J̇_C ν − kd v_C: the acceleration of C that keeps its body's
+        spatial acceleration zero (frame independent), with the contact's velocity
+        feedback kd (0 by default)."""
         point = state.point(self.point_key)
-        return cross(point.w_WF, point.v_WP) - point.Jdot_v
+        return cross(point.w_WF, point.v_WP) - point.Jdot_v - self._kd * point.v_WP
 
     def jacobian(self, state) -> ContactJacobian:
         return ContactJacobian(self.force_block, state.point(self.point_key).J_WP)
@@ -85,10 +86,14 @@ class PointContactTerm(ContactTerm):
         activity = float(params["active"][0])
         active = activity > 0.0
         mu, margin = float(params["mu"][0]), float(params["margin"][0])
+        # The margin keeps every force off the cone's surface, so it asks each force for
+        # a normal component: it fades with the normal-force cap, or a contact being
+        # switched off would need more force than its cap allows near the ramp's end.
+        margin *= min(activity, 1.0)
         extra = [self.normal_force_cap(R_WC, activity)] if self.ramped else []
         if active:
             zero = LinearConstraint(f"{name}/inactive_force", {fb: self._eye3}, *self._free3)
-            target = cross(point.w_WF, point.v_WP) - point.Jdot_v
+            target = self.no_motion_target(state)
             no_motion = LinearConstraint(f"{name}/no_motion", {DV: point.J_WP}, target, target)
         else:
             zero = LinearConstraint(
