@@ -4,5 +4,5 @@ taskset: [../tasksets/standing.xml]
 duration: 5.0
 control_rate_hz: 1000.0
 solver: osqp
-time_step: 0.001
+plant_config: {time_step: 0.001}
 settle_time: 3.0

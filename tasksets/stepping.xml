@@ -11,10 +11,14 @@
      The soles' support rectangles are standing_planar.xml's (8 x 4 cm,
      centred 2 cm ahead of the sole origin). Contacts and tasks switch with
      their transitionTime (0.1 s by default): the contact's force cap ramps,
-     the task's weight fades. -->
+     the task's weight fades. The soles' kd="20" (1/s) brings a sole that
+     lands with some velocity to rest in the controller's model. The torso
+     (weight 0.05) and the posture (0.001) weigh more than in standing.xml:
+     in single support the lighter ones let the torso lean 0.35 rad and the
+     arms swing at their velocity limits. -->
 <taskSet>
   <task name="FullPosture" type="FullPosture">
-    <params kp="5.0" kd="4.5" weight="0.0001"/>
+    <params kp="5.0" kd="4.5" weight="0.001"/>
   </task>
 
   <task name="ComTask" type="CoM">
@@ -23,7 +27,7 @@
 
   <task name="TorsoOrientationTask" type="Orientation">
     <segment>torso</segment>
-    <params kp="10.0" weight="0.002"/>
+    <params kp="10.0" weight="0.05"/>
   </task>
 
   <task name="LeftFoot" type="Pose">

@@ -359,3 +359,40 @@ def test_arm_reach_example_reaches_within_5_mm():
     example = _load(REPO / "examples" / "arm_reach.py", "arm_reach_example")
     error = example.run(duration=1.0)
     assert math.isfinite(error) and error < 5e-3
+
+
+def test_the_arm_runs_from_the_sim_command_with_a_fixed_base(tmp_path):
+    """``ocra_drake.sim --robot FILE --fixed-base`` and the scenario file: the tool
+    reaches its target within 5 mm, the arm does not "fall" (it has no floating base)."""
+    import json
+
+    from ocra_drake.sim.cli import main
+
+    repo = Path(__file__).resolve().parents[1]
+    out = tmp_path / "arm.json"
+    args = [str(repo / "tasksets" / "arm_reach.xml"), "--robot", str(repo / "models/arm/arm.urdf")]
+    args += ["--fixed-base", "--duration", "1.5", "--no-progress", "--json", str(out)]
+    assert main(args) == 0
+    report = json.loads(out.read_text())
+    assert report["tasks"]["ToolReach"]["final_error"] < 5e-3
+    assert report["tasks"]["ToolReach"]["max_error"] > 0.05  # it did move 5.4 cm
+    out2 = tmp_path / "arm2.json"
+    assert (
+        main([str(repo / "diagrams" / "arm_reach.yaml"), "--no-progress", "--json", str(out2)]) == 0
+    )
+    assert json.loads(out2.read_text())["tasks"]["ToolReach"]["final_error"] < 5e-3
+
+
+def test_a_floating_robot_without_contacts_is_warned_about():
+    from ocra_drake.sim import SimScenario, run_simulation
+
+    repo = Path(__file__).resolve().parents[1]
+    report = run_simulation(
+        SimScenario(
+            taskset=[str(repo / "tasksets" / "arm_reach.xml")],
+            robot=str(repo / "models/arm/arm.urdf"),
+            duration=0.01,
+        ),
+        progress=False,
+    )
+    assert any("floating base but the task set declares no contact" in w for w in report.warnings)

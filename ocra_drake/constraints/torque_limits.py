@@ -18,7 +18,8 @@ class TorqueLimitsConfig(ConstraintConfig):
 
     Attributes:
         scale: Fraction of the actuators' effort limits the controller may
-            use, in (0, 1]; None: the controller's ``torque_limit_scale``.
+            use, in (0, 1]; None: the controller's ``torque_limit_scale``. The
+            smaller of the two applies (the controller's output clip uses its own).
     """
 
     scale: float | None = None
@@ -35,8 +36,10 @@ class TorqueLimitsTerm(ConstraintTerm):
     def __init__(self, config: TorqueLimitsConfig, model, build=None):
         super().__init__(config, model, build)
         scale = config.scale
-        if scale is None:
-            scale = 1.0 if build is None else build.torque_limit_scale
+        controller_scale = 1.0 if build is None else build.torque_limit_scale
+        # The controller clips its output (and its fallback) at its own scale: a task
+        # set's larger scale would let the QP plan torques the clip then cuts.
+        scale = controller_scale if scale is None else min(float(scale), controller_scale)
         self.scale = float(scale)
         self.lower = scale * model.torque_min
         self.upper = scale * model.torque_max

@@ -412,6 +412,7 @@ def add_robot_simulation(
     joint_limits: bool = True,
     packages: Mapping[str, str | os.PathLike] = (),
     allow_passive_joints: bool = False,
+    plant_config: MultibodyPlantConfig | None = None,
 ) -> RobotSimulation:
     """Adds the simulated robot of ``path`` (and a flat ground) to ``builder``.
 
@@ -425,6 +426,9 @@ def add_robot_simulation(
         path, fixed_base, base_pose, packages, allow_passive_joints: As for
             :func:`add_robot`; give the same to :func:`make_control_plant`.
         time_step: Discrete time step of the plant, s, > 0.
+        plant_config: The plant's Drake configuration (time step, contact
+            model and approximation, ...); None: ``time_step`` with point contact
+            and the lagged approximation. When given, ``time_step`` is not used.
         ground: Add a ground box with its top face at z = 0 (:func:`add_ground`).
             Collisions between the ground and bodies welded to the world are
             filtered by Drake (a fixed base standing on it does not collide).
@@ -445,11 +449,19 @@ def add_robot_simulation(
         raise InvalidInputError(
             f"add_robot_simulation: ground_friction must be > 0, got {ground_friction!r}"
         )
-    config = MultibodyPlantConfig(
-        time_step=float(time_step),
-        discrete_contact_approximation=CONTACT_APPROXIMATION,
-        contact_model="point",
-    )
+    if plant_config is not None:
+        if not (math.isfinite(plant_config.time_step) and plant_config.time_step > 0.0):
+            raise InvalidInputError(
+                f"add_robot_simulation: plant_config.time_step must be > 0 s (a discrete plant), "
+                f"got {plant_config.time_step!r}"
+            )
+        config = plant_config
+    else:
+        config = MultibodyPlantConfig(
+            time_step=float(time_step),
+            discrete_contact_approximation=CONTACT_APPROXIMATION,
+            contact_model="point",
+        )
     plant, scene_graph = AddMultibodyPlant(config, builder)
     instance = add_robot(
         plant,

@@ -3,7 +3,8 @@
 Usage::
 
     python -m ocra_drake.sim tasksets/standing.xml [--duration 5] [--rate 1000]
-        [--solver osqp|clarabel|daqp] [--formulation full|acc-force|reduced]
+        [--controller wocra|hocra|ghc] [--solver osqp|clarabel|daqp]
+        [--formulation full|acc-force|reduced] [--robot FILE [--fixed-base]]
         [--torque-limit-scale 1] [--friction-cone linear|exact] [--push FX FY FZ START DURATION]
         [--no-joint-limit-constraints] [--no-plant-joint-limits] [--solver-outage START DURATION]
         [--mass-scale S] [--state-noise SIGMA_Q SIGMA_V SEED] [--actuator-delay TICKS]
@@ -11,11 +12,12 @@ Usage::
         [--meshcat] [--html FILE] [--json FILE] [--plot FILE]
     python -m ocra_drake.sim diagrams/standing.yaml      # a scenario file
 
-The simulation plant is a discrete (1 ms) MultibodyPlant of iCub with ground
-contact; the controller (:class:`~ocra_drake.server.WholeBodyController`)
-runs on a separate control plant without geometry, at ``--rate`` Hz. At the
-end it prints a summary table and warns (stderr) about what went wrong;
-``--json`` writes the same figures (see :class:`~ocra_drake.sim.report.SimReport`,
+The simulation plant is a discrete (1 ms) MultibodyPlant of iCub (or of
+``--robot``, floating or ``--fixed-base``) with ground contact; the
+controller (:class:`~ocra_drake.server.WholeBodyController`) runs on a
+separate control plant without geometry, at ``--rate`` Hz. At the end it
+prints a summary table and warns (stderr) about what went wrong; ``--json``
+writes the same figures (see :class:`~ocra_drake.sim.report.SimReport`,
 which documents the verdict's rules and bounds). The exit status is 0 when
 the run completed, the robot did not fall and no rule of the verdict was
 broken (QP failures outside a deliberate outage on more than 1 % of the
@@ -35,6 +37,7 @@ from ocra_drake.constraints.friction_cone import FRICTION_CONES
 from ocra_drake.controllers.formulations import FORMULATIONS
 from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
+from ocra_drake.server import STRATEGIES
 from ocra_drake.sim.plot import plot_series
 from ocra_drake.sim.report import format_summary
 from ocra_drake.sim.run import run_simulation
@@ -52,7 +55,25 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--duration", type=float, help="simulated time, s (default 5)")
     parser.add_argument("--rate", type=float, help="control rate, Hz (default 1000)")
-    parser.add_argument("--solver", choices=SOLVERS, help="QP solver (default osqp)")
+    parser.add_argument(
+        "--solver",
+        choices=SOLVERS,
+        help="QP solver (default: osqp for wocra, daqp for hocra and ghc)",
+    )
+    parser.add_argument(
+        "--controller",
+        choices=STRATEGIES,
+        help="how the tasks are combined: wocra (weighted, the default), hocra (strict "
+        "hierarchy by hierarchyLevel) or ghc (generalized hierarchy)",
+    )
+    parser.add_argument(
+        "--robot",
+        metavar="FILE",
+        help="a URDF or SDF robot instead of iCub (its task set names its frames and joints)",
+    )
+    parser.add_argument(
+        "--fixed-base", action="store_true", help="weld the --robot's root body to the world"
+    )
     parser.add_argument(
         "--torque-limit-scale",
         type=float,
@@ -126,6 +147,13 @@ def _parser() -> argparse.ArgumentParser:
         metavar="HZ",
         help="low-pass the measured joint angles too (needs --velocity-filter)",
     )
+    parser.add_argument(
+        "--solver-time-limit",
+        type=float,
+        metavar="S",
+        help="every solve's time budget, s (default: the controller's per-solver budgets; "
+        "a large one makes the outcome independent of the machine's load)",
+    )
     parser.add_argument("--meshcat", action="store_true", help="live view in Meshcat")
     parser.add_argument("--html", metavar="FILE", help="write a self-contained replay (HTML)")
     parser.add_argument("--json", metavar="FILE", help="write the report as JSON")
@@ -155,6 +183,8 @@ def scenario_from_args(args) -> SimScenario:
         ("duration", "duration"),
         ("rate", "control_rate_hz"),
         ("solver", "solver"),
+        ("controller", "controller"),
+        ("robot", "robot"),
         ("torque_limit_scale", "torque_limit_scale"),
         ("friction_cone", "friction_cone"),
         ("formulation", "formulation"),
@@ -163,10 +193,13 @@ def scenario_from_args(args) -> SimScenario:
         ("joint_friction", "joint_friction"),
         ("velocity_filter", "velocity_filter_hz"),
         ("position_filter", "position_filter_hz"),
+        ("solver_time_limit", "solver_time_limit"),
     ):
         value = getattr(args, option)
         if value is not None:
             setattr(scenario, field_name, value)
+    if args.fixed_base:
+        scenario.fixed_base = True
     if args.no_joint_limit_constraints:
         scenario.joint_limit_constraints = False
     if args.no_plant_joint_limits:
@@ -180,6 +213,8 @@ def scenario_from_args(args) -> SimScenario:
     for f in scenario.taskset:
         if not Path(f).is_file():
             raise FileNotFoundError(f"task-set file not found: {f}")
+    if scenario.robot and not Path(scenario.robot).is_file():
+        raise FileNotFoundError(f"robot file not found: {scenario.robot}")
     return scenario
 
 

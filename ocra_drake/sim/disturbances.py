@@ -74,6 +74,14 @@ class PushSource(LeafSystem):
         output.set_value(forces)
 
 
+def in_outage_of(window, t: float) -> bool:
+    """Whether a tick at ``t`` falls in the outage ``window`` (start, stop) (None: no
+    outage). Ticks land on multiples of the period, which a window's ends computed in
+    floating point miss by round-off (0.2 + 0.4 = 0.6000000000000001): a tolerance of
+    1 ns keeps a 400 ms outage 400 ticks long."""
+    return window is not None and window[0] - 1e-9 <= t < window[1] - 1e-9
+
+
 class QpOutage(LeafSystem):
     """A solver outage on purpose: 0 on the ``qp_enabled`` output during a time window.
 
@@ -99,8 +107,7 @@ class QpOutage(LeafSystem):
         self.qp_enabled_output = self.DeclareVectorOutputPort("qp_enabled", 1, self._calc)
 
     def _calc(self, context, output) -> None:
-        start, stop = self._window
-        output.SetAtIndex(0, 0.0 if start <= context.get_time() < stop else 1.0)
+        output.SetAtIndex(0, 0.0 if in_outage_of(self._window, context.get_time()) else 1.0)
 
 
 #: The velocity scale v0 of :class:`JointFriction`'s smooth Coulomb law, rad/s: the

@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import EventStatus
 
+from ocra_drake.sim.disturbances import in_outage_of
+
 #: A fall: the base lower than this fraction of its start height.
 FALL_HEIGHT_FRACTION = 0.7
 #: The robot starts with its sole spheres exactly touching the ground, so the
@@ -24,8 +26,12 @@ COP_MIN_LOAD_FRACTION = 0.05
 #: A support whose contacts are active but whose measured normal force stays
 #: below this fraction of the robot's weight (about 3 N for iCub) ...
 LOST_SUPPORT_FORCE_FRACTION = 0.01
-#: ... for at least this long, s, has lost its contact (a shorter dip is a bounce).
+#: ... for at least this long, s, has lost its contact (a shorter dip is a bounce),
+#: if the controller meanwhile counts on it: its commanded normal force on the support
+#: is above this fraction of the weight (a support the controller unloads on purpose,
+#: e.g. a foot about to step, may leave the ground).
 LOST_SUPPORT_MIN_DURATION = 0.01
+LOST_SUPPORT_COMMANDED_FRACTION = 0.05
 #: The tick-to-tick torque change is measured from this time on, s (the first
 #: ticks build the torques up from zero).
 TORQUE_CHANGE_START = 0.5
@@ -80,16 +86,16 @@ class _Support:
         if len(self.polygon) < 3 or _area(self.polygon) < 1e-8:
             self.polygon = None
         self.start = None
+        self.end = None
+        #: Where it was when it last became a support (None: not a support now).
+        self.anchor = None
+        #: Its largest horizontal slip while a support, m.
+        self.slip = 0.0
 
 
 def _area(polygon: np.ndarray) -> float:
     x, y = polygon[:, 0], polygon[:, 1]
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
-
-
-def in_outage_of(window, t: float) -> bool:
-    """Whether a tick at ``t`` falls in the outage ``window`` (start, stop) (None: no outage)."""
-    return window is not None and window[0] - 1e-9 <= t < window[1] - 1e-9
 
 
 class RunMonitor:
@@ -188,6 +194,19 @@ class RunMonitor:
         self._by_name = {s.frame.name(): s for s in self.supports}
         self.lost_support: list[dict] = []
         self._open_loss: dict[str, dict] = {}
+        self.contact_events: list[dict] = []
+        self._contact_on: dict[str, bool] = {}
+        # Where each support's force variables sit in the controller's contact_forces output.
+        ctrl = controller.controller
+        offsets, start = {}, 0
+        for block in ctrl.layout.force_blocks():
+            size = ctrl.layout.sizes[block]
+            offsets[block.contact] = slice(start, start + size)
+            start += size
+        self._force_slices = {
+            s.frame.name(): [offsets[c.get_name()] for c in s.contacts if c.get_name() in offsets]
+            for s in self.supports
+        }
 
     @property
     def ticks(self) -> int:
@@ -257,11 +276,20 @@ class RunMonitor:
             self.base_min = min(self.base_min, z)
             if z < FALL_HEIGHT_FRACTION * self.base_start and not self.fell:
                 self.fell, self.fall_reason = True, f"base height {z:.3f} m at t={t:.3f} s"
+        self._contact_switches(ctrl_context, t)
         for support in self.supports:
             p = support.frame.CalcPoseInWorld(plant_context).translation()
             if support.start is None:
                 support.start = p
-            self.max_slip = max(self.max_slip, float(np.linalg.norm((p - support.start)[:2])))
+            support.end = p
+            if self._support_active(support.frame.name(), ctrl_context):
+                if support.anchor is None:  # a support again: slip counts from here
+                    support.anchor = p
+                slip = float(np.linalg.norm((p - support.anchor)[:2]))
+                support.slip = max(support.slip, slip)
+                self.max_slip = max(self.max_slip, slip)
+            else:
+                support.anchor = None
         self._com(plant_context)
         self._contacts(plant_context, ctrl_context, t)
 
@@ -296,6 +324,29 @@ class RunMonitor:
         self.com_offset_xy_max = max(self.com_offset_xy_max, self.com_offset_xy_final)
         self.com_sag = max(self.com_sag, float(-d[2]))
 
+    def _contact_switches(self, ctrl_context, t: float) -> None:
+        """Books each contact switch: its ``active`` value in effect crossing ½ (the
+        middle of its ramp, either way)."""
+        wbc = self.controller
+        for name, contact in wbc.contacts.items():
+            context = wbc.GetSubsystemContext(contact, ctrl_context)
+            on = bool(contact.parameters.get(context, "active")[0] > 0.5)
+            was = self._contact_on.get(name)
+            if was is not None and on != was:
+                self.contact_events.append({"time_s": t, "contact": name, "on": on})
+            self._contact_on[name] = on
+
+    def feet(self) -> dict:
+        """Per support frame: start and end positions (m) and its largest slip as a support."""
+        return {
+            s.frame.name(): {
+                "start": [float(v) for v in s.start] if s.start is not None else None,
+                "end": [float(v) for v in s.end] if s.end is not None else None,
+                "supported_slip_m": float(s.slip),
+            }
+            for s in self.supports
+        }
+
     def _support_active(self, name: str, ctrl_context) -> bool:
         wbc = self.controller
         return any(
@@ -303,10 +354,22 @@ class RunMonitor:
             for c in self._by_name[name].contacts
         )
 
+    def _commanded_load(self, name: str, ctrl_context) -> float:
+        """The controller's total normal force on a support (its QP's; 0 after a failed QP)."""
+        forces = self.controller.GetOutputPort("contact_forces").Eval(ctrl_context)
+        total = 0.0
+        for rows in self._force_slices[name]:
+            f = forces[rows].reshape(-1, 3)  # world axes, force on the robot: z is up
+            total += float(np.nansum(f[:, 2]))
+        return total
+
     def _lost_support(self, support, load: float, ctrl_context, t: float) -> None:
         name = support.frame.name()
-        low = load < LOST_SUPPORT_FORCE_FRACTION * self.weight and self._support_active(
-            name, ctrl_context
+        low = (
+            load < LOST_SUPPORT_FORCE_FRACTION * self.weight
+            and self._support_active(name, ctrl_context)
+            and self._commanded_load(name, ctrl_context)
+            > LOST_SUPPORT_COMMANDED_FRACTION * self.weight
         )
         since = self._low_since[name]
         if not low:

@@ -58,7 +58,13 @@ class SimReport:
     - ``min_normal_force_n``: the smallest total normal force under a support
       frame in contact, after the first 50 ms (the contact builds up).
     - ``max_foot_slip_m``: the largest horizontal displacement of a support
-      frame (a frame carrying contacts) from its start.
+      frame (a frame carrying contacts) while it is a support: from where it
+      was when its contacts were last switched on (or at the start).
+    - ``contact_events``: each switch of a contact, ``{"time_s", "contact",
+      "on"}`` (on: it became active; off: its deactivation started), in time
+      order; ``feet``: per support frame, ``{"start", "end"}`` positions (m,
+      world) and ``supported_slip_m``, its largest slip while a support.
+    - ``controller``: the strategy ("wocra", "hocra" or "ghc").
     - ``max_torque_ratio``: max |τ| over the configured (scaled) limit.
     - ``max_joint_limit_violation_rad``: the largest excursion of an actuated
       joint past a position limit of the model (≤ 0 while inside: then minus
@@ -84,10 +90,12 @@ class SimReport:
       budget; an infeasible QP "kInfeasibleConstraints").
     - ``lost_support``: each time a support frame lost its contact, as
       ``{"frame", "start_s", "duration_s"}``: its contacts were active in the
-      controller but the plant's contact results gave it a total normal force
-      below 1 % of the robot's weight for 10 ms or more
+      controller, which commanded more than 5 % of the robot's weight on it,
+      but the plant's contact results gave it a total normal force below 1 %
+      of the robot's weight for 10 ms or more
       (:data:`~ocra_drake.sim.monitor.LOST_SUPPORT_FORCE_FRACTION`,
-      :data:`~ocra_drake.sim.monitor.LOST_SUPPORT_MIN_DURATION`).
+      :data:`~ocra_drake.sim.monitor.LOST_SUPPORT_MIN_DURATION`,
+      :data:`~ocra_drake.sim.monitor.LOST_SUPPORT_COMMANDED_FRACTION`).
     - ``torque_change_rms_nm``: the RMS over ticks from 0.5 s on and over
       joints of τ_k − τ_(k−1), N·m (how much the command jitters).
     - ``com_offset_xy_max_m``, ``com_offset_xy_final_m``: the largest and the
@@ -154,6 +162,9 @@ class SimReport:
     com_offset_xy_final_m: float = 0.0
     com_sag_m: float = 0.0
     solver_results: dict = field(default_factory=dict)
+    controller: str = "wocra"
+    contact_events: list = field(default_factory=list)
+    feet: dict = field(default_factory=dict)
     #: The broken rules of the verdict, one message each (also in ``warnings``).
     problems: list = field(default_factory=list)
     #: The sampled time series (not part of the JSON).
@@ -265,7 +276,7 @@ def format_summary(report: SimReport) -> str:
         f"  result            {verdict}",
         f"  simulated         {report.simulated_s:.3f} / {report.duration_s:.3f} s "
         f"(real-time factor {report.real_time_factor:.2f}, wall {report.wall_time_s:.1f} s)",
-        f"  controller        {report.control_rate_hz:g} Hz, {report.solver}, "
+        f"  controller        {report.controller}, {report.control_rate_hz:g} Hz, {report.solver}, "
         f"tick median {ct['median']:.3f} ms, p99 {ct['p99']:.3f} ms, max {ct['max']:.3f} ms",
         f"  QP failures       {report.qp_failures}"
         + (f" ({report.qp_failures / ticks:.0%} of {ticks} ticks)" if report.qp_failures else "")
@@ -289,6 +300,18 @@ def format_summary(report: SimReport) -> str:
         f"min {report.base_height_min_m:.3f} m",
         f"  CoM offset        horizontal max {report.com_offset_xy_max_m * 1e3:.1f} mm, "
         f"final {report.com_offset_xy_final_m * 1e3:.1f} mm, sag {report.com_sag_m * 1e3:.1f} mm",
+    ]
+    if report.contact_events:
+        on = sum(1 for e in report.contact_events if e["on"])
+        lines.append(
+            f"  contact switches  {len(report.contact_events) - on} off, {on} on; supports moved "
+            + ", ".join(
+                f"{frame} {np.linalg.norm(np.subtract(f['end'], f['start'])[:2]) * 1e2:.1f} cm"
+                for frame, f in report.feet.items()
+                if f["start"] is not None
+            )
+        )
+    lines += [
         "",
         f"  {'task':<28} {'rms':>10} {'max':>10} {'final':>10} "
         f"{'max t>' + format(report.settle_time_s, 'g') + 's':>10}   (m or rad)",

@@ -8,13 +8,16 @@ import time
 import warnings
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import DiscreteTimeDelay
+from pydrake.visualization import ApplyVisualizationConfig
 
+from ocra_drake.clients.stepping import add_stepping
 from ocra_drake.controllers.solvers import TIME_BUDGETS
-from ocra_drake.exceptions import OcraDrakeError
+from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 from ocra_drake.filters import VelocityFilter
+from ocra_drake.robots.generic import add_robot_simulation, make_control_plant
 from ocra_drake.robots.icub import (
     add_icub_simulation,
     icub_standing_positions,
@@ -35,7 +38,8 @@ CONTACT_HEIGHT_WARNING = 0.01
 
 
 def build_simulation(scenario: SimScenario, *, meshcat=None):
-    """Builds the simulation Diagram: iCub plant + ground, and the controller.
+    """Builds the simulation Diagram: the robot's plant (iCub, or ``scenario.robot``)
+    on a ground, the controller, and the scenario's clients and disturbances.
 
     Each :class:`~ocra_drake.tasks.contact_wrench.ContactWrenchTask` gets a
     :class:`~ocra_drake.sensors.ContactWrenchSensor` of the simulated plant on
@@ -44,23 +48,38 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
     Returns:
         (diagram, plant, controller, model_instance).
     """
-    control_plant = make_icub_control_plant()
+    builder = DiagramBuilder()
+    if scenario.robot:
+        control_plant = make_control_plant(scenario.robot, fixed_base=scenario.fixed_base)
+        sim = add_robot_simulation(
+            builder,
+            scenario.robot,
+            fixed_base=scenario.fixed_base,
+            joint_limits=scenario.plant_joint_limits,
+            plant_config=scenario.plant_config,
+        )
+        if scenario.mass_scale != 1.0:
+            raise InvalidInputError(
+                f"mass_scale={scenario.mass_scale!r}: only for iCub (robot: '')"
+            )
+    else:
+        control_plant = make_icub_control_plant()
+        sim = add_icub_simulation(
+            builder,
+            joint_limits=scenario.plant_joint_limits,
+            mass_scale=scenario.mass_scale,
+            plant_config=scenario.plant_config,
+        )
     frames, joints = robot_names(control_plant)
     taskset = read_taskset(*scenario.taskset, frames=frames, joints=joints)
-    builder = DiagramBuilder()
-    sim = add_icub_simulation(
-        builder,
-        time_step=scenario.time_step,
-        joint_limits=scenario.plant_joint_limits,
-        mass_scale=scenario.mass_scale,
-    )
     period = 1.0 / scenario.control_rate_hz
     controller = builder.AddSystem(
         WholeBodyController(
             plant=control_plant,
             taskset=taskset,
             period=period,
-            solver=scenario.solver,
+            solver=scenario.solver or None,
+            strategy=scenario.controller,
             solver_options=(
                 {"time_limit": scenario.solver_time_limit} if scenario.solver_time_limit else None
             ),
@@ -95,10 +114,18 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
             )
             sensor.connect(builder, plant)
             builder.Connect(sensor.wrench_output, controller.GetInputPort(f"measured_{name}"))
+    if scenario.stepping is not None:
+        add_stepping(
+            builder,
+            controller=controller,
+            plant=plant,
+            model_instance=instance,
+            control_plant=control_plant,
+            config=scenario.stepping,
+            period=period,
+        )
     if meshcat is not None:
-        from pydrake.geometry import MeshcatVisualizer
-
-        MeshcatVisualizer.AddToBuilder(builder, sim.scene_graph, meshcat)
+        ApplyVisualizationConfig(scenario.visualization, builder, meshcat=meshcat)
     diagram = builder.Build()
     return diagram, plant, controller, instance
 
@@ -220,11 +247,26 @@ def run_simulation(
     simulator = Simulator(diagram)
     root = simulator.get_mutable_context()
     plant_context = diagram.GetMutableSubsystemContext(plant, root)
-    plant.SetPositions(plant_context, instance, icub_standing_positions(plant, instance))
+    if not scenario.robot:
+        plant.SetPositions(plant_context, instance, icub_standing_positions(plant, instance))
+    elif scenario.initial_positions:
+        q0 = np.asarray(scenario.initial_positions, dtype=float)
+        if q0.shape != (plant.num_positions(instance),):
+            raise InvalidInputError(
+                f"initial_positions: {q0.size} values for the robot's "
+                f"{plant.num_positions(instance)} positions"
+            )
+        plant.SetPositions(plant_context, instance, q0)
     # A ContactSet's expanded contacts share their warnings: report each once.
     messages = list(dict.fromkeys(w for spec in controller.taskset for w in spec.warnings))
     messages += gain_warnings
     messages += floating_contact_warnings(controller, plant, plant_context)
+    if controller.model.is_floating and not controller.contacts:
+        messages.append(
+            f"warning: {', '.join(controller.taskset.files) or 'the task set'}: the robot has a "
+            "floating base but the task set declares no contact: nothing holds it up (for a "
+            "fixed-base task set, weld the robot: --fixed-base)"
+        )
     for message in messages if warn is not None else ():
         warn(message)
     monitor = RunMonitor(
@@ -234,10 +276,12 @@ def run_simulation(
         instance,
         scenario.settle_time,
         outage=scenario.solver_outage or None,
-        time_budget=scenario.solver_time_limit or TIME_BUDGETS.get(scenario.solver),
+        time_budget=scenario.solver_time_limit or TIME_BUDGETS.get(controller.controller.solver),
     )
     simulator.set_monitor(monitor)
-    simulator.set_target_realtime_rate(realtime_rate)
+    ApplySimulatorConfig(scenario.simulator_config, simulator)
+    if realtime_rate:
+        simulator.set_target_realtime_rate(realtime_rate)
     visualizer = None
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer
@@ -280,7 +324,8 @@ def _report(scenario, monitor: RunMonitor, simulated, wall, error, completed, wa
         duration_s=scenario.duration,
         simulated_s=simulated,
         control_rate_hz=scenario.control_rate_hz,
-        solver=scenario.solver,
+        solver=monitor.controller.controller.solver,
+        controller=scenario.controller,
         completed=completed,
         fell=monitor.fell,
         fall_reason=monitor.fall_reason,
@@ -327,6 +372,8 @@ def _report(scenario, monitor: RunMonitor, simulated, wall, error, completed, wa
         com_offset_xy_final_m=monitor.com_offset_xy_final,
         com_sag_m=monitor.com_sag,
         solver_results=dict(monitor.solver_results),
+        contact_events=list(monitor.contact_events),
+        feet=monitor.feet(),
         series=SimSeries(
             time=np.array(monitor.times),
             task_errors={k: np.array(v) for k, v in monitor.errors.items()},

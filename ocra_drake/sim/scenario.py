@@ -6,15 +6,21 @@
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_load_typed
+from pydrake.multibody.plant import MultibodyPlantConfig
+from pydrake.systems.analysis import SimulatorConfig
+from pydrake.visualization import VisualizationConfig
 
+from ocra_drake.clients.stepping import SteppingConfig
 from ocra_drake.constraints.friction_cone import FRICTION_CONES
 from ocra_drake.controllers.formulations import DEFAULT_FORMULATION, FORMULATIONS
-from ocra_drake.controllers.solvers import DEFAULT_SOLVER, SOLVERS
+from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.exceptions import InvalidInputError
+from ocra_drake.server import DEFAULT_STRATEGY, STRATEGIES
 from ocra_drake.sim.disturbances import check_state_noise
 from ocra_drake.taskset import TASKSETS_DIR
 
@@ -45,8 +51,26 @@ class SimScenario:
             scenario file (or the working directory on the command line).
         duration: Simulated time, s.
         control_rate_hz: Controller rate, Hz.
-        solver: "osqp" or "clarabel".
-        time_step: Simulation plant step, s.
+        solver: The QP solver (:data:`~ocra_drake.controllers.solvers.SOLVERS`);
+            "" for the strategy's default ("osqp" weighted, "daqp" hierarchical).
+        controller: How the tasks are combined: "wocra" (weighted), "hocra"
+            (strict hierarchy by level) or "ghc" (generalized hierarchy).
+        robot: A URDF or SDF file of the robot; "" for iCub (``models/icub``).
+        fixed_base: Weld the robot's root body to the world (``robot`` only;
+            iCub floats).
+        initial_positions: The robot's start q (``robot`` only; [] for the
+            model's default positions). iCub starts standing
+            (:func:`~ocra_drake.robots.icub.icub_standing_positions`).
+        plant_config: The simulated plant (Drake's ``MultibodyPlantConfig``:
+            ``time_step`` s, ``contact_model``, ``discrete_contact_approximation``, ...).
+        simulator_config: Drake's ``SimulatorConfig`` (e.g.
+            ``target_realtime_rate``; the plant is discrete, so the integrator
+            settings do not matter).
+        visualization: Drake's ``VisualizationConfig``, used when the run is
+            shown in Meshcat (``--meshcat``, ``--html``).
+        stepping: A stepping client driving the CoM task, the feet's pose
+            tasks and contacts (:class:`~ocra_drake.clients.stepping.SteppingConfig`),
+            or none.
         settle_time: Task errors after this time are reported separately
             (``max_error_after_settle``), s.
         torque_limit_scale: Fraction of the effort limits the controller may
@@ -93,8 +117,19 @@ class SimScenario:
     taskset: list[str] = field(default_factory=lambda: [str(TASKSETS_DIR / "standing.xml")])
     duration: float = 5.0
     control_rate_hz: float = 1000.0
-    solver: str = DEFAULT_SOLVER
-    time_step: float = 1e-3
+    solver: str = ""
+    controller: str = DEFAULT_STRATEGY
+    robot: str = ""
+    fixed_base: bool = False
+    initial_positions: list[float] = field(default_factory=list)
+    plant_config: MultibodyPlantConfig = field(
+        default_factory=lambda: MultibodyPlantConfig(
+            time_step=1e-3, contact_model="point", discrete_contact_approximation="lagged"
+        )
+    )
+    simulator_config: SimulatorConfig = field(default_factory=SimulatorConfig)
+    visualization: VisualizationConfig = field(default_factory=VisualizationConfig)
+    stepping: Optional[SteppingConfig] = None  # noqa: UP045 (Drake's YAML reads Optional)
     settle_time: float = 3.0
     torque_limit_scale: float = 1.0
     friction_cone: str = ""
@@ -117,18 +152,34 @@ class SimScenario:
             raise InvalidInputError(f"duration={self.duration!r}: expected a positive number of s")
         if not (np.isfinite(self.control_rate_hz) and self.control_rate_hz > 0):
             raise InvalidInputError(f"control_rate_hz={self.control_rate_hz!r}: expected > 0")
-        if self.solver not in SOLVERS:
-            raise InvalidInputError(f"solver={self.solver!r}: valid choices are {SOLVERS}")
-        if not (np.isfinite(self.time_step) and self.time_step > 0):
+        if self.solver not in ("", *SOLVERS):
             raise InvalidInputError(
-                f"time_step={self.time_step!r}: expected a positive number of s"
+                f"solver={self.solver!r}: valid choices are {SOLVERS} (or '' for the default)"
             )
+        if self.controller not in STRATEGIES:
+            raise InvalidInputError(
+                f"controller={self.controller!r}: valid choices are {STRATEGIES}"
+            )
+        time_step = self.plant_config.time_step
+        if not (np.isfinite(time_step) and time_step > 0):
+            raise InvalidInputError(
+                f"plant_config.time_step={time_step!r}: expected a positive number of s "
+                "(a discrete plant)"
+            )
+        if self.fixed_base and not self.robot:
+            raise InvalidInputError("fixed_base: only for a robot file (robot: ...); iCub floats")
+        if self.initial_positions and not self.robot:
+            raise InvalidInputError(
+                "initial_positions: only for a robot file (robot: ...); iCub starts standing"
+            )
+        if self.stepping is not None:
+            self.stepping.validate()
         if not self.taskset:
             raise InvalidInputError("taskset: at least one task-set file is required")
-        if self.control_rate_hz * self.time_step > 1.0 + 1e-9:
+        if self.control_rate_hz * time_step > 1.0 + 1e-9:
             raise InvalidInputError(
                 f"control_rate_hz={self.control_rate_hz!r}: faster than the simulation step "
-                f"({1.0 / self.time_step:g} Hz for time_step={self.time_step!r}); the "
+                f"({1.0 / time_step:g} Hz for plant_config.time_step={time_step!r}); the "
                 f"controller would solve the same state several times"
             )
         if not (np.isfinite(self.settle_time) and self.settle_time >= 0):
@@ -225,4 +276,6 @@ def load_scenario(path: str | Path) -> SimScenario:
         str((path.parent / p).resolve()) if not Path(p).is_absolute() else p
         for p in scenario.taskset
     ]
+    if scenario.robot and not Path(scenario.robot).is_absolute():
+        scenario.robot = str((path.parent / scenario.robot).resolve())
     return scenario

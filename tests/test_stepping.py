@@ -1,0 +1,128 @@
+"""Stepping: the client shifts, lifts, swings and puts down each foot in a Drake
+simulation of iCub, and the contacts follow the simulated touch-downs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import REPO
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from ocra_drake.clients.stepping import Foot, StepPhase, SteppingClient, SteppingConfig
+from ocra_drake.exceptions import InvalidInputError
+from ocra_drake.sim import load_scenario
+from ocra_drake.sim.cli import main
+
+SCENARIO = REPO / "diagrams" / "stepping.yaml"
+
+
+def test_bad_stepping_configurations_are_refused(icub_plant):
+    with pytest.raises(InvalidInputError, match="first_swing='middle'"):
+        SteppingClient(plant=icub_plant, config=SteppingConfig(first_swing="middle"))
+    with pytest.raises(InvalidInputError, match="shift_time=0"):
+        SteppingClient(plant=icub_plant, config=SteppingConfig(shift_time=0))
+    with pytest.raises(InvalidInputError, match="no foot frame 'l_foot_x'"):
+        SteppingClient(plant=icub_plant, config=SteppingConfig(left=Foot(frame="l_foot_x")))
+
+
+def test_the_swing_reference_is_smooth_and_consistent(icub_plant, standing_q):
+    """The swing foot's reference: its rates are the derivatives of its values
+    (central differences), it starts and ends at rest, rises by step_height and ends
+    step_length ahead and press_depth lower."""
+    config = SteppingConfig()
+    client = SteppingClient(plant=icub_plant, config=config)
+    x = np.zeros(32)
+    x[10:17] = [0.1, 0.07, 0.0, 1.0, 0.0, 0.0, 0.0]
+    T = config.swing_time
+    h = 1e-5
+    for s in np.linspace(0.02, 0.98, 25):
+        _, v, a = client._swing_pose(x, s)
+        ahead, _, _ = client._swing_pose(x, s + h / T)
+        behind, _, _ = client._swing_pose(x, s - h / T)
+        np.testing.assert_allclose(v, (ahead[:3] - behind[:3]) / (2 * h), atol=1e-6)
+        v_ahead = client._swing_pose(x, s + h / T)[1]
+        v_behind = client._swing_pose(x, s - h / T)[1]
+        np.testing.assert_allclose(a, (v_ahead - v_behind) / (2 * h), atol=1e-3)
+    start, v0, a0 = client._swing_pose(x, 0.0)
+    end, v1, a1 = client._swing_pose(x, 1.0)
+    np.testing.assert_allclose([*v0, *a0, *v1, *a1], 0.0, atol=1e-12)
+    np.testing.assert_allclose(end[:3] - start[:3], [config.step_length, 0, -config.press_depth])
+    assert client._swing_pose(x, 0.5)[0][2] == pytest.approx(config.step_height)
+
+
+@pytest.mark.slow
+def test_icub_takes_four_steps(tmp_path):
+    """diagrams/stepping.yaml: four steps without falling or a failed QP, four contact
+    switches off and four on (each on after its foot touched down), each foot 10 ± 1 cm
+    ahead at the end, and no support slipping 2 mm."""
+    out = tmp_path / "stepping.json"
+    # A generous solve budget: the outcome must not depend on how loaded the machine is
+    # (the controller's wall-clock budgets turn slow solves into failures).
+    args = [str(SCENARIO), "--no-progress", "--solver-time-limit", "1", "--json", str(out)]
+    status = main(args)
+    report = json.loads(out.read_text())
+    assert report["completed"] and not report["fell"], report["fall_reason"]
+    assert report["qp_failures"] == 0
+    events = report["contact_events"]
+    assert [e["on"] for e in events].count(False) == 4
+    assert [e["on"] for e in events].count(True) == 4
+    # Contacts alternate: each foot off, then on again, before the other lifts.
+    for off, on in zip(events[0::2], events[1::2], strict=True):
+        assert not off["on"] and on["on"] and off["contact"] == on["contact"]
+        assert on["time_s"] > off["time_s"] + 0.5  # the swing takes 0.8 s
+    for frame, foot in report["feet"].items():
+        advance = foot["end"][0] - foot["start"][0]
+        assert advance == pytest.approx(0.10, abs=0.01), frame
+        assert abs(foot["end"][1] - foot["start"][1]) < 0.01, frame
+        assert foot["supported_slip_m"] < 2e-3, frame
+    assert status == 0, report["problems"]
+
+
+def test_a_touch_down_is_what_switches_the_contact_on(icub_plant):
+    """Without ground under the swing foot (its measured force stays 0), the client
+    does not switch the contact back on: it waits, then stops (phase FAILED)."""
+    config = SteppingConfig(
+        steps=1,
+        start_delay=0.0,
+        shift_time=0.1,
+        swing_time=0.1,
+        release_time=0.01,
+        touchdown_timeout=0.05,
+    )
+    builder = DiagramBuilder()
+    client = builder.AddSystem(SteppingClient(plant=icub_plant, config=config, period=1e-3))
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    from ocra_drake.robots.icub import icub_standing_positions
+
+    q = icub_standing_positions(icub_plant)
+    x = np.concatenate([q, np.zeros(icub_plant.num_velocities())])
+    sub = client.GetMyMutableContextFromRoot(context)
+    client.state_input.FixValue(sub, x)
+    for port in client.force_inputs:
+        port.FixValue(sub, np.zeros(3))
+    simulator = Simulator(diagram, context)
+    simulator.AdvanceTo(0.4)
+    assert client.phase(sub) is StepPhase.FAILED
+    assert client.contact_active_outputs[0].Eval(sub)[0] == 0.0
+    # With the force there, the same client switches it back on.
+    context2 = diagram.CreateDefaultContext()
+    sub2 = client.GetMyMutableContextFromRoot(context2)
+    client.state_input.FixValue(sub2, x)
+    client.force_inputs[0].FixValue(sub2, [0.0, 0.0, 100.0])
+    client.force_inputs[1].FixValue(sub2, [0.0, 0.0, 300.0])
+    simulator2 = Simulator(diagram, context2)
+    simulator2.AdvanceTo(1.0)
+    assert client.phase(sub2) is StepPhase.DONE
+    assert client.contact_active_outputs[0].Eval(sub2)[0] == 1.0
+
+
+def test_the_scenario_file_loads_through_drakes_config_machinery():
+    scenario = load_scenario(SCENARIO)
+    assert scenario.stepping.steps == 4
+    assert scenario.plant_config.time_step == 0.001
+    assert scenario.plant_config.discrete_contact_approximation == "lagged"
+    assert scenario.stepping.right.contact == "RightSole"
