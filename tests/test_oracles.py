@@ -845,3 +845,33 @@ def test_a_non_finite_contact_activation_is_refused_naming_the_port(icub_plant, 
     wbc.GetInputPort("active_LeftSole_Toe_Outer").FixValue(context, [np.nan])
     with pytest.raises(InvalidInputError, match=r"LeftSole_Toe_Outer.*input port 'active'"):
         tick(wbc, context)
+
+
+# ----- 9. an infeasible QP solved again without the joint-limit rows ---------------------------
+@pytest.mark.parametrize("retry", [True, False])
+def test_joint_limits_that_cannot_all_hold_are_relaxed_not_dropped_to_the_fallback(
+    icub_plant, standing_q, retry
+):
+    """Every joint at 3× its velocity limit: the per-joint braking bounds cannot all
+    hold within the torque limits (the QP with them is infeasible, Clarabel says).
+    The controller solves again without the joint-limit rows: a QP command (tasks,
+    contacts, torque limits kept), counted in ``limit_relaxations``; without that
+    retry it would send the fallback."""
+    wbc = make_controller(icub_plant, solver="clarabel")  # it reports infeasibility
+    if not retry:
+        wbc.controller._relaxable_rows = None
+    model = wbc.model
+    v = np.zeros(icub_plant.num_velocities())
+    joints = model.actuated_velocity_indices
+    v[joints] = 3.0 * model.velocity_upper[joints] * np.where(np.arange(joints.size) % 2, 1, -1)
+    x = np.concatenate([standing_q, v])
+    context = started(wbc, x)
+    status = tick(wbc, context, x)
+    if not retry:
+        assert not status.success and status.solver_result == "kInfeasibleConstraints"
+        return
+    assert status.success and status.limit_relaxations == 1
+    tau = wbc.GetOutputPort("torques").Eval(context)
+    assert np.all(np.abs(tau) <= model.torque_max + 1e-9)
+    dv = wbc.GetOutputPort("accelerations").Eval(context)
+    assert np.all(np.isfinite(dv))

@@ -8,6 +8,7 @@ contacts, limits). See :mod:`ocra_drake.controllers.qp` for the assembly and
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -54,6 +55,9 @@ class ControllerStatus:
         level_failures: Ticks at which a lower level failed (the higher ones solved).
         task_residuals: GHC: each task's weighted residual at the command, in
             the controller's task order (NaN for an inactive task).
+        limit_relaxations: Ticks whose QP was infeasible with the joint position
+            and velocity limits and was solved without them (the command then
+            keeps every other constraint; see :meth:`WeightedController._solve`).
     """
 
     mode: ControlMode
@@ -68,6 +72,7 @@ class ControllerStatus:
     failed_level: int | None = None
     level_failures: int = 0
     task_residuals: tuple[float, ...] = ()
+    limit_relaxations: int = 0
 
 
 #: What a tick with its QP disabled (``qp_enabled`` input at 0) reports.
@@ -81,8 +86,8 @@ _DISABLED = QpSolution(
 
 # Layout of the "info" discrete state group (no wall-clock times: those live in
 # the workspace, so that two Contexts that went through the same ticks are equal).
-_I_MODE, _I_SUCCESS, _I_CONSEC, _I_TOTAL, _I_TICKS, _I_HOLD, _I_RESULT = range(7)
-_INFO_SIZE = 7
+_I_MODE, _I_SUCCESS, _I_CONSEC, _I_TOTAL, _I_TICKS, _I_HOLD, _I_RESULT, _I_RELAXED = range(8)
+_INFO_SIZE = 8
 _TIMING_KEYS = ("model", "tasks", "qp_update", "solve")
 
 
@@ -212,6 +217,15 @@ class WeightedController(LeafSystem):
         self.contact_names = [b.contact for b in self.layout.force_blocks()]
         self.task_names = list(task_names)
         self.constraint_names = [c.get_name() for c in constraints]
+        # The joint position and velocity limits' rows: a QP that fails with them is
+        # solved again without them (see _solve), rather than handed to the fallback.
+        relaxable = {c.get_name() for c in constraints if getattr(c.config, "joint_limit", False)}
+        rows = [
+            np.arange(r.start, r.stop)
+            for name, r in zip(probe.qp.constraint_names, probe.qp.constraint_rows, strict=True)
+            if name in relaxable
+        ]
+        self._relaxable_rows = np.concatenate(rows) if rows else None
         n = self.layout.num_variables
 
         self.robot_state_input = self.DeclareAbstractInputPort(
@@ -367,6 +381,7 @@ class WeightedController(LeafSystem):
         info[_I_SUCCESS] = 1.0 if solution.success else 0.0
         info[_I_RESULT] = solution.status_code
         info[_I_TICKS] += 1
+        info[_I_RELAXED] += 1.0 if getattr(ws, "relaxed", False) and solution.success else 0.0
         ws.solve_time = solution.solve_time
         ws.tick_time = time.perf_counter() - start
         discrete_state.get_mutable_vector(self._info_index).SetFromVector(info)
@@ -382,7 +397,27 @@ class WeightedController(LeafSystem):
         x_prev = context.get_discrete_state(self._x_index).get_value()
         guess = ws.formulation.guess(x_prev) if np.all(np.isfinite(x_prev)) else None
         active = context.get_discrete_state(self._active_index).get_value()
-        return ws.backend.solve(qp, guess, active if guess is not None else None)
+        solution = ws.backend.solve(qp, guess, active if guess is not None else None)
+        ws.relaxed = False
+        if not solution.success and self._relaxable_rows is not None:
+            # The joint limits are acceleration bounds computed joint by joint (each
+            # joint's braking from the torque limits): after a push they can ask
+            # together for more than the torques allow, and the QP is infeasible. The
+            # fallback would ignore every limit and every task; solving again without
+            # the joint-limit rows keeps the tasks, the contacts, the torque limits
+            # and the equation of motion (the status counts these ticks).
+            rows = self._relaxable_rows
+            qp.lower[rows] = -np.inf
+            qp.upper[rows] = np.inf
+            retry = ws.backend.solve(qp, guess, None)
+            if retry.success:
+                ws.relaxed = True
+                return dataclasses.replace(
+                    retry,
+                    solve_time=retry.solve_time + solution.solve_time,
+                    update_time=retry.update_time + solution.update_time,
+                )
+        return solution
 
     def _extend_workspace(self, ws: _Workspace) -> None:
         """Adds a subclass's per-Context solver objects to a new workspace."""
@@ -448,6 +483,7 @@ class WeightedController(LeafSystem):
                 solver_result=SolutionResult(int(info[_I_RESULT])).name
                 if info[_I_TICKS] > 0
                 else "kSolutionResultNotSet",
+                limit_relaxations=int(info[_I_RELAXED]),
                 **self._status_extras(context),
             )
         )

@@ -170,6 +170,7 @@ class RunMonitor:
         self.fell = False
         self.fall_reason = None
         self.qp_failures = 0
+        self.limit_relaxations = 0
         # Per tick.
         self.period = controller.controller.period
         self.outage = None if not outage else (outage[0], outage[0] + outage[1])
@@ -262,6 +263,7 @@ class RunMonitor:
             self.last_tick = status.ticks
             self._tick(status, tau)
         self.qp_failures = status.total_failures
+        self.limit_relaxations = status.limit_relaxations
         # Non-finite torques are counted apart (nan_ticks); the ratio is that of the others.
         ratios = np.abs(tau) / self.limits
         torque_ratio = float(np.max(np.where(np.isfinite(ratios), ratios, 0.0)))

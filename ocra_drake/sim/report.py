@@ -65,6 +65,9 @@ class SimReport:
       order; ``feet``: per support frame, ``{"start", "end"}`` positions (m,
       world) and ``supported_slip_m``, its largest slip while a support.
     - ``controller``: the strategy ("wocra", "hocra" or "ghc").
+    - ``limit_relaxations``: ticks whose QP was infeasible with the joint
+      position and velocity limits and was solved without them (weighted
+      controller; see ``ControllerStatus.limit_relaxations``).
     - ``max_torque_ratio``: max |τ| over the configured (scaled) limit.
     - ``max_joint_limit_violation_rad``: the largest excursion of an actuated
       joint past a position limit of the model (≤ 0 while inside: then minus
@@ -163,6 +166,7 @@ class SimReport:
     com_sag_m: float = 0.0
     solver_results: dict = field(default_factory=dict)
     controller: str = "wocra"
+    limit_relaxations: int = 0
     contact_events: list = field(default_factory=list)
     feet: dict = field(default_factory=dict)
     #: The broken rules of the verdict, one message each (also in ``warnings``).
@@ -285,7 +289,12 @@ def format_summary(report: SimReport) -> str:
             if report.outage_ticks
             else ""
         )
-        + f"; fallback {report.fallback_ticks} ticks, NaN torques {report.nan_ticks} ticks",
+        + f"; fallback {report.fallback_ticks} ticks, NaN torques {report.nan_ticks} ticks"
+        + (
+            f"; joint limits relaxed on {report.limit_relaxations} ticks"
+            if report.limit_relaxations
+            else ""
+        ),
         f"  tick p99.9        {report.tick_p999_ms:.3f} ms, "
         f"max solve {report.max_solve_ms:.3f} ms, "
         f"tick-to-tick Δτ {report.torque_change_rms_nm:.3g} N·m RMS",

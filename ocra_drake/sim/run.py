@@ -372,6 +372,7 @@ def _report(scenario, monitor: RunMonitor, simulated, wall, error, completed, wa
         com_offset_xy_final_m=monitor.com_offset_xy_final,
         com_sag_m=monitor.com_sag,
         solver_results=dict(monitor.solver_results),
+        limit_relaxations=monitor.limit_relaxations,
         contact_events=list(monitor.contact_events),
         feet=monitor.feet(),
         series=SimSeries(
