@@ -32,6 +32,7 @@ from ocra_drake.sim.scenario import SimScenario
 from ocra_drake.tasks.base import GainStabilityWarning
 from ocra_drake.tasks.contact_wrench import ContactWrenchTask
 from ocra_drake.taskset import read_taskset, robot_names
+from ocra_drake.trajectories import add_taskset_trajectories
 
 #: A contact point higher than this above the ground at the start is reported.
 CONTACT_HEIGHT_WARNING = 0.01
@@ -100,6 +101,8 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
         outage = builder.AddNamedSystem("solver_outage", QpOutage(start=start, duration=duration))
         builder.Connect(outage.qp_enabled_output, controller.GetInputPort("qp_enabled"))
     _connect_sensing_and_actuation(builder, scenario, plant, instance, controller, period)
+    # The task set's <trajectory> elements (after the state input is wired: they read it).
+    add_taskset_trajectories(builder, controller)
     # Each contact-wrench task measures its frame's contact wrench on the simulated plant.
     for name, task in controller.tasks.items():
         if isinstance(task, ContactWrenchTask):

@@ -16,12 +16,15 @@ from ocra_drake.taskset.reader import (
     validate_taskset,
 )
 from ocra_drake.taskset.spec import (
+    TRAJECTORY_TYPES,
     Desired,
     JointSpec,
     Offset,
     SourceLocation,
     TaskSet,
     TaskSpec,
+    TrajectorySpec,
+    WaypointSpec,
 )
 
 #: The task sets shipped with ocra_drake (``tasksets/`` at the repository top).
@@ -31,6 +34,7 @@ __all__ = [
     "LEGACY_TASK_TYPES",
     "TASKSETS_DIR",
     "TASK_TYPES",
+    "TRAJECTORY_TYPES",
     "Desired",
     "JointSpec",
     "Offset",
@@ -38,6 +42,8 @@ __all__ = [
     "TaskSet",
     "TaskSetError",
     "TaskSpec",
+    "TrajectorySpec",
+    "WaypointSpec",
     "parse_taskset_string",
     "read_taskset",
     "robot_names",

@@ -59,6 +59,65 @@ along world y, keep x and z" and is stored as ``Desired([nan, 0.02, nan],
 relative=True)``. It applies to positions and joint positions, not to
 orientations.
 
+ocra_drake extension: a task may hold one ``<trajectory>``, a client that
+feeds the task's reference (its ``reference_<task>`` port) from the task's
+value at the start of the run through waypoints; it is stored in
+``TaskSpec.trajectory`` (:class:`~ocra_drake.taskset.spec.TrajectorySpec`),
+not in the configuration, and
+:func:`ocra_drake.trajectories.add_taskset_trajectories` builds and wires
+it::
+
+    <task name="LeftHand" type="Cartesian">
+        <segment>l_hand</segment>
+        <params kp="60"/>
+        <trajectory type="minimumJerk" termination="stop" relative="true">
+            <waypoint x="0.04" z="0.03" duration="1.0"/>
+            <waypoint x="0.03" y="-0.03" z="0.05" duration="1.0"/>
+            <waypoint duration="1.0"/>             <!-- back to the start -->
+        </trajectory>
+    </task>
+
+* ``type``: ``minimumJerk``, ``linear``, ``timeOptimal`` or
+  ``gaussianProcess`` (case does not matter); ``termination``: one of
+  :class:`~ocra_drake.trajectories.base.Termination`'s values (``stop``,
+  the default, ``stop_and_deactivate``, ``wait``, ``wait_and_deactivate``,
+  ``reverse``, ``reverse_and_stop``, ``reverse_and_deactivate``,
+  ``back_and_forth``, ``cycle``); the ``*_and_deactivate`` ones also drive
+  the task's ``active`` port (1, then 0 at the end).
+* It only fits a task with a [value; rate; acceleration] reference: a
+  position (CoM, Cartesian), an orientation, a pose or joint positions
+  (posture tasks); a contact, a torque or a force task refuses it. A task
+  with a ``<trajectory>`` takes no ``<desired>`` (nor a joint's ``des=``):
+  the last waypoint is the goal.
+* ``<waypoint>``: the value as the type's ``<desired>`` gives it (x y z;
+  qw qx qy qz; x y z qw qx qy qz; text with one number per joint), plus
+  optionally ``duration`` (s, the time from the previous waypoint, the
+  first from the start value) and ``relative``. With ``relative="true"``
+  (on the waypoint or, for all, on ``<trajectory>``) the values are offsets
+  from the task's value at the start of the run, in world axes, as
+  ``<desired relative="true">`` (every waypoint from the start, not from
+  the previous one); a relative orientation ``qw qx qy qz`` is a rotation
+  applied in world axes to the start orientation. A value a waypoint does
+  not give keeps the start value's (absolute) or adds nothing (relative):
+  an empty ``<waypoint/>`` is the start value.
+* Timing: a ``duration`` on every waypoint (``duration`` on ``<trajectory>``
+  is the default of those that give none, and the closing segment of a
+  ``cycle``), or limits ``maxVelocity`` and/or ``maxAcceleration`` on
+  ``<trajectory>`` (one number, or one per coordinate of the task's rate:
+  3 for a position or an orientation, 6 for a pose, m/s then rad/s, one per
+  joint), not both. ``timeOptimal`` takes both limits and no duration;
+  ``linear`` takes no ``maxAcceleration``.
+* Optional: ``startTime`` (s, absolute; default the start of the run, the
+  trajectory holds the start value until then), ``throughVelocities``
+  (``minimumJerk``, positions and joints), ``path="linear|spline"``
+  (``timeOptimal``; spline for positions and joints), ``lengthScale`` (s,
+  ``gaussianProcess``). Other attributes and elements are ignored with a
+  warning.
+
+Sizes that depend on the robot (a task on every joint) are checked when the
+reader is given the robot's joint names, and again when the trajectory is
+built.
+
 After reading, each entry's configuration is made (its type's
 ``Config.from_spec``), so that every check the controller's build does on
 the values runs here too, with the file and line.
@@ -76,7 +135,8 @@ This module holds the entry points; the work is done by
 elements), :mod:`~ocra_drake.taskset.task_element` (one ``<task>``),
 :mod:`~ocra_drake.taskset.values` (numbers, ``<params>``, ``<offset>``,
 ``<desired>``), :mod:`~ocra_drake.taskset.posture` (posture joints and
-weights), :mod:`~ocra_drake.taskset.robot_check` (frame and joint names) and
+weights), :mod:`~ocra_drake.taskset.trajectory_element` (``<trajectory>``),
+:mod:`~ocra_drake.taskset.robot_check` (frame and joint names) and
 :mod:`~ocra_drake.taskset.task_types` (type lookups in the registry).
 """
 

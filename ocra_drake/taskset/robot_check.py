@@ -104,6 +104,27 @@ class _Robot:
             weights = spec.joint_weights
             if weights is not None and not spec.joints and len(weights) != n:
                 raise fail(self._per_joint_count(spec.type, "weights", len(weights)), lines.weights)
+            if spec.trajectory is not None:
+                self._check_trajectory(spec, fail)
+
+    def _check_trajectory(self, spec: TaskSpec, fail) -> None:
+        """One value per robot joint in each waypoint and limit of a task on every joint."""
+        trajectory = spec.trajectory
+        n = len(self.joints)
+        for waypoint in trajectory.waypoints:
+            count = len(waypoint.values)
+            if count and count != n:
+                raise fail(self._per_joint_count(spec.type, "waypoint", count), waypoint.line)
+        for key, limit in (
+            ("maxVelocity", trajectory.max_velocity),
+            ("maxAcceleration", trajectory.max_acceleration),
+        ):
+            if limit is not None and limit.ndim == 1 and limit.size != n:
+                raise fail(
+                    f"<trajectory> {key} has {limit.size} numbers; give one for all joints or "
+                    f"one per robot joint ({n}; index: name): {self._joint_list()}",
+                    trajectory.source.line,
+                )
 
     def _per_joint_count(self, type_name: str, tag: str, count: int) -> str:
         """Why a ``<tag>`` with ``count`` numbers does not fit a task on every joint."""

@@ -18,8 +18,23 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ocra_drake.config import JointSetting, SourceLocation
+from ocra_drake.trajectories.base import Termination
 
-__all__ = ["Desired", "JointSpec", "Offset", "SourceLocation", "TaskSet", "TaskSpec"]
+__all__ = [
+    "TRAJECTORY_TYPES",
+    "Desired",
+    "JointSpec",
+    "Offset",
+    "SourceLocation",
+    "TaskSet",
+    "TaskSpec",
+    "TrajectorySpec",
+    "WaypointSpec",
+]
+
+#: The kinds of ``<trajectory type="...">``, as task sets write them (see
+#: :mod:`ocra_drake.trajectories.from_taskset` for the system each makes).
+TRAJECTORY_TYPES = ("minimumJerk", "linear", "timeOptimal", "gaussianProcess")
 
 #: One ``<joint>`` of a posture-style task (the configuration's joint setting).
 JointSpec = JointSetting
@@ -59,6 +74,82 @@ class Desired:
 
 
 @dataclass(frozen=True)
+class WaypointSpec:
+    """One ``<waypoint>`` of a ``<trajectory>``.
+
+    Attributes:
+        values: The numbers as given, in the order of the task's value (as
+            its ``<desired>``: x y z; qw qx qy qz; x y z qw qx qy qz; one per
+            joint); attributes that were not given are NaN (absolute: the
+            start value's; relative: no change).
+        relative: An offset from the task's value at the start of the run
+            (world axes; for a rotation, applied in world axes).
+        duration: Time to reach it from the previous waypoint (the first:
+            from the start value), s; None when the trajectory is timed by
+            its limits or by its own ``duration``.
+        line: Line of the element.
+    """
+
+    values: np.ndarray
+    relative: bool = False
+    duration: float | None = None
+    line: int | None = None
+
+
+@dataclass(frozen=True)
+class TrajectorySpec:
+    """A task's ``<trajectory>`` (an ocra_drake extension): a trajectory system that
+    feeds the task's reference from its value at the start through the waypoints.
+
+    Attributes:
+        type: One of :data:`TRAJECTORY_TYPES`.
+        kind: The value kind it interpolates, from the task's type: "vector",
+            "orientation" or "pose" (:mod:`ocra_drake.trajectories.spaces`).
+        waypoints: The waypoints after the start value (at least one).
+        termination: What happens at the end.
+        duration: The ``duration`` attribute: each segment's time unless a
+            waypoint gives its own (and a cycle's closing segment), s; or None.
+        max_velocity: Per rate coordinate (or one for all) limit, m/s or
+            rad/s, or None.
+        max_acceleration: Per rate coordinate (or one for all) limit, m/s² or
+            rad/s², or None.
+        start_time: Absolute start time, s; None: when the run starts.
+        options: The kind's own constructor keywords (``through_velocities``,
+            ``path``, ``length_scale``).
+        source: Where the element starts.
+    """
+
+    type: str
+    kind: str
+    waypoints: tuple[WaypointSpec, ...]
+    termination: Termination = Termination.STOP
+    duration: float | None = None
+    max_velocity: np.ndarray | None = None
+    max_acceleration: np.ndarray | None = None
+    start_time: float | None = None
+    options: Mapping[str, object] = field(default_factory=dict)
+    source: SourceLocation | None = None
+
+    @property
+    def durations(self):
+        """The segment durations as the trajectory systems take them: None (timed
+        by the limits), one for all segments, or one per segment (a cycle's
+        closing segment last)."""
+        own = [w.duration for w in self.waypoints]
+        if all(d is None for d in own):
+            return self.duration
+        durations = [self.duration if d is None else d for d in own]
+        if self.termination is Termination.CYCLE:
+            durations.append(self.duration)
+        return tuple(durations)
+
+    @property
+    def relative(self) -> tuple[bool, ...]:
+        """Each waypoint's relative flag."""
+        return tuple(w.relative for w in self.waypoints)
+
+
+@dataclass(frozen=True)
 class TaskSpec:
     """What one ``<task>`` (or one contact, or one ``<constraint>``) element says.
 
@@ -77,6 +168,10 @@ class TaskSpec:
             ``<jointIndexes>``), as written.
         joint_weights: Per-joint weights given by ``<weights>``, or None.
         elements: Other single text elements of the type (tag → text).
+        trajectory: The task's ``<trajectory>`` (an ocra_drake extension), or
+            None; it is not part of the configuration:
+            :func:`ocra_drake.trajectories.from_taskset.add_taskset_trajectories`
+            builds it.
         lines: Line of the element that set each configuration field.
         warnings: Unknown or legacy parameters that were ignored, one
             message each (e.g. ``usesYarp``).
@@ -94,6 +189,7 @@ class TaskSpec:
     joints: tuple[JointSpec, ...] = ()
     joint_weights: np.ndarray | None = None
     elements: Mapping[str, str] = field(default_factory=dict)
+    trajectory: TrajectorySpec | None = None
     lines: Mapping[str, int] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
 

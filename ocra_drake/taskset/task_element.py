@@ -17,14 +17,23 @@ from ocra_drake.taskset.posture import _PostureReader
 from ocra_drake.taskset.robot_check import _Lines
 from ocra_drake.taskset.spec import JointSpec, SourceLocation, TaskSpec
 from ocra_drake.taskset.task_types import ELEMENT_KINDS, resolve_type, valid_types
+from ocra_drake.taskset.trajectory_element import _TrajectoryReader, trajectory_target
 
 _OFFSET_TAGS = ("offset", "contactPoint", "contactOffset")
-_SINGLE_TAGS = ("params", "segment", "desired", "joints", "jointIndexes", "weights")
+_SINGLE_TAGS = (
+    "params",
+    "segment",
+    "desired",
+    "joints",
+    "jointIndexes",
+    "weights",
+    "trajectory",
+)
 #: Configuration fields an ``<offset>`` may set (position, orientation).
 _OFFSET_FIELDS = ("p_FP", "p_FC", "quaternion_FB", "quaternion_FC")
 
 
-class _TaskReader(_PostureReader):
+class _TaskReader(_PostureReader, _TrajectoryReader):
     """Reads one ``<task>`` or ``<constraint>`` element into one or more TaskSpecs."""
 
     def read(self) -> list[tuple[TaskSpec, _Lines, str]]:
@@ -147,6 +156,14 @@ class _TaskReader(_PostureReader):
                 if tag in singles:
                     self.warn_unused(singles[tag], type_name)
 
+        # <trajectory> (an ocra_drake extension): a client that feeds the task's reference.
+        trajectory = None
+        traj_el = singles.get("trajectory")
+        if traj_el is not None:
+            trajectory = self._task_trajectory(
+                traj_el, info, params, joints, des_el if desired is not None else None
+            )
+
         # The type's own text elements.
         elements = {}
         for tag in extra_tags:
@@ -171,6 +188,7 @@ class _TaskReader(_PostureReader):
             joints=joints,
             joint_weights=joint_weights,
             elements=elements,
+            trajectory=trajectory,
         )
 
         def make_spec(spec_name: str, element, spec_offset, spec_lines) -> TaskSpec:
@@ -195,3 +213,47 @@ class _TaskReader(_PostureReader):
                 (make_spec(f"{name}_{i}", child, contact_offset, child_lines), lines, name)
             )
         return result
+
+    def _task_trajectory(self, traj_el, info, params, joints, des_el):
+        """The TrajectorySpec of a ``<trajectory>``, checked against the task."""
+        target = trajectory_target(info)
+        if target is None:
+            takers = [
+                t.name for t in registry.types() if t.kind is Kind.TASK and trajectory_target(t)
+            ]
+            raise self.error(
+                f"a {info.name} {info.kind.value} has no reference a <trajectory> can feed (a "
+                "value with its rate and acceleration); types that take a <trajectory>: "
+                f"{', '.join(takers)}",
+                traj_el,
+            )
+        if des_el is not None:
+            raise self.error(
+                f"a task with a <trajectory> takes no <desired> (line {des_el.sourceline}): the "
+                "trajectory starts from the task's value at the start of the run and its last "
+                "<waypoint> is the goal",
+                traj_el,
+            )
+        for joint in joints:
+            if joint.desired is not None:
+                raise self.error(
+                    f"a task with a <trajectory> takes no joint des= (joint "
+                    f"{joint.name if joint.name is not None else joint.index!r}): the trajectory "
+                    "starts from the task's value at the start of the run and its last "
+                    "<waypoint> is the goal",
+                    traj_el,
+                )
+        # A joint task's value size is its joint count when it lists its joints (a task on
+        # every joint is counted against the robot by robot_check).
+        rule = info.xml.joints
+        listed = rule is JointRule.SELECTED or (rule is JointRule.SELECTED_OR_ALL and joints)
+        size = len(joints) if target[1] is None and listed else None
+        spec = self.read_trajectory(traj_el, info, target, size)
+        if spec.termination.deactivates and params.get("active") is False:
+            raise self.error(
+                f'<params active="false"> and termination="{spec.termination.value}": the '
+                "trajectory drives the task's active port, 1 from the start until its end; "
+                "remove one of them",
+                traj_el,
+            )
+        return spec

@@ -10,6 +10,9 @@ termination strategies of :mod:`ocra_drake.trajectories.base`:
 
 Each handles Euclidean vectors, orientations and poses
 (:mod:`.spaces`), in the layout of the matching task's reference.
+
+:func:`add_taskset_trajectories` (:mod:`.from_taskset`) builds and wires
+the trajectories a task set declares (``<trajectory>`` in a ``<task>``).
 """
 
 from ocra_drake.trajectories.base import Termination, WaypointTrajectory
@@ -27,4 +30,15 @@ __all__ = [
     "Termination",
     "TimeOptimalTrajectory",
     "WaypointTrajectory",
+    "add_taskset_trajectories",
 ]
+
+
+def __getattr__(name):
+    # from_taskset imports the tasks and the task-set reader (which imports this package's
+    # base): loaded on first use.
+    if name == "add_taskset_trajectories":
+        from ocra_drake.trajectories.from_taskset import add_taskset_trajectories
+
+        return add_taskset_trajectories
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -32,6 +32,20 @@ latches the context time; a context that was never initialized starts at
 t = 0). With a number it starts at that absolute simulation time. Before
 its start it holds the first waypoint.
 
+**Starting from an input** (``start_from_input=True``): the first waypoint
+is not given but read, at initialization, from the ``start`` input port (a
+value of the kind; e.g. a task's value at the start of the run, see
+:mod:`ocra_drake.trajectories.from_taskset`), and ``waypoints`` are the
+ones after it (at least one). These may then be partial and relative to
+the start value (``relative``, one flag for all or one per waypoint; see
+:meth:`~ocra_drake.trajectories.spaces.ValueSpace.resolve`): NaN entries
+of an absolute waypoint are the start value's, a relative waypoint is an
+offset from the start value (not from the previous waypoint). The plan,
+and so the timing from limits, is made at initialization; ``durations``
+then count one segment per given waypoint (plus the closing one of a
+cycle). Before initialization the outputs follow the plan made from the
+``start`` input as it is, from t = 0 (or ``start_time``).
+
 **Termination** (:class:`Termination`, OCRA's ``TERMINATION_STRATEGY`` of
 ``TrajectoryThread``): what happens once the last waypoint is reached.
 OCRA decided the end from the measured task error; here the end is the
@@ -295,6 +309,16 @@ class Plan:
         return backward._replace(rate=-backward.rate)
 
 
+class _Unplanned:
+    """The abstract state, before initialization, of a trajectory that starts from its input."""
+
+    def __deepcopy__(self, memo):
+        return self
+
+
+_UNPLANNED = _Unplanned()
+
+
 # ----- the system ------------------------------------------------------------------------------
 class WaypointTrajectory(LeafSystem):
     """Base of the waypoint trajectory systems (see the module documentation).
@@ -302,10 +326,14 @@ class WaypointTrajectory(LeafSystem):
     .. pydrake_system::
 
         name: WaypointTrajectory
+        input_ports:
+        - start (with start_from_input=True)
         output_ports:
         - reference
         - active
 
+    - ``start``: the first waypoint, read once at initialization (only with
+      ``start_from_input=True``).
     - ``reference``: [value; rate; acceleration] of the kind, for a task's
       ``reference`` input port.
     - ``active``: 1, or 0 once a ``*_and_deactivate`` strategy has ended,
@@ -326,6 +354,12 @@ class WaypointTrajectory(LeafSystem):
         termination: A :class:`Termination` or its value.
         start_time: Absolute start time, s; None to start when the
             Simulator initializes.
+        start_from_input: Read the first waypoint from the ``start`` input
+            port at initialization; ``waypoints`` are the ones after it (at
+            least one) and may be partial (NaN entries) and relative.
+        relative: With ``start_from_input``: whether the waypoints are
+            offsets from the start value, one flag for all or one per
+            waypoint.
 
     Raises:
         InvalidInputError: for empty or mis-sized waypoints, NaN or inf,
@@ -342,15 +376,24 @@ class WaypointTrajectory(LeafSystem):
         max_acceleration=None,
         termination: Termination | str = Termination.STOP,
         start_time: float | None = None,
+        start_from_input: bool = False,
+        relative=False,
     ):
         super().__init__()
         owner = type(self).__name__
         self._owner = owner
-        waypoints = self._waypoint_list(waypoints, minimum=2)
+        self.start_from_input = bool(start_from_input)
+        waypoints = self._waypoint_list(waypoints, minimum=1 if start_from_input else 2)
         space = make_space(owner, kind, waypoints[0])
         self.space = space
         self.kind = space.name
-        values = self._parse_waypoints(waypoints)
+        if start_from_input:
+            values = [
+                space.parse_partial(owner, f"waypoints[{k}]", w) for k, w in enumerate(waypoints)
+            ]
+        else:
+            values = self._parse_waypoints(waypoints)
+        self.relative = self._relative_flags(relative, len(values))
         self.termination = parse_termination(owner, termination)
         self._durations = positive_values(owner, "durations", durations)
         self.max_velocity = positive_values(owner, "max_velocity", max_velocity, space.rate_size)
@@ -367,14 +410,27 @@ class WaypointTrajectory(LeafSystem):
         self.reference_size = space.value_size + 2 * space.rate_size
         self.check_timing(self._durations)
         self.check_options()
-        plan = self.make_plan(values, self._durations, 0.0 if start_time is None else start_time)
+        self.start_input = None
+        if start_from_input:
+            self._given_values = values
+            if self._durations is not None:  # the count is known: check it now
+                count = len(values) + 1 + (1 if self._closed else 0)  # the start, a closing one
+                self.segment_durations([None] * count, self._durations)
+            plan = None
+            self.start_input = self.DeclareVectorInputPort("start", space.value_size)
+        else:
+            plan = self.make_plan(
+                values, self._durations, 0.0 if start_time is None else start_time
+            )
         self.default_plan = plan
-        self._plan_index = self.DeclareAbstractState(AbstractValue.Make(plan))
+        self._plan_index = self.DeclareAbstractState(
+            AbstractValue.Make(_UNPLANNED if plan is None else plan)
+        )
         self.reference_output = self.DeclareVectorOutputPort(
             "reference", self.reference_size, self._calc_reference
         )
         self.active_output = self.DeclareVectorOutputPort("active", 1, self._calc_active)
-        if start_time is None:
+        if start_time is None or start_from_input:
             self.DeclareInitializationUnrestrictedUpdateEvent(self._start)
 
     # ----- input checks ----------------------------------------------------------------------
@@ -392,6 +448,25 @@ class WaypointTrajectory(LeafSystem):
             need = "at least two waypoints (start and goal)" if minimum == 2 else "a waypoint"
             raise InvalidInputError(f"{owner}: waypoints={waypoints!r}: give {need}")
         return waypoints
+
+    def _relative_flags(self, relative, count: int) -> tuple[bool, ...]:
+        flags = np.atleast_1d(np.asarray(relative, dtype=object))
+        if (
+            flags.ndim != 1
+            or flags.size not in (1, count)
+            or not all(isinstance(f, (bool, np.bool_)) for f in flags)
+        ):
+            raise InvalidInputError(
+                f"{self._owner}: relative={relative!r}: expected True or False, or one flag "
+                f"per waypoint ({count})"
+            )
+        flags = tuple(bool(f) for f in np.broadcast_to(flags, (count,)))
+        if any(flags) and not self.start_from_input:
+            raise InvalidInputError(
+                f"{self._owner}: relative={relative!r}: relative waypoints are offsets from "
+                f"the start value: give start_from_input=True (and connect the start input)"
+            )
+        return flags
 
     def _parse_waypoints(self, waypoints, first: int = 0) -> list[np.ndarray]:
         return [
@@ -461,16 +536,49 @@ class WaypointTrajectory(LeafSystem):
             values = [*values, values[0]]
         return Plan(self.make_leg(values, durations), self.termination, t0)
 
+    def set_label(self, label: str) -> None:
+        """Names this trajectory in the messages of the errors found later (at
+        initialization, in :meth:`set_waypoints`), e.g. with the task-set file and line
+        it was read from; the default is the class name."""
+        self._owner = str(label)
+
     # ----- context ---------------------------------------------------------------------------
+    def _plan_from_start(self, context, t0: float) -> Plan:
+        """The plan from the ``start`` input's value through the given waypoints."""
+        if not self.start_input.HasValue(context):
+            raise InvalidInputError(
+                f"{self._owner} {self.get_name()!r}: its 'start' input port (the first "
+                f"waypoint) is not connected"
+            )
+        start = self.space.parse(self._owner, "input port 'start'", self.start_input.Eval(context))
+        space = self.space
+        values = [
+            start,
+            *(
+                space.resolve(start, value, relative)
+                for value, relative in zip(self._given_values, self.relative, strict=True)
+            ),
+        ]
+        return self.make_plan(values, self._durations, t0)
+
     def _start(self, context, state) -> EventStatus:
-        plan = context.get_abstract_state(self._plan_index).get_value()
-        started = Plan(plan.leg, plan.termination, context.get_time())
+        t0 = context.get_time() if self.start_time is None else self.start_time
+        if self.start_from_input:
+            started = self._plan_from_start(context, t0)
+        else:
+            plan = context.get_abstract_state(self._plan_index).get_value()
+            started = Plan(plan.leg, plan.termination, t0)
         state.get_mutable_abstract_state(self._plan_index).set_value(started)
         return EventStatus.Succeeded()
 
     def plan(self, context) -> Plan:
         """The plan in effect in this context (its leg, start time and end)."""
-        return context.get_abstract_state(self._plan_index).get_value()
+        plan = context.get_abstract_state(self._plan_index).get_value()
+        if isinstance(plan, _Unplanned):  # not initialized: the plan from the input as it is
+            return self._plan_from_start(
+                context, 0.0 if self.start_time is None else self.start_time
+            )
+        return plan
 
     def sample(self, context) -> Sample:
         """The trajectory's value, rate, acceleration (and variance) at the context time."""
@@ -482,7 +590,17 @@ class WaypointTrajectory(LeafSystem):
 
     @property
     def duration(self) -> float:
-        """Duration of the default plan, start to end (inf when periodic), s."""
+        """Duration of the default plan, start to end (inf when periodic), s.
+
+        Raises:
+            InvalidInputError: with ``start_from_input`` (the plan is made at
+                initialization: use :meth:`end_time`).
+        """
+        if self.default_plan is None:
+            raise InvalidInputError(
+                f"{self._owner}: a trajectory that starts from its 'start' input is planned at "
+                f"initialization: read end_time(context) instead of duration"
+            )
         return self.default_plan.duration
 
     def set_waypoints(self, context, waypoints, *, durations=None) -> None:

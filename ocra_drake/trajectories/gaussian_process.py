@@ -223,6 +223,8 @@ class GaussianProcessTrajectory(WaypointTrajectory):
     .. pydrake_system::
 
         name: GaussianProcessTrajectory
+        input_ports:
+        - start (with start_from_input=True)
         output_ports:
         - reference
         - active
@@ -241,6 +243,10 @@ class GaussianProcessTrajectory(WaypointTrajectory):
         max_acceleration: Limits that time the segments instead (m/s² or rad/s²).
         termination: See :class:`~ocra_drake.trajectories.base.Termination`.
         start_time: Absolute start time, s; None: at initialization.
+        start_from_input: Read the first waypoint from the ``start`` input port at
+            initialization (see :mod:`~ocra_drake.trajectories.base`).
+        relative: With ``start_from_input``: waypoints are offsets from the start
+            value (one flag for all or one per waypoint).
         length_scale: ℓ of the mean, s; None for ½ × the mean segment duration.
         variance_length_scale: ℓ_v of the variance, s; None for ¼ × the mean
             segment duration.
@@ -264,6 +270,8 @@ class GaussianProcessTrajectory(WaypointTrajectory):
         max_acceleration=None,
         termination: Termination | str = Termination.STOP,
         start_time: float | None = None,
+        start_from_input: bool = False,
+        relative=False,
         length_scale: float | None = None,
         variance_length_scale: float | None = None,
         signal_variance=None,
@@ -287,6 +295,8 @@ class GaussianProcessTrajectory(WaypointTrajectory):
             max_acceleration=max_acceleration,
             termination=termination,
             start_time=start_time,
+            start_from_input=start_from_input,
+            relative=relative,
         )
         n = self.rate_size
         self.variance_output = self.DeclareVectorOutputPort("variance", n, self._calc_variance)

@@ -40,6 +40,8 @@ class LinearTrajectory(WaypointTrajectory):
     .. pydrake_system::
 
         name: LinearTrajectory
+        input_ports:
+        - start (with start_from_input=True)
         output_ports:
         - reference
         - active
@@ -52,6 +54,10 @@ class LinearTrajectory(WaypointTrajectory):
             instead (m/s or rad/s).
         termination: See :class:`~ocra_drake.trajectories.base.Termination`.
         start_time: Absolute start time, s; None: at initialization.
+        start_from_input: Read the first waypoint from the ``start`` input port at
+            initialization (see :mod:`~ocra_drake.trajectories.base`).
+        relative: With ``start_from_input``: waypoints are offsets from the start
+            value (one flag for all or one per waypoint).
     """
 
     def __init__(
@@ -63,6 +69,8 @@ class LinearTrajectory(WaypointTrajectory):
         max_velocity=None,
         termination: Termination | str = Termination.STOP,
         start_time: float | None = None,
+        start_from_input: bool = False,
+        relative=False,
         max_acceleration=None,
     ):
         super().__init__(
@@ -73,6 +81,8 @@ class LinearTrajectory(WaypointTrajectory):
             max_acceleration=max_acceleration,
             termination=termination,
             start_time=start_time,
+            start_from_input=start_from_input,
+            relative=relative,
         )
 
     def check_timing(self, durations):

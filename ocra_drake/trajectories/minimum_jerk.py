@@ -104,6 +104,8 @@ class MinimumJerkTrajectory(WaypointTrajectory):
     .. pydrake_system::
 
         name: MinimumJerkTrajectory
+        input_ports:
+        - start (with start_from_input=True)
         output_ports:
         - reference
         - active
@@ -116,6 +118,10 @@ class MinimumJerkTrajectory(WaypointTrajectory):
         max_acceleration: Limits that time the segments instead (m/s² or rad/s²).
         termination: See :class:`~ocra_drake.trajectories.base.Termination`.
         start_time: Absolute start time, s; None: at initialization.
+        start_from_input: Read the first waypoint from the ``start`` input port at
+            initialization (see :mod:`~ocra_drake.trajectories.base`).
+        relative: With ``start_from_input``: waypoints are offsets from the start
+            value (one flag for all or one per waypoint).
         through_velocities: Pass interior waypoints without stopping (vectors only).
     """
 
@@ -129,6 +135,8 @@ class MinimumJerkTrajectory(WaypointTrajectory):
         max_acceleration=None,
         termination: Termination | str = Termination.STOP,
         start_time: float | None = None,
+        start_from_input: bool = False,
+        relative=False,
         through_velocities: bool = False,
     ):
         self.through_velocities = bool(through_velocities)
@@ -140,6 +148,8 @@ class MinimumJerkTrajectory(WaypointTrajectory):
             max_acceleration=max_acceleration,
             termination=termination,
             start_time=start_time,
+            start_from_input=start_from_input,
+            relative=relative,
         )
 
     def check_options(self):

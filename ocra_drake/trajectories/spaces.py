@@ -20,6 +20,15 @@ derivative; :meth:`OrientationSpace.kinematics` computes both exactly from
 (c, ċ, c̈) by propagating second-order Taylor jets through the quaternion
 exponential q(c) = (cos(|c|/2), sin(|c|/2) c/|c|), written as power series
 in |c|² (no branch at c = 0), then ω = 2 vec(q̇ q*), ω̇ = 2 vec(q̈ q*).
+
+**Waypoints relative to a start value** (:meth:`ValueSpace.resolve`, for a
+trajectory that starts from a task's value at the start of the run): a
+partial waypoint (:meth:`ValueSpace.parse_partial`) may leave entries NaN,
+"not given". An absolute waypoint takes the start value's entries where it
+gives none; a relative one is an offset from the start value: x₀ + Δx for
+a vector (NaN: no offset), q_Δ ⊗ q₀ for an orientation (the rotation q_Δ
+applied in world axes, as the tangent coordinates; NaN: none), both for a
+pose.
 """
 
 from __future__ import annotations
@@ -149,6 +158,40 @@ def _unit_quaternion(owner: str, label: str, value) -> np.ndarray:
     return q / norm
 
 
+def _partial_vector(owner: str, label: str, value, size: int) -> np.ndarray:
+    """``size`` numbers, each finite or NaN ("not given")."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        array = None
+    if array is None or array.shape != (size,) or np.any(np.isinf(array)):
+        raise InvalidInputError(
+            f"{owner}: {label} = {value!r}: expected {size} numbers, each finite or NaN (not given)"
+        )
+    return array
+
+
+def _partial_quaternion(owner: str, label: str, value) -> np.ndarray:
+    """A unit quaternion, or four NaN (not given)."""
+    q = _partial_vector(owner, label, value, 4)
+    if np.isnan(q).all():
+        return q
+    if np.isnan(q).any():
+        raise InvalidInputError(
+            f"{owner}: {label} = {value!r}: give all four quaternion entries or none (NaN)"
+        )
+    return _unit_quaternion(owner, label, q)
+
+
+def _resolve_quaternion(start: np.ndarray, q: np.ndarray, relative: bool) -> np.ndarray:
+    if np.isnan(q).any():
+        return start.copy()
+    if not relative:
+        return q.copy()
+    value = quat_multiply(q, start)
+    return value / np.linalg.norm(value)
+
+
 # ----- the value kinds -------------------------------------------------------------------------
 class ValueSpace:
     """A value kind: sizes, parsing, differences and kinematics in tangent coordinates.
@@ -175,6 +218,15 @@ class ValueSpace:
         """Value, rate and acceleration of base ⊕ c(t) given c, ċ, c̈."""
         raise NotImplementedError
 
+    def parse_partial(self, owner: str, label: str, value) -> np.ndarray:
+        """As :meth:`parse`, with NaN entries allowed ("not given", see :meth:`resolve`)."""
+        raise NotImplementedError
+
+    def resolve(self, start: np.ndarray, value: np.ndarray, relative: bool) -> np.ndarray:
+        """The full value of a partial waypoint given the start value (see the module
+        documentation): absolute, NaN entries are the start's; relative, an offset from it."""
+        raise NotImplementedError
+
     def plus(self, base: np.ndarray, c: np.ndarray) -> np.ndarray:
         """base ⊕ c."""
         zero = np.zeros(self.rate_size)
@@ -199,6 +251,14 @@ class VectorSpace(ValueSpace):
     def parse(self, owner, label, value):
         return _finite_vector(owner, label, value, self.value_size)
 
+    def parse_partial(self, owner, label, value):
+        return _partial_vector(owner, label, value, self.value_size)
+
+    def resolve(self, start, value, relative):
+        if relative:
+            return start + np.nan_to_num(value, nan=0.0)
+        return np.where(np.isnan(value), start, value)
+
     def difference(self, a, b):
         return b - a
 
@@ -218,6 +278,12 @@ class OrientationSpace(ValueSpace):
 
     def parse(self, owner, label, value):
         return _unit_quaternion(owner, label, value)
+
+    def parse_partial(self, owner, label, value):
+        return _partial_quaternion(owner, label, value)
+
+    def resolve(self, start, value, relative):
+        return _resolve_quaternion(start, value, relative)
 
     def difference(self, a, b):
         return quat_log(quat_multiply(b, quat_conjugate(a)))
@@ -246,6 +312,20 @@ class PoseSpace(ValueSpace):
         return np.concatenate(
             [array[:3], _unit_quaternion(owner, f"{label} quaternion", array[3:])]
         )
+
+    def parse_partial(self, owner, label, value):
+        array = _partial_vector(owner, label, value, 7)
+        return np.concatenate(
+            [array[:3], _partial_quaternion(owner, f"{label} quaternion", array[3:])]
+        )
+
+    def resolve(self, start, value, relative):
+        position = (
+            start[:3] + np.nan_to_num(value[:3], nan=0.0)
+            if relative
+            else np.where(np.isnan(value[:3]), start[:3], value[:3])
+        )
+        return np.concatenate([position, _resolve_quaternion(start[3:], value[3:], relative)])
 
     def difference(self, a, b):
         return np.concatenate([b[:3] - a[:3], self._rotation.difference(a[3:], b[3:])])

@@ -251,6 +251,8 @@ class TimeOptimalTrajectory(WaypointTrajectory):
     .. pydrake_system::
 
         name: TimeOptimalTrajectory
+        input_ports:
+        - start (with start_from_input=True)
         output_ports:
         - reference
         - active
@@ -266,6 +268,10 @@ class TimeOptimalTrajectory(WaypointTrajectory):
             "spline" (vectors only, rest at the ends only).
         termination: See :class:`~ocra_drake.trajectories.base.Termination`.
         start_time: Absolute start time, s; None: at initialization.
+        start_from_input: Read the first waypoint from the ``start`` input port at
+            initialization (see :mod:`~ocra_drake.trajectories.base`).
+        relative: With ``start_from_input``: waypoints are offsets from the start
+            value (one flag for all or one per waypoint).
     """
 
     def __init__(
@@ -278,6 +284,8 @@ class TimeOptimalTrajectory(WaypointTrajectory):
         path: str = "linear",
         termination: Termination | str = Termination.STOP,
         start_time: float | None = None,
+        start_from_input: bool = False,
+        relative=False,
         durations=None,
     ):
         self.path = path
@@ -289,6 +297,8 @@ class TimeOptimalTrajectory(WaypointTrajectory):
             max_acceleration=max_acceleration,
             termination=termination,
             start_time=start_time,
+            start_from_input=start_from_input,
+            relative=relative,
         )
 
     def check_timing(self, durations):
