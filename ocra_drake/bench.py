@@ -40,14 +40,9 @@ from ocra_drake.cli import check_output_path, single_threaded_blas
 from ocra_drake.controllers.formulations import FORMULATIONS
 from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
+from ocra_drake.registry import DEFAULT_STRATEGY, STRATEGIES
 from ocra_drake.robots.icub import icub_standing_positions, make_icub_control_plant
-from ocra_drake.server import (
-    DEFAULT_FORMULATION,
-    DEFAULT_SOLVER,
-    DEFAULT_STRATEGY,
-    STRATEGIES,
-    WholeBodyController,
-)
+from ocra_drake.server import DEFAULT_FORMULATION, DEFAULT_SOLVER, WholeBodyController
 from ocra_drake.taskset import TASKSETS_DIR, read_taskset, robot_names
 
 DEFAULT_TASKSET = TASKSETS_DIR / "standing.xml"

@@ -315,6 +315,12 @@ def type_of_system(system) -> TypeInfo | None:
     return None
 
 
+#: How a controller combines its tasks: weighted (OCRA's WOCRA), strict hierarchy
+#: (HOCRA) and generalized hierarchy (GHC); a task set may choose with
+#: ``<controller strategy="..."/>``.
+STRATEGIES = ("wocra", "hocra", "ghc")
+DEFAULT_STRATEGY = "wocra"
+
 #: Names of the systems the server adds itself, besides the default
 #: constraints: a task or contact may not use them.
 CONTROLLER_SYSTEM_NAMES = (

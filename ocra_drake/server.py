@@ -50,7 +50,7 @@ from ocra_drake.controllers.weighted import WeightedController
 from ocra_drake.exceptions import ConfigError, InvalidInputError, ModelError, TaskSetError
 from ocra_drake.model import Requirements, RobotModel, RobotModelSystem
 from ocra_drake.parameters import DEFAULT_TRANSITION_TIME
-from ocra_drake.registry import BuildContext, Kind
+from ocra_drake.registry import DEFAULT_STRATEGY, STRATEGIES, BuildContext, Kind
 from ocra_drake.tasks.base import (
     GainStabilityWarning,
     ServoTaskConfig,
@@ -58,11 +58,6 @@ from ocra_drake.tasks.base import (
     check_gain_stability,
 )
 from ocra_drake.taskset.spec import TaskSet
-
-#: The strategies that combine the tasks: weighted (OCRA's WOCRA), strict
-#: hierarchy (HOCRA) and generalized hierarchy (GHC).
-STRATEGIES = ("wocra", "hocra", "ghc")
-DEFAULT_STRATEGY = "wocra"
 
 #: Numbers the default names of controllers, so that several fit in one Diagram.
 _CONTROLLER_COUNT = itertools.count()
@@ -152,9 +147,10 @@ class WholeBodyController(Diagram):
         regularization: QP regularization.
         fallback: The safe command on QP failure.
         strategy: How the tasks are combined (:data:`STRATEGIES`): "wocra"
-            (weighted sum, the default), "hocra" (strict hierarchy by each
-            task's ``hierarchy_level``, one QP per level) or "ghc"
-            (generalized hierarchy: a priority matrix α that ramps when changed).
+            (weighted sum), "hocra" (strict hierarchy by each task's
+            ``hierarchy_level``, one QP per level) or "ghc" (generalized
+            hierarchy: a priority matrix α that ramps when changed); None: the
+            task set's ``<controller strategy="..."/>``, else "wocra".
         priorities: GHC only: overrides of α from the levels' default,
             {(task, under): α} (how much ``task`` yields to ``under``);
             None: the task set's ``<priority>`` entries, if any.
@@ -188,12 +184,16 @@ class WholeBodyController(Diagram):
         formulation: str = DEFAULT_FORMULATION,
         regularization: Regularization = Regularization(),
         fallback: FallbackPolicy = FallbackPolicy(),
-        strategy: str = DEFAULT_STRATEGY,
+        strategy: str | None = None,
         priorities: dict | None = None,
         priority_transition_time: float = DEFAULT_TRANSITION_TIME,
         name: str | None = None,
     ):
         super().__init__()
+        if not isinstance(taskset, TaskSet):
+            taskset = TaskSet.from_configs(list(taskset))
+        if strategy is None:
+            strategy = taskset.strategy or DEFAULT_STRATEGY
         if strategy not in STRATEGIES:
             raise InvalidInputError(f"strategy={strategy!r}: valid choices are {STRATEGIES}")
         if solver is None:
@@ -206,8 +206,6 @@ class WholeBodyController(Diagram):
             number = next(_CONTROLLER_COUNT)
             name = "WholeBodyController" if number == 0 else f"WholeBodyController_{number}"
         diagram_name = name
-        if not isinstance(taskset, TaskSet):
-            taskset = TaskSet.from_configs(list(taskset))
         if friction_cone is not None and friction_cone not in FRICTION_CONES:
             raise InvalidInputError(
                 f"friction_cone={friction_cone!r}: valid choices are {FRICTION_CONES} or None"

@@ -6,8 +6,12 @@
      the hand's error outweighs the CoM's and iCub falls; here the CoM keeps
      what it can achieve and the hand gets what is left:
 
-         python -m ocra_drake.sim tasksets/hierarchy.xml (strategy: hocra)
-         python -m ocra_drake.sim tasksets/hierarchy.xml (strategy: ghc)
+         python -m ocra_drake.sim tasksets/hierarchy.xml    (HOCRA: the file says so)
+         python -m ocra_drake.sim tasksets/hierarchy.xml with the controller
+             option set to wocra (it falls) or ghc
+
+     <controller strategy="hocra"/> (an ocra_drake extension) chooses the
+     strategy; the command line and the API may override it.
 
      hierarchyLevel: 0 is the highest priority (tasks of one level are
      weighted among themselves; the weighted controller sums all levels).
@@ -16,6 +20,8 @@
      alpha="..."/> overrides one pair (alpha in [0, 1]: how much `task` is
      projected into the null space of `under`). -->
 <taskSet>
+  <controller strategy="hocra"/>
+
   <task name="FullPosture" type="FullPosture">
     <params kp="5.0" kd="4.5" weight="0.0001" hierarchyLevel="2"/>
   </task>

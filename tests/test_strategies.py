@@ -5,6 +5,7 @@ and change priorities smoothly (the algorithms themselves: tests/test_hierarchy.
 from __future__ import annotations
 
 import copy
+import re
 
 import numpy as np
 import pytest
@@ -66,7 +67,9 @@ def test_hocra_keeps_the_balance_level_and_reports_each_level(icub_plant, standi
     taskset = read(icub_plant, TASKSETS / "hierarchy.xml")
     x = icub_state(icub_plant, standing_q, rng)
     hocra = WholeBodyController(plant=icub_plant, taskset=taskset, strategy="hocra")
-    weighted = WholeBodyController(plant=icub_plant, taskset=taskset, solver="daqp")
+    weighted = WholeBodyController(
+        plant=icub_plant, taskset=taskset, strategy="wocra", solver="daqp"
+    )
     _, status, context = tick_once(hocra, x)
     assert status.success and status.failed_level is None
     assert hocra.controller.levels == [0, 1, 2]
@@ -103,7 +106,9 @@ def test_strategy_and_priority_errors(icub_plant):
     with pytest.raises(InvalidInputError, match="valid choices"):
         WholeBodyController(plant=icub_plant, taskset=taskset, strategy="lexicographic")
     with pytest.raises(InvalidInputError, match="strategy='ghc'"):
-        WholeBodyController(plant=icub_plant, taskset=taskset, priorities={("a", "b"): 1.0})
+        WholeBodyController(
+            plant=icub_plant, taskset=taskset, strategy="wocra", priorities={("a", "b"): 1.0}
+        )
     with pytest.raises(TaskSetError, match="no task 'Nope'"):
         WholeBodyController(
             plant=icub_plant,
@@ -132,7 +137,9 @@ def test_strategy_and_priority_errors(icub_plant):
         wbc.set_priority(context, "ComTask", "Nope", 1.0)
     with pytest.raises(InvalidInputError, match=r"alpha=-0\.1"):
         wbc.set_priority(context, "ComTask", "FullPosture", -0.1)
-    weighted = WholeBodyController(plant=icub_plant, taskset=taskset)
+    # hierarchy.xml chooses HOCRA (<controller strategy="hocra"/>); the API may override.
+    assert WholeBodyController(plant=icub_plant, taskset=taskset).strategy == "hocra"
+    weighted = WholeBodyController(plant=icub_plant, taskset=taskset, strategy="wocra")
     with pytest.raises(InvalidInputError, match="strategy is 'wocra'"):
         weighted.priorities(weighted.CreateDefaultContext())
 
@@ -264,3 +271,58 @@ def test_hierarchy_xml_stands_under_hocra_and_falls_under_wocra(icub_plant):
     assert end[1] < start[1] * 2 / 3
     _, end_w, _ = run("wocra", 1.5)
     assert end_w[0] > 0.05
+
+
+PRIORITY_XML = """<taskSet>
+  <controller strategy="ghc"/>
+  <priority task="LeftHandFarReach" under="ComTask" alpha="0.5"/>
+  <priority task="ComTask" under="LeftHandFarReach" alpha="0.25"/>
+</taskSet>
+"""
+
+
+def test_the_strategy_and_priorities_come_from_the_task_set(icub_plant, tmp_path):
+    """``<controller strategy=...>`` and ``<priority task under alpha>``: read with their
+    lines, and the GHC controller starts from the levels' matrix with those overrides."""
+    extra = tmp_path / "ghc.xml"
+    extra.write_text(PRIORITY_XML.replace('<controller strategy="ghc"/>', ""))
+    taskset = read(icub_plant, TASKSETS / "hierarchy.xml")
+    assert taskset.strategy == "hocra" and taskset.priorities == {}
+    frames, joints = robot_names(icub_plant)
+    both = read_taskset(TASKSETS / "hierarchy.xml", extra, frames=frames, joints=joints)
+    assert both.priorities == {
+        ("LeftHandFarReach", "ComTask"): 0.5,
+        ("ComTask", "LeftHandFarReach"): 0.25,
+    }
+    wbc = WholeBodyController(plant=icub_plant, taskset=both, strategy="ghc")
+    alpha = wbc.priorities(wbc.CreateDefaultContext())
+    assert alpha[("LeftHandFarReach", "ComTask")] == 0.5
+    assert alpha[("ComTask", "LeftHandFarReach")] == 0.25
+    assert alpha[("FullPosture", "ComTask")] == 1.0  # from the levels
+
+
+@pytest.mark.parametrize(
+    ("element", "fragment"),
+    [
+        ('<controller strategy="lexicographic"/>', "valid strategies are wocra, hocra, ghc"),
+        ('<controller mode="hocra"/>', "takes no attribute(s) ['mode']"),
+        ('<priority task="ComTask" under="LeftHandFarReach"/>', "needs the attribute(s) alpha"),
+        ('<priority task="ComTask" under="LeftHandFarReach" alpha="2"/>', "in [0, 1]"),
+        ('<priority task="ComTask" under="LeftHandFarReach" alpha="１"/>', "in [0, 1]"),
+        ('<priority task="ComTask" under="Nope" alpha="1"/>', "no task 'Nope'; tasks: "),
+        ('<priority task="ComTask" under="ComTask" alpha="1"/>', "two different tasks"),
+    ],
+)
+def test_bad_strategy_and_priority_elements_name_their_line(
+    icub_plant, tmp_path, element, fragment
+):
+    text = (TASKSETS / "hierarchy.xml").read_text()
+    marker = '<controller strategy="hocra"/>'
+    assert marker in text
+    path = tmp_path / "bad.xml"
+    at = text.rindex(marker)  # the element (the header comment quotes it too)
+    path.write_text(text[:at] + element + text[at + len(marker) :])
+    line = text[:at].count("\n") + 1
+    with pytest.raises(TaskSetError, match=re.escape(fragment)) as error:
+        read(icub_plant, path)
+    assert f"bad.xml:{line}" in str(error.value)

@@ -37,7 +37,7 @@ from ocra_drake.constraints.friction_cone import FRICTION_CONES
 from ocra_drake.controllers.formulations import FORMULATIONS
 from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
-from ocra_drake.server import STRATEGIES
+from ocra_drake.registry import STRATEGIES
 from ocra_drake.sim.plot import plot_series
 from ocra_drake.sim.report import format_summary
 from ocra_drake.sim.run import run_simulation
@@ -63,8 +63,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--controller",
         choices=STRATEGIES,
-        help="how the tasks are combined: wocra (weighted, the default), hocra (strict "
-        "hierarchy by hierarchyLevel) or ghc (generalized hierarchy)",
+        help="how the tasks are combined: wocra (weighted), hocra (strict hierarchy by "
+        "hierarchyLevel) or ghc (generalized hierarchy); default: the task set's "
+        "<controller strategy=...>, else wocra",
     )
     parser.add_argument(
         "--robot",

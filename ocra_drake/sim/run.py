@@ -80,7 +80,7 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
             taskset=taskset,
             period=period,
             solver=scenario.solver or None,
-            strategy=scenario.controller,
+            strategy=scenario.controller or None,
             solver_options=(
                 {"time_limit": scenario.solver_time_limit} if scenario.solver_time_limit else None
             ),
@@ -328,7 +328,7 @@ def _report(scenario, monitor: RunMonitor, simulated, wall, error, completed, wa
         simulated_s=simulated,
         control_rate_hz=scenario.control_rate_hz,
         solver=monitor.controller.controller.solver,
-        controller=scenario.controller,
+        controller=monitor.controller.strategy,
         completed=completed,
         fell=monitor.fell,
         fall_reason=monitor.fall_reason,

@@ -20,7 +20,7 @@ from ocra_drake.constraints.friction_cone import FRICTION_CONES
 from ocra_drake.controllers.formulations import DEFAULT_FORMULATION, FORMULATIONS
 from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.exceptions import InvalidInputError
-from ocra_drake.server import DEFAULT_STRATEGY, STRATEGIES
+from ocra_drake.registry import STRATEGIES
 from ocra_drake.sim.disturbances import check_state_noise
 from ocra_drake.taskset import TASKSETS_DIR
 
@@ -54,7 +54,8 @@ class SimScenario:
         solver: The QP solver (:data:`~ocra_drake.controllers.solvers.SOLVERS`);
             "" for the strategy's default ("osqp" weighted, "daqp" hierarchical).
         controller: How the tasks are combined: "wocra" (weighted), "hocra"
-            (strict hierarchy by level) or "ghc" (generalized hierarchy).
+            (strict hierarchy by level) or "ghc" (generalized hierarchy); ""
+            for the task set's ``<controller strategy="..."/>``, else "wocra".
         robot: A URDF or SDF file of the robot; "" for iCub (``models/icub``).
         fixed_base: Weld the robot's root body to the world (``robot`` only;
             iCub floats).
@@ -118,7 +119,7 @@ class SimScenario:
     duration: float = 5.0
     control_rate_hz: float = 1000.0
     solver: str = ""
-    controller: str = DEFAULT_STRATEGY
+    controller: str = ""
     robot: str = ""
     fixed_base: bool = False
     initial_positions: list[float] = field(default_factory=list)
@@ -156,9 +157,10 @@ class SimScenario:
             raise InvalidInputError(
                 f"solver={self.solver!r}: valid choices are {SOLVERS} (or '' for the default)"
             )
-        if self.controller not in STRATEGIES:
+        if self.controller not in ("", *STRATEGIES):
             raise InvalidInputError(
-                f"controller={self.controller!r}: valid choices are {STRATEGIES}"
+                f"controller={self.controller!r}: valid choices are {STRATEGIES} (or '' for "
+                "the task set's choice)"
             )
         time_step = self.plant_config.time_step
         if not (np.isfinite(time_step) and time_step > 0):

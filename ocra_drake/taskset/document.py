@@ -22,10 +22,22 @@ _ENCODING_RE = re.compile(rb"\A\s*<\?xml\b[^>]*?\bencoding\s*=\s*[\"']([A-Za-z][
 _WRAPPER = "ocra-drake-task-file"
 #: The elements a task set holds.
 _ENTRY_TAGS = ("task", "constraint")
+#: Top-level elements that set the controller rather than add an entry
+#: (``<controller strategy="..."/>``, ``<priority task="..." under="..." alpha="..."/>``).
+_SETTING_TAGS = ("controller", "priority")
 
 
 def _task_elements(text: str | bytes, file: str) -> list[etree._Element]:
     """The ``<task>`` and ``<constraint>`` elements of a task-set document, in file order.
+
+    (:func:`_document_elements` also returns the setting elements.)
+    """
+    return _document_elements(text, file)[0]
+
+
+def _document_elements(text: str | bytes, file: str):
+    """(entries, settings): the ``<task>`` and ``<constraint>`` elements of a task-set
+    document, and its ``<controller>`` and ``<priority>`` elements, in file order.
 
     They may be top-level siblings (no root element) or the children of one
     root element of any name.
@@ -42,23 +54,26 @@ def _task_elements(text: str | bytes, file: str) -> list[etree._Element]:
     _check_no_stray_text(wrapper, last_line, file)
     if container is not wrapper:
         _check_no_stray_text(container, last_line, file)
-    tasks = []
+    tasks, settings = [], []
     for child in container:
         if not isinstance(child.tag, str):
             continue
+        if child.tag in _SETTING_TAGS:
+            settings.append(child)
+            continue
         if child.tag not in _ENTRY_TAGS:
             raise TaskSetError(
-                f"unexpected element <{child.tag}>: a task set holds only <task> and "
-                "<constraint> elements",
+                f"unexpected element <{child.tag}>: a task set holds only <task>, "
+                "<constraint>, <controller> and <priority> elements",
                 file=file,
                 line=child.sourceline,
             )
         tasks.append(child)
-    if not tasks:
+    if not tasks and not settings:
         raise TaskSetError(
             "the task set is empty: no <task> element", file=file, line=container.sourceline
         )
-    return tasks
+    return tasks, settings
 
 
 def _decode(data: bytes, file: str) -> str:

@@ -147,7 +147,7 @@ from collections.abc import Collection, Sequence
 
 from ocra_drake import registry
 from ocra_drake.exceptions import InvalidInputError, TaskSetError
-from ocra_drake.taskset.document import _task_elements
+from ocra_drake.taskset.document import _document_elements
 from ocra_drake.taskset.robot_check import _Lines, _Robot
 from ocra_drake.taskset.spec import SourceLocation, TaskSet, TaskSpec
 from ocra_drake.taskset.task_element import _TaskReader
@@ -194,7 +194,17 @@ def read_taskset(
             data = f.read()
         _read_document(data, name, state)
         files.append(name)
-    return TaskSet(tuple(state.tasks), tuple(state.configs), files=tuple(files))
+    return _taskset(state, files)
+
+
+def _taskset(state: _SetState, files) -> TaskSet:
+    return TaskSet(
+        tuple(state.tasks),
+        tuple(state.configs),
+        files=tuple(files),
+        priorities=state.finish(),
+        strategy=None if state.strategy is None else state.strategy[0],
+    )
 
 
 def parse_taskset_string(
@@ -219,7 +229,7 @@ def parse_taskset_string(
     """
     state = _SetState(frames, joints, check_values)
     _read_document(text, file, state)
-    return TaskSet(tuple(state.tasks), tuple(state.configs), files=(file,))
+    return _taskset(state, [file])
 
 
 def validate_taskset(
@@ -285,6 +295,86 @@ class _SetState:
         self.configs: list = []
         self.seen: dict[str, SourceLocation] = {}
         self.reserved = registry.reserved_names()
+        #: (strategy, where) of a <controller> element, or None.
+        self.strategy = None
+        #: (task, under, alpha, where) of each <priority> element.
+        self.priorities: list = []
+
+    def setting(self, element, file: str) -> None:
+        """Reads a ``<controller strategy="..."/>`` or a ``<priority task under alpha/>``."""
+        tag, line = element.tag, element.sourceline
+        allowed = _SETTING_ATTRIBUTES[tag]
+        unknown = sorted(set(element.attrib) - set(allowed))
+        if unknown or len(element):
+            what = f"attribute(s) {unknown}" if unknown else "child elements"
+            raise TaskSetError(
+                f"<{tag}> takes no {what}; its attributes: {', '.join(allowed)}",
+                file=file,
+                line=line,
+            )
+        missing = [a for a in allowed if a not in element.attrib]
+        if missing:
+            raise TaskSetError(
+                f"<{tag}> needs the attribute(s) {', '.join(missing)}", file=file, line=line
+            )
+        if tag == "controller":
+            strategy = element.get("strategy").strip()
+            if strategy not in registry.STRATEGIES:
+                raise TaskSetError(
+                    f"<controller strategy={strategy!r}>: valid strategies are "
+                    f"{', '.join(registry.STRATEGIES)}",
+                    file=file,
+                    line=line,
+                )
+            if self.strategy is not None and self.strategy[0] != strategy:
+                raise TaskSetError(
+                    f"<controller strategy={strategy!r}> contradicts strategy "
+                    f"{self.strategy[0]!r} at {self.strategy[1]}",
+                    file=file,
+                    line=line,
+                )
+            self.strategy = (strategy, SourceLocation(file, line))
+            return
+        text = element.get("alpha").strip()
+        try:
+            if not text.isascii():
+                raise ValueError(text)
+            alpha = float(text)
+        except ValueError:
+            alpha = float("nan")
+        if not (0.0 <= alpha <= 1.0):
+            raise TaskSetError(
+                f"<priority alpha={text!r}>: expected a number in [0, 1] (how much "
+                "'task' is projected into the null space of 'under')",
+                file=file,
+                line=line,
+            )
+        task, under = element.get("task").strip(), element.get("under").strip()
+        if task == under:
+            raise TaskSetError(
+                f"<priority task={task!r} under={under!r}>: two different tasks, please",
+                file=file,
+                line=line,
+            )
+        self.priorities.append((task, under, alpha, SourceLocation(file, line)))
+
+    def finish(self) -> dict:
+        """The priorities, checked against the tasks read (of every file)."""
+        tasks = [
+            spec.name for spec in self.tasks if registry.get(spec.type).kind is registry.Kind.TASK
+        ]
+        out = {}
+        for task, under, alpha, source in self.priorities:
+            for name in (task, under):
+                if name not in tasks:
+                    raise TaskSetError(
+                        f"<priority task={task!r} under={under!r}>: no task {name!r}; "
+                        f"tasks: {', '.join(tasks)}",
+                        file=source.file,
+                        line=source.line,
+                    )
+            out[(task, under)] = alpha
+        return out
 
     def add(self, spec: TaskSpec, lines: _Lines, written_name: str) -> None:
         """Checks that ``spec`` has a new name and fits the robot, makes its
@@ -316,6 +406,12 @@ class _SetState:
 
 
 def _read_document(text: str | bytes, file: str, state: _SetState) -> None:
-    for element in _task_elements(text, file):
+    entries, settings = _document_elements(text, file)
+    for element in entries:
         for spec, lines, written_name in _TaskReader(element, file).read():
             state.add(spec, lines, written_name)
+    for element in settings:
+        state.setting(element, file)
+
+
+_SETTING_ATTRIBUTES = {"controller": ("strategy",), "priority": ("task", "under", "alpha")}

@@ -228,12 +228,15 @@ class TaskSet:
             much ``task`` is projected into the null space of ``under``
             (``<priority task="..." under="..." alpha="..."/>``; the
             default α follows the tasks' hierarchy levels).
+        strategy: The controller's strategy the files choose with
+            ``<controller strategy="wocra|hocra|ghc"/>``, or None.
     """
 
     tasks: tuple[TaskSpec, ...]
     configs: tuple = ()
     files: tuple[str, ...] = field(default_factory=tuple)
     priorities: dict = field(default_factory=dict)
+    strategy: str | None = None
 
     @staticmethod
     def from_configs(configs, *, name: str = "<configs>") -> TaskSet:
