@@ -34,7 +34,7 @@ from pathlib import Path
 
 from ocra_drake.cli import check_output_path
 from ocra_drake.constraints.friction_cone import FRICTION_CONES
-from ocra_drake.controllers.formulations import FORMULATIONS
+from ocra_drake.controllers.formulations import DEFAULT_FORMULATION, FORMULATIONS
 from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 from ocra_drake.registry import STRATEGIES
@@ -84,7 +84,7 @@ def _parser() -> argparse.ArgumentParser:
         "--friction-cone", choices=FRICTION_CONES, help="friction cone of every contact"
     )
     parser.add_argument(
-        "--formulation", choices=FORMULATIONS, help="the QP's variables (default full)"
+        "--formulation", choices=FORMULATIONS, help=f"the QP's variables (default {DEFAULT_FORMULATION})"
     )
     parser.add_argument(
         "--push",
