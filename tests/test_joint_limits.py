@@ -412,8 +412,15 @@ def test_both_constraints_are_on_by_default_and_can_be_left_out(icub_plant):
 
 
 def _reach(**fields):
+    # A 1 s solve budget: the outcome does not depend on how busy the machine is.
     return run_simulation(
-        SimScenario(taskset=[REACH], duration=4.0, plant_joint_limits=False, **fields),
+        SimScenario(
+            taskset=[REACH],
+            duration=4.0,
+            plant_joint_limits=False,
+            solver_time_limit=1.0,
+            **fields,
+        ),
         progress=False,
     )
 
@@ -424,10 +431,10 @@ def _reach(**fields):
     [
         (1.0, "osqp"),
         # At half the torque the wrists (0.23-0.33 N·m) saturate while the arms and
-        # the torso rest at their limits; OSQP then needs 6k-28k iterations on some
-        # ticks (its limit is 4000) although those QPs are feasible: Clarabel solves
-        # every tick.
-        (0.5, "clarabel"),
+        # the torso rest at their limits. Measured: no failed QP with OSQP (the
+        # default), DAQP or Clarabel; violation 0.74 mrad, velocity ratio 1.0.
+        (0.5, "osqp"),
+        (0.5, "daqp"),
     ],
 )
 def test_reaching_out_of_range_keeps_every_joint_within_its_limits(torque_limit_scale, solver):

@@ -84,7 +84,9 @@ def _parser() -> argparse.ArgumentParser:
         "--friction-cone", choices=FRICTION_CONES, help="friction cone of every contact"
     )
     parser.add_argument(
-        "--formulation", choices=FORMULATIONS, help=f"the QP's variables (default {DEFAULT_FORMULATION})"
+        "--formulation",
+        choices=FORMULATIONS,
+        help=f"the QP's variables (default {DEFAULT_FORMULATION})",
     )
     parser.add_argument(
         "--push",
