@@ -141,10 +141,11 @@ def test_a_400_ms_solver_outage_is_survived():
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="not yet: measured here (2 s, 1 s budgets): 47 of 2000 QPs fail (46 infeasible), "
-    "the r_sole is unloaded for 463 ms from t=1.022 s and slides 141 mm; in the full suite "
-    "(2.5 s, the controller's budgets) iCub falls at t=2.50 s after 179 failed QPs; the largest "
-    "side push survived is 75 N, none with an OK verdict (50 N unloads r_sole for 69 ms)",
+    reason="not yet: measured here (2 s, 1 s budgets): iCub falls at t=1.92 s; 9 QPs fail "
+    "and 448 ticks solve only without the joint-limit rows; r_sole is unloaded for 143 ms from "
+    "t=1.38 s and slides; the arms' velocity limits (100 deg/s) keep them from swinging: with "
+    "the joint-limit constraints off (--no-joint-limit-constraints) it is survived with 0 "
+    "failed QPs, the arms at 5x their velocity limit",
 )
 def test_a_130_n_side_push_is_survived_without_a_failed_qp():
     row = case("push +y 130 N")
@@ -181,9 +182,10 @@ def test_the_other_cases_send_sane_torques(name):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="not yet: measured here (1 s budgets): with the CoM asked 20 cm outside the feet "
-    "iCub falls (l_hand touched the ground at t=0.725 s) after 117 of 751 QPs failed (98 "
-    "infeasible); the l_sole loses its contact from t=0.05 s",
+    reason="not yet: measured here (1 s budgets): with the CoM asked 22 cm outside the feet "
+    "every QP solves (118 ticks without the joint-limit rows), but the weighted compromise "
+    "follows the CoM task and iCub tips over (l_hand touched the ground at t=0.707 s); the "
+    "validator and ocra_drake.sim warn about the target (tests/test_support.py)",
 )
 def test_an_impossible_com_target_does_not_drop_the_robot():
     row = case("impossible CoM")

@@ -29,6 +29,7 @@ from ocra_drake.sim.disturbances import JointFriction, PushSource, QpOutage, Sta
 from ocra_drake.sim.monitor import RunMonitor
 from ocra_drake.sim.report import SimReport, SimSeries, judge, task_reports
 from ocra_drake.sim.scenario import SimScenario
+from ocra_drake.support import com_target_warnings
 from ocra_drake.tasks.base import GainStabilityWarning
 from ocra_drake.tasks.contact_wrench import ContactWrenchTask
 from ocra_drake.taskset import read_taskset, robot_names
@@ -264,6 +265,7 @@ def run_simulation(
     messages = list(dict.fromkeys(w for spec in controller.taskset for w in spec.warnings))
     messages += gain_warnings
     messages += floating_contact_warnings(controller, plant, plant_context)
+    messages += com_target_warnings(controller, plant, plant_context, [instance])
     if controller.model.is_floating and not controller.contacts:
         messages.append(
             f"warning: {', '.join(controller.taskset.files) or 'the task set'}: the robot has a "

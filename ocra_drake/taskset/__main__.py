@@ -132,8 +132,11 @@ def check_gains(taskset: TaskSet, period: float) -> list[str]:
     return messages
 
 
-def check_controller(taskset: TaskSet, plant, period: float) -> None:
+def check_controller(taskset: TaskSet, plant, period: float) -> list[str]:
     """Builds the controller of ``taskset`` on ``plant`` and ticks it once at rest.
+
+    Returns the warnings about the support at rest (a CoM target outside the
+    support polygon: :func:`ocra_drake.support.com_target_warnings`).
 
     The state is the plant's default positions, or iCub's standing posture
     for an iCub plant, with zero velocities.
@@ -146,6 +149,7 @@ def check_controller(taskset: TaskSet, plant, period: float) -> None:
     from pydrake.systems.analysis import Simulator
 
     from ocra_drake.server import WholeBodyController
+    from ocra_drake.support import com_target_warnings
     from ocra_drake.tasks.base import GainStabilityWarning
 
     files = ", ".join(taskset.files) or None
@@ -167,6 +171,9 @@ def check_controller(taskset: TaskSet, plant, period: float) -> None:
         raise TaskSetError(
             f"the controller's first tick at rest sent non-finite torques {torques!r}", file=files
         )
+    plant_context = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(plant_context, _rest_state(plant))
+    return com_target_warnings(controller, plant, plant_context)
 
 
 def _rest_state(plant) -> np.ndarray:
@@ -213,7 +220,7 @@ def check_files(paths, *, robot: str = "icub", rate: float = 1000.0, plant=None)
     messages = list(dict.fromkeys(w for spec in taskset.tasks for w in spec.warnings))
     messages += check_gains(taskset, 1.0 / rate)
     if robot == "icub":
-        check_controller(taskset, plant, 1.0 / rate)
+        messages += check_controller(taskset, plant, 1.0 / rate)
     return taskset, messages
 
 
