@@ -78,6 +78,7 @@ def torque_steps(transition_time: float):
     return np.median(steps[600:990]), steps[995:1300].max(), steps[1395:1700].max()
 
 
+@pytest.mark.slow
 def test_an_instant_switch_jumps_and_a_ramped_one_does_not():
     steady, off_instant, on_instant = torque_steps(0.0)
     _, off_ramped, on_ramped = torque_steps(0.1)

@@ -35,7 +35,7 @@ def test_standing_keeps_the_com_within_5_mm(standing_report):
         assert t["rms_error"] < (0.05 if name != "ComTask" else 5e-3), name
 
 
-@pytest.mark.parametrize("solver", ["osqp", "clarabel"])
+@pytest.mark.parametrize("solver", ["osqp", pytest.param("clarabel", marks=pytest.mark.slow)])
 def test_shift_and_reach_reaches_its_targets(solver):
     r = run_simulation(
         SimScenario(

@@ -574,6 +574,7 @@ def simulate(taskset, duration: float, tasks):
     return log, trajectories, root, base_z
 
 
+@pytest.mark.slow
 def test_icub_s_hand_follows_the_shipped_minimum_jerk_trajectory(icub_names):
     frames, joints = icub_names
     log, _, _, base_z = simulate(read_taskset(HAND, frames=frames, joints=joints), 3.0, [HAND_TASK])
