@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import re
 
+import numpy as np
 import pytest
 from conftest import TASKSETS
 
@@ -503,3 +504,36 @@ def test_the_monitor_books_each_tick(sim_plant):
     assert monitor.timeouts == 1
     assert monitor.fallback_ticks == 4 and monitor.nan_ticks == 1
     assert sum(monitor.solver_results.values()) == 3
+
+
+def test_a_pose_and_a_partial_posture_reach_their_targets():
+    """hand_pose.xml: the left hand's Pose task (3 cm forward and up, turned 0.2 rad
+    about the vertical) and the neck's PartialPosture (yaw 0.3, pitch -0.15 rad) are
+    within 5 mm / 0.02 rad of their targets after 3 s, iCub standing."""
+    from pydrake.systems.analysis import Simulator
+
+    from ocra_drake.robots.icub import icub_standing_positions
+    from ocra_drake.sim import build_simulation
+
+    scenario = SimScenario(taskset=[str(TASKSETS / "hand_pose.xml")], duration=3.0)
+    diagram, plant, controller, instance = build_simulation(scenario)
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    plant_context = plant.GetMyMutableContextFromRoot(root)
+    plant.SetPositions(plant_context, instance, icub_standing_positions(plant, instance))
+    simulator.Initialize()
+    ctrl = controller.GetMyContextFromRoot(root)
+    pose_error = controller.GetOutputPort("error_LeftHandPose")
+    start = pose_error.Eval(ctrl).copy()
+    simulator.AdvanceTo(3.0)
+    error = pose_error.Eval(ctrl)
+    # The targets were away at the start: 4.2 cm and 0.2 rad.
+    assert np.linalg.norm(start[:3]) > 0.04 and np.linalg.norm(start[3:]) > 0.19
+    assert np.linalg.norm(error[:3]) < 5e-3  # m
+    assert np.linalg.norm(error[3:]) < 0.02  # rad
+    neck = controller.GetOutputPort("error_Neck").Eval(ctrl)
+    assert np.abs(neck).max() < 0.02  # rad
+    status = controller.GetOutputPort("status").Eval(ctrl)
+    assert status.success and status.total_failures == 0
+    com = controller.GetOutputPort("error_ComTask").Eval(ctrl)
+    assert np.linalg.norm(com) < 5e-3
