@@ -618,10 +618,11 @@ def test_active_contact_points_do_not_accelerate_in_the_solution(icub_plant, sta
     """For the QP's ν̇, each active contact point's acceleration from Drake, J ν̇ + J̇ ν
     (CalcJacobianTranslationalVelocity, CalcBiasTranslationalAcceleration), is that of
     a body at rest in space: 0 at rest, and ω × v_C on a moving foot (the body's
-    spatial acceleration is zero).
+    spatial acceleration is zero), minus the contact's velocity feedback kd v_C
+    (standing.xml's contacts have kd > 0).
 
     Broken by: the no-motion target without its J̇ν term (the moving case), or without
-    its ω × v term (the moving case); the rows' bounds left free (both)."""
+    its ω × v term or its kd term (the moving case); the rows' bounds left free (both)."""
     wbc = make_controller(icub_plant)
     context = started(wbc, at_rest(icub_plant, standing_q))
     x = (
@@ -637,7 +638,8 @@ def test_active_contact_points_do_not_accelerate_in_the_solution(icub_plant, sta
         contact = wbc.contacts[name]
         J, bias, v_C, w = drake.point(contact.frame_name, contact.p_FC)
         a_C = J @ dv + bias
-        np.testing.assert_allclose(a_C, np.cross(w, v_C), atol=1e-6, err_msg=name)
+        expected = np.cross(w, v_C) - contact.config.kd * v_C
+        np.testing.assert_allclose(a_C, expected, atol=1e-6, err_msg=name)
         foot_speed = max(foot_speed, np.linalg.norm(v_C))
     if speed:
         assert foot_speed > 0.01  # the feet move: J̇ν and ω × v are not zero

@@ -249,7 +249,10 @@ def test_planar_soles_solve_the_same_qp_as_their_corner_points(icub_plant, stand
     ~3e-3 N·m between the two formulations at default tolerances: a measure of
     Clarabel's accuracy, not of the formulations.)
     """
-    planar = planar_soles()
+    # With the corners' velocity feedback kd (the planar rows' kd [ω; v_Co] is the
+    # corners' kd v_Ci stacked, as a rigid body's corner velocities are).
+    (kd,) = {p.kd for p in standing_points()}
+    planar = planar_soles(kd=kd)
     corners = matched_corner_points(planar)
     solutions = []
     for contacts in (planar, standing_points()):

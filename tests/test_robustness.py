@@ -139,19 +139,20 @@ def test_a_400_ms_solver_outage_is_survived():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="not yet: measured here (2 s, 1 s budgets): iCub falls at t=1.92 s; 9 QPs fail "
-    "and 448 ticks solve only without the joint-limit rows; r_sole is unloaded for 143 ms from "
-    "t=1.38 s and slides; the arms' velocity limits (100 deg/s) keep them from swinging: with "
-    "the joint-limit constraints off (--no-joint-limit-constraints) it is survived with 0 "
-    "failed QPs, the arms at 5x their velocity limit",
-)
 def test_a_130_n_side_push_is_survived_without_a_failed_qp():
+    """The push tips iCub onto its left sole's outer edge and lifts the right sole;
+    standing.xml's contact kd brings that sole to rest (zero acceleration alone kept
+    it rising in the controller's model: a fall at t=1.92 s, 9 failed QPs and 448
+    ticks without the joint-limit rows)."""
     row = case("push +y 130 N")
     _sane(row)
     assert not row["fell"]
     assert row["qp_failures"] == 0
+    report = row["report"]
+    # Measured: every QP solves with the joint-limit rows, no joint past its limit.
+    assert report["limit_relaxations"] == 0
+    assert report["max_joint_limit_violation_rad"] < 1e-3
+    assert report["max_foot_slip_m"] < 0.005
 
 
 @pytest.mark.parametrize("name", [pytest.param("mass -20%", marks=pytest.mark.slow), "mass +20%"])
