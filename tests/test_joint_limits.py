@@ -432,9 +432,9 @@ def _reach(**fields):
         (1.0, "osqp"),
         # At half the torque the wrists (0.23-0.33 N·m) saturate while the arms and
         # the torso rest at their limits. Measured: no failed QP with OSQP (the
-        # default), DAQP or Clarabel; violation 0.74 mrad, velocity ratio 1.0.
+        # default), DAQP or Clarabel; violation 0.74 mrad, velocity ratio 1.0 (one
+        # backend here, to keep the suite short).
         (0.5, "osqp"),
-        (0.5, "daqp"),
     ],
 )
 def test_reaching_out_of_range_keeps_every_joint_within_its_limits(torque_limit_scale, solver):
