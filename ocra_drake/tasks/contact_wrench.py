@@ -58,6 +58,7 @@ from pydrake.systems.framework import EventStatus
 
 from ocra_drake import registry
 from ocra_drake.config import rows_of
+from ocra_drake.constraints.point_contact import INFO as POINT_CONTACT
 from ocra_drake.exceptions import ConfigError, InvalidInputError, ModelError
 from ocra_drake.model import Requirements
 from ocra_drake.parameters import ParameterSpec, check_nonnegative
@@ -456,7 +457,7 @@ INFO = registry.register(
         # The task needs a contact in its frame: the example brings one.
         example='<task name="LeftSoleLoad" type="{type}"><segment>l_sole</segment>'
         '<params kp="0.2" ki="5" weight="0.001" axes="Z"/><desired fz="190"/></task>'
-        '<task name="LeftHeel" type="PointContact"><segment>l_sole</segment>'
+        f'<task name="LeftHeel" type="{POINT_CONTACT.name}"><segment>l_sole</segment>'
         '<params mu="1"/><offset x="-0.02" y="0" z="0" qw="0" qx="0.707107" qy="0.707107" '
         'qz="0"/></task>',
     )

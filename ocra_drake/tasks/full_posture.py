@@ -156,7 +156,7 @@ INFO = registry.register(
             joints=JointRule.ALL_WITH_OVERRIDES,
         ),
         aliases={"FullPostureTaskManager": registry.AliasRule()},
-        example='<task name="FullPosture" type="{type}"><params kp="5" kd="4.5" '
+        example='<task name="Posture" type="{type}"><params kp="5" kd="4.5" '
         'weight="0.0001"/></task>',
     )
 )

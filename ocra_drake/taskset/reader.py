@@ -5,16 +5,17 @@ as several top-level siblings with no root element (as OCRA's own files are
 written) or inside one root element of any name (``<taskSet>``, ``<tasks>``).
 The reader accepts both; line numbers in messages are those of the file.
 
-What a task may contain::
+What a task may contain (``TYPE``: for these elements, the position task of
+a frame's point)::
 
-    <task name="LeftHand" type="Cartesian">
+    <task name="LeftHand" type="TYPE">
         <params kp="40" kd="12.6" weight="0.01" axes="XYZ" hierarchyLevel="0"/>
         <segment>l_hand</segment>
         <offset x="0.05" y="0" z="0"/>            <!-- or text: 0.05 0 0 -->
         <desired x="0.2" y="-0.2" z="0.9"/>       <!-- or text: 0.2 -0.2 0.9 -->
     </task>
 
-* ``type`` (case-insensitive): a type registered in :mod:`ocra_drake.registry`
+* ``type`` (case-insensitive; ``TYPE`` above): a type registered in :mod:`ocra_drake.registry`
   (the README's table lists them), or one of OCRA's legacy names
   (:func:`ocra_drake.registry.legacy_names`; ``TaskSpec.legacy_type`` keeps
   the spelling). A contact-set alias (OCRA's ``ContactSetTaskManager``)
@@ -65,9 +66,9 @@ value at the start of the run through waypoints; it is stored in
 ``TaskSpec.trajectory`` (:class:`~ocra_drake.taskset.spec.TrajectorySpec`),
 not in the configuration, and
 :func:`ocra_drake.trajectories.add_taskset_trajectories` builds and wires
-it::
+it (``TYPE`` as above)::
 
-    <task name="LeftHand" type="Cartesian">
+    <task name="LeftHand" type="TYPE">
         <segment>l_hand</segment>
         <params kp="60"/>
         <trajectory type="minimumJerk" termination="stop" relative="true">
