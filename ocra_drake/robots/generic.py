@@ -388,6 +388,8 @@ def add_ground(plant: MultibodyPlant, *, friction: float = 1.0) -> None:
         properties=props,
     )
     world = plant.world_body()
+    # A thick box rather than a HalfSpace: same contact for the robot, and no
+    # warning from Drake about half-spaces and deformable contact.
     plant.RegisterCollisionGeometry(
         world, RigidTransform([0.0, 0.0, -0.5]), Box(20.0, 20.0, 1.0), "ground", props
     )

@@ -27,12 +27,11 @@ from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
-from pydrake.geometry import AddContactMaterial, Box, ProximityProperties, SceneGraph
+from pydrake.geometry import SceneGraph
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
-    CoulombFriction,
     MultibodyPlant,
     MultibodyPlantConfig,
 )
@@ -40,6 +39,7 @@ from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
 
 from ocra_drake.exceptions import InvalidInputError, ModelError
+from ocra_drake.robots.generic import add_ground
 
 ICUB_MODEL_DIR: Path = Path(__file__).resolve().parents[2] / "models" / "icub"
 """Directory of the Drake-ready iCub (``<repo>/models/icub``)."""
@@ -104,12 +104,9 @@ ICUB_CONTACT_APPROXIMATION = "lagged"
 ICUB_ROBOT_FRICTION = 1.0
 """Friction coefficient of the robot's collision geometry (static = dynamic)."""
 
-GROUND_POINT_STIFFNESS = 1.0e8
-"""Ground point-contact stiffness [N/m]: much stiffer than the robot's spheres, so
-that the combined stiffness is the robot's (2e5 N/m)."""
-
-GROUND_DISSIPATION = 10.0
-"""Ground Hunt–Crossley dissipation [s/m] (same as the robot's geometry)."""
+# The ground is that of ocra_drake.robots.generic (add_ground, GROUND_POINT_STIFFNESS,
+# GROUND_DISSIPATION): much stiffer than the robot's spheres, so that the
+# combined stiffness is the robot's (2e5 N/m), and the robot's dissipation.
 
 # Standing posture: joint angles [rad]; joints not listed are 0.
 _STANDING_JOINTS = {
@@ -283,27 +280,7 @@ def add_icub_simulation(
             if joint.num_positions() == 1:
                 joint.set_position_limits([-np.inf], [np.inf])
 
-    mu_g = _ground_friction_material(ground_friction)
-    props = ProximityProperties()
-    AddContactMaterial(
-        dissipation=GROUND_DISSIPATION,
-        point_stiffness=GROUND_POINT_STIFFNESS,
-        friction=CoulombFriction(mu_g, mu_g),
-        properties=props,
-    )
-    world = plant.world_body()
-    # A thick box rather than a HalfSpace: same contact for the robot, and no
-    # warning from Drake about half-spaces and deformable contact.
-    plant.RegisterCollisionGeometry(
-        world, RigidTransform([0.0, 0.0, -0.5]), Box(20.0, 20.0, 1.0), "ground", props
-    )
-    plant.RegisterVisualGeometry(
-        world,
-        RigidTransform([0.0, 0.0, -0.005]),
-        Box(6.0, 6.0, 0.01),
-        "ground_visual",
-        np.array([0.55, 0.6, 0.65, 1.0]),
-    )
+    add_ground(plant, friction=_ground_friction_material(ground_friction))
     plant.Finalize()
     return IcubSimulation(plant=plant, scene_graph=scene_graph, model_instance=instance)
 
