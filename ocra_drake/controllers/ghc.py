@@ -259,15 +259,9 @@ class GeneralizedHierarchy:
                 raise InvalidInputError(
                     f"objective of task {obj.name!r}, not among {self.task_names!r}"
                 )
-            w = np.asarray(obj.weight, dtype=float)
-            if np.any(w < 0):
-                raise InvalidInputError(f"task {obj.name!r}: negative weight in {w!r}")
-            keep = w > 0
-            if not keep.any():
-                continue
-            A_z, b_z = self.assembler.objective_rows(obj)
-            sw = np.sqrt(w[keep])
-            rows[i] = (A_z[keep] * sw[:, None], b_z[keep] * sw)
+            weighted = self.assembler.weighted_objective_rows(obj)
+            if weighted is not None:
+                rows[i] = weighted
         if not rows:
             raise InvalidInputError("no active objective with a positive weight to solve for")
         return dict(sorted(rows.items()))

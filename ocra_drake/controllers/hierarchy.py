@@ -128,17 +128,9 @@ def level_rows(assembler: QpAssembler, objectives: list[Objective]) -> list[Leve
         level = obj.level
         if isinstance(level, bool) or not isinstance(level, (int, np.integer)) or level < 0:
             raise InvalidInputError(f"task {obj.name!r}: level={level!r}: expected an integer >= 0")
-        w = np.asarray(obj.weight, dtype=float)
-        if np.any(w < 0):
-            raise InvalidInputError(f"task {obj.name!r}: negative weight in {w!r}")
-        keep = w > 0
-        if not keep.any():
-            continue
-        A_z, b_z = assembler.objective_rows(obj)
-        sw = np.sqrt(w[keep])
-        by_level.setdefault(int(level), []).append(
-            (obj.name, A_z[keep] * sw[:, None], b_z[keep] * sw)
-        )
+        weighted = assembler.weighted_objective_rows(obj)
+        if weighted is not None:
+            by_level.setdefault(int(level), []).append((obj.name, *weighted))
     levels = []
     for level in sorted(by_level):
         parts = by_level[level]

@@ -246,6 +246,23 @@ class QpAssembler:
         b_z = objective.b.copy() if shift is None else objective.b - shift
         return A_z, b_z
 
+    def weighted_objective_rows(self, objective: Objective):
+        """One objective's rows scaled by the square roots of its weights, the rows of
+        weight 0 left out: (√W A_z, √W b_z), or None when no row has a weight.
+
+        Raises:
+            InvalidInputError: for a negative weight.
+        """
+        w = np.asarray(objective.weight, dtype=float)
+        if np.any(w < 0):
+            raise InvalidInputError(f"task {objective.name!r}: negative weight in {w!r}")
+        keep = w > 0
+        if not keep.any():
+            return None
+        A_z, b_z = self.objective_rows(objective)
+        sw = np.sqrt(w[keep])
+        return A_z[keep] * sw[:, None], b_z[keep] * sw
+
     def objective_terms(self, objectives: list[Objective]) -> tuple[np.ndarray, np.ndarray]:
         """H and g of Σ ‖A x − b‖²_W over the active objectives, plus regularization, in z."""
         qp, form = self.qp, self.formulation
