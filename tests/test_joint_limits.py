@@ -21,6 +21,7 @@ from ocra_drake.constraints.joint_position_limits import (
     JointPositionLimitsConfig,
     JointPositionLimitsTerm,
     braking_decelerations,
+    joint_chains,
     ocra_acceleration_bound,
     position_acceleration_bound,
     viability_acceleration_bound,
@@ -226,6 +227,34 @@ def test_deceleration_bounds_keep_every_torque_of_the_chain_within_its_limits(mo
     assert np.allclose(half.maximal_plus, 0.5 * A.maximal_plus)
     floored = braking_decelerations(state, chains, lo, hi, 0.5, 1e3)
     assert np.all(floored.planned_plus >= 1e3)
+
+
+def test_position_and_velocity_limits_share_one_deceleration_computation_per_state(
+    model, standing_q
+):
+    lo, hi = 0.5 * model.torque_min, 0.5 * model.torque_max
+    chains = joint_chains(model)
+    assert joint_chains(model) is chains
+    position = JointPositionLimitsTerm(JointPositionLimitsConfig(name="p"), model)
+    velocity = JointVelocityLimitsTerm(JointVelocityLimitsConfig(name="v"), model)
+    assert position.chains is chains and velocity.chains is chains
+    states = [
+        _state(model, *_set_joint(model, standing_q, np.zeros(model.nv), "l_elbow", a, r))
+        for a, r in ((1.0, 0.5), (0.4, -2.0))
+    ]
+    for state in states:
+        direct = braking_decelerations(state, JointChains(model), lo, hi, 1.0, 0.0)
+        shared = chains.decelerations(state, lo, hi, 1.0, 0.0)
+        for a, b in zip(shared, direct, strict=True):
+            np.testing.assert_array_equal(a, b)
+        assert chains.decelerations(state, lo, hi, 1.0, 0.0) is shared  # computed once
+        # Other arguments at the same state are computed again, not taken from the last.
+        half = chains.decelerations(state, lo, hi, 0.5, 0.0)
+        np.testing.assert_allclose(half.maximal_plus, 0.5 * direct.maximal_plus)
+    assert not np.array_equal(
+        chains.decelerations(states[0], lo, hi, 1.0, 0.0).planned_plus,
+        chains.decelerations(states[1], lo, hi, 1.0, 0.0).planned_plus,
+    )
 
 
 def test_the_term_gives_the_viability_bound_of_the_planned_deceleration(model, standing_q):

@@ -162,6 +162,7 @@ upper = lower.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
 
@@ -299,6 +300,36 @@ class JointChains:
         self.chain = self._pairs(self.outboard | self.outboard.T | itself)
         #: For the maximal bounds: k = i and its ancestors.
         self.carriers = self._pairs(self.outboard | itself)
+        #: Both, concatenated (the carriers' starts shifted), for one pass over M.
+        count = len(self.chain[0])
+        self.pairs = (
+            *(
+                np.concatenate([a, b])
+                for a, b in zip(self.chain[:3], self.carriers[:3], strict=True)
+            ),
+            np.concatenate([self.chain[3], count + self.carriers[3]]),
+        )
+        #: (state, arguments, result) of the last :meth:`decelerations`.
+        self._last = None
+
+    def decelerations(
+        self, state, tau_min, tau_max, fraction: float, minimum: float
+    ) -> BrakingDecelerations:
+        """:func:`braking_decelerations` at ``state``, computed once per state.
+
+        The position and velocity limits both read the decelerations of one
+        tick's state: the last result is kept with the state object it was
+        computed from (a :class:`~ocra_drake.model.RobotState` is read-only
+        and new at every tick, so the same object means the same numbers) and
+        the arguments, and returned while both are the same.
+        """
+        key = (float(fraction), float(minimum), tau_min.tobytes(), tau_max.tobytes())
+        last = self._last
+        if last is not None and last[0] is state and last[1] == key:
+            return last[2]
+        result = braking_decelerations(state, self, tau_min, tau_max, fraction, minimum)
+        self._last = (state, key, result)
+        return result
 
     def _pairs(self, mask):
         """(k, velocity index of k, velocity index of i, start of each i) with pairs sorted by i."""
@@ -306,6 +337,19 @@ class JointChains:
         starts = np.searchsorted(i, np.arange(len(mask)))
         v = self.velocity_indices
         return k, v[k], v[i], starts
+
+
+#: Robot model → its :class:`JointChains` (one per model, shared by its limits).
+_CHAINS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def joint_chains(model) -> JointChains:
+    """The model's :class:`JointChains`, built once and shared by every joint-limit term
+    (so that they also share :meth:`JointChains.decelerations` at each tick)."""
+    chains = _CHAINS.get(model)
+    if chains is None:
+        chains = _CHAINS[model] = JointChains(model)
+    return chains
 
 
 def braking_decelerations(
@@ -324,17 +368,20 @@ def braking_decelerations(
     n = state.nonlinear_terms[chains.velocity_indices]
     down, up = n - tau_min, tau_max - n  # room to lower, to raise each torque
     tiny = 1e-12 * float(np.max(np.abs(M)))
-    result = []
-    for k, vk, vi, starts in (chains.chain, chains.carriers):
-        m = M[vk, vi]  # torque on k per unit acceleration of i
-        magnitude = np.abs(m)
-        coupled = magnitude > tiny
-        safe = np.where(coupled, magnitude, 1.0)
-        raising = m < 0  # braking a positive velocity (Δτ_k = −m A) raises τ_k
-        for room in (np.where(raising, up[k], down[k]), np.where(raising, down[k], up[k])):
-            ratio = np.where(coupled, room / safe, np.inf)
-            result.append(np.maximum(fraction * np.minimum.reduceat(ratio, starts), minimum))
-    planned_plus, planned_minus, maximal_plus, maximal_minus = result
+    # Both pair sets at once (the chain's, then the carriers'), both directions stacked.
+    k, vk, vi, starts = chains.pairs
+    m = M[vk, vi]  # torque on k per unit acceleration of i
+    magnitude = np.abs(m)
+    coupled = magnitude > tiny
+    safe = np.where(coupled, magnitude, 1.0)
+    raising = m < 0  # braking a positive velocity (Δτ_k = −m A) raises τ_k
+    up_k, down_k = up[k], down[k]
+    rooms = np.stack([np.where(raising, up_k, down_k), np.where(raising, down_k, up_k)])
+    ratio = np.where(coupled, rooms / safe, np.inf)
+    bounds = np.maximum(fraction * np.minimum.reduceat(ratio, starts, axis=1), minimum)
+    na = len(chains.outboard)
+    planned_plus, maximal_plus = bounds[0, :na], bounds[0, na:]
+    planned_minus, maximal_minus = bounds[1, :na], bounds[1, na:]
     return BrakingDecelerations(planned_plus, planned_minus, maximal_plus, maximal_minus)
 
 
@@ -483,15 +530,15 @@ class JointPositionLimitsTerm(ConstraintTerm):
         scale = float(build.torque_limit_scale)
         #: The scaled torque limits of every actuated joint, N·m.
         self.tau_min, self.tau_max = scale * model.torque_min, scale * model.torque_max
-        self.chains = JointChains(model)
+        self.chains = joint_chains(model)
         m = len(self.joints)
         self.shape = (RowBlock(config.name, m, (DV,)),)
 
     def decelerations(self, state) -> BrakingDecelerations:
         """The deceleration bounds of the constrained joints at ``state``."""
         c = self.config
-        return braking_decelerations(
-            state, self.chains, self.tau_min, self.tau_max, c.braking_fraction, c.min_deceleration
+        return self.chains.decelerations(
+            state, self.tau_min, self.tau_max, c.braking_fraction, c.min_deceleration
         ).select(self.joints)
 
     def bounds(self, state) -> tuple[np.ndarray, np.ndarray]:

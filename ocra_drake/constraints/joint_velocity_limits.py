@@ -32,10 +32,9 @@ from ocra_drake.constraints.base import ConstraintConfig, ConstraintSystem, Cons
 from ocra_drake.constraints.joint_position_limits import (
     DEFAULT_BRAKING_FRACTION,
     DEFAULT_MIN_DECELERATION,
-    JointChains,
-    braking_decelerations,
     check_scalar_field,
     inertia_scaled_rows,
+    joint_chains,
 )
 from ocra_drake.model import Requirements
 from ocra_drake.registry import Kind, ParamKind, XmlParam, XmlRules
@@ -86,7 +85,7 @@ class JointVelocityLimitsTerm(ConstraintTerm):
         scale = float(build.torque_limit_scale)
         #: The scaled torque limits of every actuated joint, N·m.
         self.tau_min, self.tau_max = scale * model.torque_min, scale * model.torque_max
-        self.chains = JointChains(model)
+        self.chains = joint_chains(model)
         m = len(self.joints)
         self.shape = (RowBlock(config.name, m, (DV,)),)
 
@@ -94,8 +93,8 @@ class JointVelocityLimitsTerm(ConstraintTerm):
         """(lower, upper) acceleration bounds of the constrained joints, rad/s²."""
         v = state.v[self.v_index]
         c = self.config
-        A = braking_decelerations(
-            state, self.chains, self.tau_min, self.tau_max, c.braking_fraction, c.min_deceleration
+        A = self.chains.decelerations(
+            state, self.tau_min, self.tau_max, c.braking_fraction, c.min_deceleration
         ).select(self.joints)
         upper = np.maximum((self.v_upper - v) / self.period, -A.maximal_plus)
         lower = np.minimum((self.v_lower - v) / self.period, A.maximal_minus)
