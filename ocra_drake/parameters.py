@@ -35,7 +35,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector
+from pydrake.systems.framework import BasicVector, EventStatus
 
 from ocra_drake.exceptions import InvalidInputError
 
@@ -170,6 +170,18 @@ class RuntimeParameters:
                     np.concatenate([spec.default, spec.default, [1.0]])
                 )
             self._step = float(period) / self.transition_time
+            #: (name, ramp state index, port, parameter index, check, size) per ramp.
+            self._ramp_table = tuple(
+                (
+                    name,
+                    index,
+                    self.ports.get(name),
+                    self._index[name],
+                    self.specs[name].check,
+                    self.specs[name].size,
+                )
+                for name, index in self._ramps.items()
+            )
             system.DeclareInitializationDiscreteUpdateEvent(self._start_ramps)
             system.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update_ramps)
 
@@ -193,8 +205,6 @@ class RuntimeParameters:
         return _ramped(context.get_discrete_state(self._ramps[name]).get_value())
 
     def _start_ramps(self, context, discrete_state):
-        from pydrake.systems.framework import EventStatus
-
         for name, index in self._ramps.items():
             value = self._source(context, name)
             discrete_state.get_mutable_vector(index).SetFromVector(
@@ -203,18 +213,24 @@ class RuntimeParameters:
         return EventStatus.Succeeded()
 
     def _update_ramps(self, context, discrete_state):
-        from pydrake.systems.framework import EventStatus
-
-        for name, index in self._ramps.items():
-            target = self._source(context, name)
-            ramp = context.get_discrete_state(index).get_value()
-            n = target.size
-            if not np.array_equal(target, ramp[n : 2 * n]):  # a new target: start again
-                ramp = np.concatenate([_ramped(ramp), target, [0.0]])
-            elif ramp[-1] >= 1.0:
-                continue
+        # Runs every control period in every system with a ramp, so it reads as
+        # little as it can: a finished ramp whose target did not change is left.
+        for name, index, port, parameter, check, n in self._ramp_table:
+            if port is not None and port.HasValue(context):
+                target = port.Eval(context)
+                message = check(target)
+                if message is not None:
+                    raise InvalidInputError(
+                        f"{self.owner}: input port {name!r} = {target!r}: {message}"
+                    )
             else:
-                ramp = ramp.copy()
+                target = context.get_numeric_parameter(parameter).get_value()
+            ramp = context.get_discrete_state(index).get_value()
+            same = target[0] == ramp[1] if n == 1 else (target == ramp[n : 2 * n]).all()
+            if same and ramp[-1] >= 1.0:
+                continue
+            # A new target starts again from the value in effect.
+            ramp = ramp.copy() if same else np.concatenate([_ramped(ramp), target, [0.0]])
             ramp[-1] = min(1.0, ramp[-1] + self._step)
             discrete_state.get_mutable_vector(index).SetFromVector(ramp)
         return EventStatus.Succeeded()
