@@ -321,6 +321,34 @@ def test_zero_reference_quaternion_is_refused_naming_the_port(icub_plant, standi
         task.objective_output.Eval(diagram.GetSubsystemContext(task, context))
 
 
+@pytest.mark.parametrize("solver", ["osqp", "clarabel"])
+def test_a_drake_backend_bounds_the_declared_variables_and_a_newly_bounded_one(solver):
+    from ocra_drake.controllers.qp import QpMatrices
+    from ocra_drake.controllers.solvers import DrakeProgramBackend
+
+    # min ½‖x‖² − Σx (optimum x = 1), one inert row, x₀ ≤ 0.5 declared as bounded.
+    qp = QpMatrices(
+        H=np.eye(3),
+        g=-np.ones(3),
+        A=np.ones((1, 3)),
+        lower=np.array([-np.inf]),
+        upper=np.array([10.0]),
+        constraint_names=["inert"],
+        constraint_rows=[slice(0, 1)],
+        var_lower=np.full(3, -np.inf),
+        var_upper=np.array([0.5, np.inf, np.inf]),
+        bounded_variables=np.array([0]),
+    )
+    backend = DrakeProgramBackend(solver)
+    np.testing.assert_allclose(backend.solve(qp, None).x, [0.5, 1.0, 1.0], atol=1e-6)
+    # A bound on a variable nobody declared is still honoured (the program is rebuilt).
+    qp.var_upper[2] = 0.25
+    solution = backend.solve(qp, np.array([0.5, 1.0, 1.0]))
+    np.testing.assert_allclose(solution.x, [0.5, 1.0, 0.25], atol=1e-6)
+    qp.var_upper[:] = np.inf
+    np.testing.assert_allclose(backend.solve(qp, solution.x).x, [1.0, 1.0, 1.0], atol=1e-6)
+
+
 def test_assembler_names_a_term_with_nan():
     from ocra_drake.controllers.qp import QpAssembler, VariableLayout
     from ocra_drake.terms import TAU, ConstraintSet, LinearConstraint, Objective, RowBlock

@@ -220,6 +220,7 @@ class _LevelProgram:
             cone_A=base.cone_A,
             cone_c=base.cone_c,
             cone_names=base.cone_names,
+            bounded_variables=base.bounded_variables,
         )
         # Unused kept rows: unit rows with free bounds (never active; a zero row
         # would have no norm for the solvers' row scaling).

@@ -60,6 +60,7 @@ class QpMatrices:
         H, g: The cost ½ xᵀHx + gᵀx.
         A, lower, upper: The linear constraints.
         var_lower, var_upper: Bounds on the variables (±inf where free).
+        bounded_variables: The variables whose bounds may be finite.
         cone_A, cone_c: One (k, n) matrix and (k,) offset per cone constraint.
         constraint_names, constraint_rows: Name and rows of each linear
             constraint in A.
@@ -78,6 +79,9 @@ class QpMatrices:
     cone_A: list[np.ndarray] = field(default_factory=list)
     cone_c: list[np.ndarray] = field(default_factory=list)
     cone_names: list[str] = field(default_factory=list)
+    #: Indices of the variables whose bounds can be finite (declared by the
+    #: constraints; every other variable is always free), or None: any of them.
+    bounded_variables: np.ndarray | None = None
 
     @property
     def has_cones(self) -> bool:
@@ -203,9 +207,25 @@ class QpAssembler:
             raise InvalidInputError(
                 f"formulation={form.name!r} needs the equation of motion among the constraints"
             )
+        self._row_of = {(s_i, c_i): sl for s_i, c_i, sl in rows}
+        #: Per constraint system, per linear constraint: (z indices it bounds or
+        #: None, its rows in A or None, whether its rows map straight into z (no
+        #: eliminated block, not the equation of motion), whether it is the
+        #: equation of motion of which only some rows are kept), so that each
+        #: tick walks a list instead of looking every constraint up.
+        self._plan = []
+        for s_index, shape in enumerate(shapes):
+            steps = []
+            for c_index, row_block in enumerate(r for r in shape if not r.cone):
+                key = (s_index, c_index)
+                direct = self._dynamics_at != key and all(
+                    form.is_identity(b) for b in row_block.blocks
+                )
+                dynamics = self._dynamics_at == key and form.name != "full"
+                steps.append((self._bounds.get(key), self._row_of.get(key), direct, dynamics))
+            self._plan.append(steps)
         self._linear_counts = [sum(not r.cone for r in s) for s in shapes]
         self._cone_counts = [sum(r.cone for r in s) for s in shapes]
-        self._row_of = {(s_i, c_i): sl for s_i, c_i, sl in rows}
         self.qp = QpMatrices(
             H=np.zeros((n, n)),
             g=np.zeros(n),
@@ -219,6 +239,9 @@ class QpAssembler:
             cone_A=[np.zeros((k, n)) for k in cone_sizes],
             cone_c=[np.zeros(k) for k in cone_sizes],
             cone_names=cone_names,
+            bounded_variables=np.unique(
+                np.concatenate([np.zeros(0, dtype=int), *self._bounds.values()])
+            ),
         )
 
     def _map(self, A: dict, out: np.ndarray) -> np.ndarray:
@@ -331,33 +354,40 @@ class QpAssembler:
         var_lower, var_upper = qp.var_lower, qp.var_upper
         var_lower[:] = -np.inf
         var_upper[:] = np.inf
-        bounds, row_of = self._bounds, self._row_of
+        z_slices = form.z_slices
+        lower_z, upper_z = qp.lower, qp.upper
         k = 0
         for s, cset in enumerate(constraint_sets):
-            for c_index, c in enumerate(cset.linear):
-                index = bounds.get((s, c_index))
+            for c, (index, sl, direct, kept_rows) in zip(cset.linear, self._plan[s], strict=True):
                 if index is not None:  # variable bounds: intersect with the others'
                     var_lower[index] = np.maximum(var_lower[index], c.lower)
                     var_upper[index] = np.minimum(var_upper[index], c.upper)
                     continue
-                sl = row_of[(s, c_index)]
-                lower, upper, blocks = c.lower, c.upper, c.A
-                if self._dynamics_at == (s, c_index) and form.name != "full":
-                    kept = self._kept
-                    lower, upper = lower[kept], upper[kept]
-                    blocks = {b: Ab[kept] for b, Ab in blocks.items()}
                 try:
+                    if direct:  # every block is a block of z: copy the rows in place
+                        rows = A[sl]
+                        rows[:] = 0.0
+                        for block, Ab in c.A.items():
+                            rows[:, z_slices[block]] = Ab
+                        lower_z[sl] = c.lower
+                        upper_z[sl] = c.upper
+                        continue
+                    lower, upper, blocks = c.lower, c.upper, c.A
+                    if kept_rows:
+                        kept = self._kept
+                        lower, upper = lower[kept], upper[kept]
+                        blocks = {b: Ab[kept] for b, Ab in blocks.items()}
                     shift = self._map(blocks, A[sl])
                     if shift is None:
-                        qp.lower[sl] = lower
-                        qp.upper[sl] = upper
+                        lower_z[sl] = lower
+                        upper_z[sl] = upper
                     else:
-                        qp.lower[sl] = lower - shift
-                        qp.upper[sl] = upper - shift
-                except ValueError as e:
+                        lower_z[sl] = lower - shift
+                        upper_z[sl] = upper - shift
+                except (ValueError, KeyError) as e:
                     raise OcraDrakeError(
                         f"constraint {c.name!r} does not have its declared shape "
-                        f"({sl.stop - sl.start} rows): {e}"
+                        f"({sl.stop - sl.start} rows, blocks of z): {e!r}"
                     ) from None
             for c in cset.cones:
                 shift = self._map(c.A, qp.cone_A[k])

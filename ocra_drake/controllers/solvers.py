@@ -154,7 +154,15 @@ class DrakeProgramBackend(QpBackend):
         self._x = prog.NewContinuousVariables(n, "x")
         self._cost = prog.AddQuadraticCost(qp.H, qp.g, self._x, is_convex=True)
         self._constraint = prog.AddLinearConstraint(qp.A, qp.lower, qp.upper, self._x)
-        self._bounds = prog.AddBoundingBoxConstraint(qp.var_lower, qp.var_upper, self._x)
+        # Only the variables that may be bounded get bound rows: OSQP takes each
+        # bound as a row of A, and ~60 rows with infinite bounds cost ~8 % of a solve.
+        bounded = self._bounded = _bounded_variables(qp)
+        self._unbounded = np.setdiff1d(np.arange(n), bounded)
+        self._bounds = None
+        if bounded.size:
+            self._bounds = prog.AddBoundingBoxConstraint(
+                qp.var_lower[bounded], qp.var_upper[bounded], self._x[bounded]
+            )
         self._cones = [
             prog.AddLorentzConeConstraint(A, c, self._x)
             for A, c in zip(qp.cone_A, qp.cone_c, strict=True)
@@ -172,12 +180,18 @@ class DrakeProgramBackend(QpBackend):
         self, qp: QpMatrices, x_guess: np.ndarray | None, active_guess: np.ndarray | None = None
     ) -> QpSolution:
         start = time.perf_counter()
+        if self._prog is not None and self._unbounded.size:
+            free = self._unbounded
+            if np.isfinite(qp.var_lower[free]).any() or np.isfinite(qp.var_upper[free]).any():
+                self._prog = None  # a variable bounded for the first time: a new program
         if self._prog is None:
             self._build(qp)
         else:
             self._cost.evaluator().UpdateCoefficients(qp.H, qp.g, 0.0, True)
             self._constraint.evaluator().UpdateCoefficients(qp.A, qp.lower, qp.upper)
-            self._bounds.evaluator().set_bounds(qp.var_lower, qp.var_upper)
+            if self._bounds is not None:
+                bounded = self._bounded
+                self._bounds.evaluator().set_bounds(qp.var_lower[bounded], qp.var_upper[bounded])
             for binding, A, c in zip(self._cones, qp.cone_A, qp.cone_c, strict=True):
                 binding.evaluator().UpdateCoefficients(A, c)
         guess = None
@@ -197,6 +211,14 @@ class DrakeProgramBackend(QpBackend):
             solve_time=solved - loaded,
             update_time=loaded - start,
         )
+
+
+def _bounded_variables(qp: QpMatrices) -> np.ndarray:
+    """The variables the solver must bound: the declared ones and any finite now."""
+    finite = np.flatnonzero(np.isfinite(qp.var_lower) | np.isfinite(qp.var_upper))
+    if qp.bounded_variables is None:
+        return np.arange(qp.H.shape[0])
+    return np.union1d(qp.bounded_variables, finite).astype(int)
 
 
 # eps 1e-6 with polishing keeps the equation of motion to ~1e-9; adapting rho
