@@ -41,6 +41,10 @@ from ocra_drake.registry import ParamKind, XmlParam
 from ocra_drake.rotations import quaternion_to_matrix
 from ocra_drake.terms import ContactJacobian, force_block
 
+#: The cap row's lower bound (shared, read-only).
+_NO_LOWER = np.array([-np.inf])
+_NO_LOWER.setflags(write=False)
+
 #: Largest friction-cone margin accepted, N (a margin near the robot's weight
 #: empties the cone; the controller cannot push at all).
 MAX_MARGIN = 1e3
@@ -209,12 +213,13 @@ class ContactTerm(ConstraintTerm):
         from ocra_drake.terms import LinearConstraint
 
         points = self.force_size // 3
-        row = np.tile(-R_WC[:, 2], points)[None, :]
+        row = -R_WC[:, 2]
+        row = (np.tile(row, points) if points > 1 else row)[None, :]
         upper = np.inf if activity >= 1.0 else activity * self.max_normal_force
         return LinearConstraint(
             f"{self.config.name}/normal_force_cap",
             {self.force_block: row},
-            np.array([-np.inf]),
+            _NO_LOWER,
             np.array([upper]),
         )
 

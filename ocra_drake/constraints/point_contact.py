@@ -8,7 +8,7 @@ import numpy as np
 
 from ocra_drake import registry
 from ocra_drake.constraints.contact import CONTACT_PARAMS, ContactConfig, ContactSystem, ContactTerm
-from ocra_drake.constraints.friction_cone import cone_rows, exact_cone_map
+from ocra_drake.constraints.friction_cone import cone_rows_in_contact_frame, exact_cone_map
 from ocra_drake.model import Requirements
 from ocra_drake.registry import Kind, XmlRules
 from ocra_drake.rotations import cross
@@ -64,6 +64,10 @@ class PointContactTerm(ContactTerm):
         self._free3 = (np.full(3, -_INF), np.full(3, _INF))
         self._cone_lower = np.full(n, -_INF)
         self._cone_free = np.full(n, _INF)
+        self._names = tuple(f"{name}/{part}" for part in ("inactive_force", "no_motion"))
+        self._cone_name = f"{name}/friction_cone"
+        #: (μ, G_C) of the last tick: the contact-frame facets change only with μ.
+        self._cone_C = (None, None)
 
     def R_WC(self, state) -> np.ndarray:
         """Orientation of the contact frame in the world this tick."""
@@ -81,6 +85,7 @@ class PointContactTerm(ContactTerm):
 
     def constraints(self, state, params) -> ConstraintSet:
         name, fb = self.config.name, self.force_block
+        zero_name, no_motion_name = self._names
         point = state.point(self.point_key)
         R_WC = point.R_WF @ self.R_FC
         activity = float(params["active"][0])
@@ -92,14 +97,12 @@ class PointContactTerm(ContactTerm):
         margin *= min(activity, 1.0)
         extra = [self.normal_force_cap(R_WC, activity)] if self.ramped else []
         if active:
-            zero = LinearConstraint(f"{name}/inactive_force", {fb: self._eye3}, *self._free3)
+            zero = LinearConstraint(zero_name, {fb: self._eye3}, *self._free3)
             target = self.no_motion_target(state)
-            no_motion = LinearConstraint(f"{name}/no_motion", {DV: point.J_WP}, target, target)
+            no_motion = LinearConstraint(no_motion_name, {DV: point.J_WP}, target, target)
         else:
-            zero = LinearConstraint(
-                f"{name}/inactive_force", {fb: self._eye3}, self._zero3, self._zero3
-            )
-            no_motion = LinearConstraint(f"{name}/no_motion", {DV: point.J_WP}, *self._free3)
+            zero = LinearConstraint(zero_name, {fb: self._eye3}, self._zero3, self._zero3)
+            no_motion = LinearConstraint(no_motion_name, {DV: point.J_WP}, *self._free3)
         if self.exact_cone:
             if active:
                 A, c = exact_cone_map(R_WC, mu, margin)
@@ -108,16 +111,16 @@ class PointContactTerm(ContactTerm):
             return ConstraintSet(
                 name,
                 [zero, no_motion, *extra],
-                [ConeConstraint(f"{name}/friction_cone", {fb: A}, c)],
+                [ConeConstraint(self._cone_name, {fb: A}, c)],
             )
-        G = cone_rows(R_WC, mu, self.config.num_facets)
+        if self._cone_C[0] != mu:
+            self._cone_C = (mu, cone_rows_in_contact_frame(mu, self.config.num_facets))
+        G = self._cone_C[1] @ R_WC.T  # cone_rows(R_WC, mu, num_facets)
         if active:
             upper = np.full(self.config.num_facets, -margin)
-            cone = LinearConstraint(f"{name}/friction_cone", {fb: G}, self._cone_lower, upper)
+            cone = LinearConstraint(self._cone_name, {fb: G}, self._cone_lower, upper)
         else:
-            cone = LinearConstraint(
-                f"{name}/friction_cone", {fb: G}, -self._cone_free, self._cone_free
-            )
+            cone = LinearConstraint(self._cone_name, {fb: G}, -self._cone_free, self._cone_free)
         return ConstraintSet(name, [cone, zero, no_motion, *extra])
 
 
