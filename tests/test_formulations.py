@@ -15,6 +15,7 @@ from conftest import TASKSETS
 
 from ocra_drake.constraints.equation_of_motion import EquationOfMotionTerm
 from ocra_drake.controllers.formulations import FORMULATIONS
+from ocra_drake.controllers.qp import _row_space_projector
 from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.server import WholeBodyController
 from ocra_drake.taskset import read_taskset
@@ -113,3 +114,13 @@ def test_each_formulation_keeps_its_rows_of_the_dynamics(icub_plant):
         assert rows.get("EquationOfMotion", 0) == dynamics_rows, formulation
         forces = sum(wbc.controller.layout.sizes[force_block(n)] for n in wbc.contacts)
         assert qp.H.shape[0] == without_forces + forces, formulation
+
+
+@pytest.mark.parametrize("columns, rank", [(24, 6), (3, 3), (12, 4)])
+def test_the_internal_force_projector_is_the_pseudo_inverse_one(columns, rank):
+    """C⁺C of two sole rows (full rank), a single point contact and a rank-deficient C."""
+    rng = np.random.default_rng(columns)
+    C = rng.normal(size=(6, rank)) @ rng.normal(size=(rank, columns))
+    P = _row_space_projector(C)
+    np.testing.assert_allclose(P, np.linalg.pinv(C) @ C, atol=1e-9)
+    np.testing.assert_allclose(P @ P, P, atol=1e-9)

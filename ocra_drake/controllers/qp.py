@@ -171,6 +171,7 @@ class QpAssembler:
             first, last = form.z_slices[forces[0]], form.z_slices[forces[-1]]
             self._force_slice = slice(first.start, last.stop)
             self._force_blocks = forces
+            self._force_diagonal = np.diag_indices(last.stop - first.start)
         self._unactuated = getattr(formulation, "unactuated_rows", None)
         self._diag = np.diag_indices(n)
         names, rows, cone_names, cone_sizes = [], [], [], []
@@ -415,30 +416,54 @@ class QpAssembler:
     def _add_internal_force_regularization(self, dynamics) -> None:
         """H_ff += w P, P = I − C⁺C, C the forces' columns of the floating-base rows.
 
-        C⁺C = Cᵀ V Λ⁺ Vᵀ C from the eigen-decomposition of the small C Cᵀ (6 × 6),
-        much cheaper than an SVD of C; directions of C Cᵀ below 1e-12 of its
-        largest eigenvalue (e.g. a single point contact) are left out.
+        C⁺C = Cᵀ (C Cᵀ)⁻¹ C through a Cholesky factor L of the small C Cᵀ
+        (6 × 6): the rows of L⁻¹ C are an orthonormal basis of C's row space.
+        When C Cᵀ is (nearly) singular (a single point contact, collinear
+        points) the eigen-decomposition is used instead, and directions below
+        1e-12 of its largest eigenvalue are left out.
         """
         sl = self._force_slice
-        H = self.qp.H
+        block = self.qp.H[sl, sl]  # a view of H
         weight = self._force_weight
+        block[self._force_diagonal] += weight
         rows = None if dynamics is None else self._floating_base_rows(dynamics)
-        diagonal = H[sl, sl]
-        diagonal[np.diag_indices(sl.stop - sl.start)] += weight
-        if rows is None or not rows.size:
+        if rows is None:
             return
-        C = np.hstack([dynamics.A[b][rows] for b in self._force_blocks])
-        eigenvalues, V = np.linalg.eigh(C @ C.T)
-        keep = eigenvalues > 1e-12 * max(eigenvalues[-1], 1e-300)
-        W = (V[:, keep] / np.sqrt(eigenvalues[keep])).T @ C  # rows: an orthonormal basis
-        diagonal -= weight * (W.T @ W)
-        H[sl, sl] = diagonal
+        C = np.concatenate([dynamics.A[b][rows] for b in self._force_blocks], axis=1)
+        block -= weight * _row_space_projector(C)
 
-    def _floating_base_rows(self, dynamics) -> np.ndarray:
-        if self._unactuated is None:
+    def _floating_base_rows(self, dynamics):
+        """The rows of the equation of motion with no torque (a slice when contiguous),
+        or None when there is none (a fixed base)."""
+        rows = self._unactuated
+        if rows is None:
             # Rows of the equation of motion with no torque: -B has a zero row.
-            self._unactuated = np.flatnonzero(~np.any(dynamics.A[TAU] != 0.0, axis=1))
-        return self._unactuated
+            rows = np.flatnonzero(~np.any(dynamics.A[TAU] != 0.0, axis=1))
+        if not isinstance(rows, slice):
+            rows = np.asarray(rows, dtype=int)
+            if rows.size and np.array_equal(rows, np.arange(rows[0], rows[-1] + 1)):
+                rows = slice(int(rows[0]), int(rows[-1]) + 1)  # a view, not a copy
+            self._unactuated = rows
+        if isinstance(rows, slice):
+            return rows
+        return rows if rows.size else None
+
+
+def _row_space_projector(C: np.ndarray) -> np.ndarray:
+    """C⁺C, the orthogonal projector onto the row space of C (k × n, k ≤ n small)."""
+    gram = C @ C.T
+    scale = max(float(np.max(np.diag(gram))), 1e-300)
+    try:
+        L = np.linalg.cholesky(gram)
+    except np.linalg.LinAlgError:
+        L = None
+    if L is not None and np.min(np.diag(L)) ** 2 > 1e-10 * scale:
+        W = np.linalg.solve(L, C)  # W Wᵀ = L⁻¹ C Cᵀ L⁻ᵀ = I
+        return W.T @ W
+    eigenvalues, V = np.linalg.eigh(gram)
+    keep = eigenvalues > 1e-12 * max(eigenvalues[-1], 1e-300)
+    W = (V[:, keep] / np.sqrt(eigenvalues[keep])).T @ C  # rows: an orthonormal basis
+    return W.T @ W
 
 
 class _LayoutModel:
