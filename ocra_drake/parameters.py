@@ -35,7 +35,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, EventStatus
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, EventStatus, ValueProducer
 
 from ocra_drake.exceptions import InvalidInputError
 
@@ -184,6 +185,39 @@ class RuntimeParameters:
             )
             system.DeclareInitializationDiscreteUpdateEvent(self._start_ramps)
             system.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update_ramps)
+        # The values of the parameters that do not ramp, as a cache entry: Drake
+        # computes them again only when a parameter or one of their ports changed
+        # (in a running Simulator, seldom), instead of reading each one every tick.
+        self._unramped = tuple(row for row in self._table if row[0] not in self._ramps)
+        tickets = {system.all_parameters_ticket()}
+        tickets |= {
+            system.input_port_ticket(port.get_index())
+            for name, _, port, _ in self._unramped
+            if port is not None
+        }
+        self._unramped_values = system.DeclareCacheEntry(
+            f"parameter values of {owner}",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(dict()), calc=self._calc_unramped_values
+            ),
+            tickets,
+        )
+
+    def _calc_unramped_values(self, context, value) -> None:
+        out = {}
+        for name, index, port, check in self._unramped:
+            if port is not None and port.HasValue(context):
+                array = np.array(port.Eval(context), dtype=float)
+                message = check(array)
+                if message is not None:
+                    raise InvalidInputError(
+                        f"{self.owner}: input port {name!r} = {array!r}: {message}"
+                    )
+            else:
+                array = context.get_numeric_parameter(index).get_value().copy()
+            array.setflags(write=False)  # shared by every reader until it changes
+            out[name] = array
+        value.set_value(out)
 
     @property
     def ramped(self) -> tuple[str, ...]:
@@ -267,23 +301,11 @@ class RuntimeParameters:
         return context.get_numeric_parameter(self._index[name]).get_value()
 
     def values(self, context) -> dict[str, np.ndarray]:
-        """Every parameter's value in effect (name → array), as :meth:`get` gives them."""
-        out = {}
-        ramps = self._ramps
-        for name, index, port, check in self._table:
-            if name in ramps:
-                out[name] = self._ramp_value(context, name)
-                continue
-            if port is not None and port.HasValue(context):
-                value = port.Eval(context)
-                message = check(value)
-                if message is not None:
-                    raise InvalidInputError(
-                        f"{self.owner}: input port {name!r} = {value!r}: {message}"
-                    )
-                out[name] = value
-            else:
-                out[name] = context.get_numeric_parameter(index).get_value()
+        """Every parameter's value in effect (name → array), as :meth:`get` gives them
+        (read-only arrays)."""
+        out = dict(self._unramped_values.Eval(context))
+        for name, index in self._ramps.items():
+            out[name] = _ramped(context.get_discrete_state(index).get_value())
         return out
 
     def get_stored(self, context, name: str) -> np.ndarray:
