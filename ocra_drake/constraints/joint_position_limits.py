@@ -311,6 +311,8 @@ class JointChains:
         )
         #: (state, arguments, result) of the last :meth:`decelerations`.
         self._last = None
+        #: (decelerations, result) of the last :meth:`both_sides`.
+        self._last_sides = None
 
     def decelerations(
         self, state, tau_min, tau_max, fraction: float, minimum: float
@@ -330,6 +332,20 @@ class JointChains:
         result = braking_decelerations(state, self, tau_min, tau_max, fraction, minimum)
         self._last = (state, key, result)
         return result
+
+    def both_sides(self, state, tau_min, tau_max, fraction: float, minimum: float):
+        """(planned, maximal) of :meth:`decelerations`, each (2 na,): the + side of every
+        joint, then the − side (τ order), the layout of the limit terms' mirrored bounds."""
+        A = self.decelerations(state, tau_min, tau_max, fraction, minimum)
+        last = self._last_sides
+        if last is not None and last[0] is A:
+            return last[1]
+        sides = (
+            np.concatenate([A.planned_plus, A.planned_minus]),
+            np.concatenate([A.maximal_plus, A.maximal_minus]),
+        )
+        self._last_sides = (A, sides)
+        return sides
 
     def _pairs(self, mask):
         """(k, velocity index of k, velocity index of i, start of each i) with pairs sorted by i."""
@@ -427,10 +443,12 @@ def position_acceleration_bound(d, v, dt: float, integration: str = "exact") -> 
         dt: The control period, s.
         integration: One of :data:`INTEGRATION_MODELS`.
     """
-    d, v = np.asarray(d, dtype=float), np.asarray(v, dtype=float)
-    room = d - dt * v
-    exact, semi = 2.0 * room / dt**2, room / dt**2
-    return {"exact": exact, "semi_implicit": semi}.get(integration, np.minimum(exact, semi))
+    room = np.asarray(d, dtype=float) - dt * np.asarray(v, dtype=float)
+    if integration == "exact":
+        return 2.0 * room / dt**2
+    if integration == "semi_implicit":
+        return room / dt**2
+    return np.minimum(2.0 * room, room) / dt**2
 
 
 def viability_acceleration_bound(d, v, dt: float, A, integration: str = "exact") -> np.ndarray:
@@ -533,6 +551,12 @@ class JointPositionLimitsTerm(ConstraintTerm):
         self.chains = joint_chains(model)
         m = len(self.joints)
         self.shape = (RowBlock(config.name, m, (DV,)),)
+        # The mirrored layout of :meth:`bounds` (upper side, then lower side), built once.
+        self._sides = np.concatenate([np.ones(m), -np.ones(m)])
+        self._mirrored_limits = np.concatenate([self.q_upper, -self.q_lower])
+        self._q_both = np.concatenate([self.q_index, self.q_index])
+        self._v_both = np.concatenate([self.v_index, self.v_index])
+        self._both = np.concatenate([self.joints, model.na + self.joints])
 
     def decelerations(self, state) -> BrakingDecelerations:
         """The deceleration bounds of the constrained joints at ``state``."""
@@ -543,17 +567,17 @@ class JointPositionLimitsTerm(ConstraintTerm):
 
     def bounds(self, state) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) acceleration bounds of the constrained joints, rad/s²."""
-        q, v = state.q[self.q_index], state.v[self.v_index]
-        dt, integration = self.period, self.config.integration
-        A = self.decelerations(state)
+        dt, integration, c = self.period, self.config.integration, self.config
         m = len(self.joints)
         # Both sides at once, the lower limit mirrored (q → −q): distance d and
         # velocity w toward the limit, its bounds on −a for the lower side.
-        d = np.concatenate([self.q_upper - q, q - self.q_lower])
-        w = np.concatenate([v, -v])
-        maximal = np.concatenate([A.maximal_plus, A.maximal_minus])
+        d = self._mirrored_limits - self._sides * state.q[self._q_both]
+        w = self._sides * state.v[self._v_both]
+        planned, maximal = self.chains.both_sides(
+            state, self.tau_min, self.tau_max, c.braking_fraction, c.min_deceleration
+        )
+        planned, maximal = planned[self._both], maximal[self._both]
         if self.config.method == "viability":
-            planned = np.concatenate([A.planned_plus, A.planned_minus])
             braking = np.minimum(np.maximum(planned, stopping_deceleration(d, w)), maximal)
             bound = viability_acceleration_bound(d, w, dt, braking, integration)
         else:
@@ -565,7 +589,7 @@ class JointPositionLimitsTerm(ConstraintTerm):
         upper, lower = bound[:m], -bound[m:]
         crossed = lower > upper
         if np.any(crossed):
-            upward = v >= 0.0
+            upward = w[:m] >= 0.0
             lower, upper = (
                 np.where(crossed & upward, upper, lower),
                 np.where(crossed & ~upward, lower, upper),
