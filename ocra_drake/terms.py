@@ -19,6 +19,7 @@ shapes.
 
 from __future__ import annotations
 
+from collections.abc import Hashable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -153,6 +154,13 @@ class RowBlock:
             single block (lower ≤ x_b[i] ≤ upper), the indices i in that block,
             row by row: the QP then takes them as variable bounds, not rows
             (when the formulation keeps the block as solver variables).
+        shared_rows: A key (any hashable) saying that every constraint declaring
+            the same key, number of rows and blocks has the same rows A every
+            tick and differs only in its bounds (e.g. one row M_jj ν̇_j per joint
+            j of a joint set): the QP then keeps one copy of the rows with the
+            intersection of the bounds (when the formulation keeps the blocks as
+            solver variables). The rows of such a constraint must be the same
+            as the other's: only their bounds are read.
     """
 
     name: str
@@ -161,6 +169,7 @@ class RowBlock:
     cone: bool = False
     dynamics: bool = False
     bounds: tuple[int, ...] | None = None
+    shared_rows: Hashable | None = None
 
 
 @dataclass

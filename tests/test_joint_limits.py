@@ -437,6 +437,34 @@ def test_both_constraints_are_on_by_default_and_can_be_left_out(icub_plant):
     assert (config.method, config.horizon, config.integration) == ("ocra", 0.02, "exact")
 
 
+def test_the_qp_keeps_one_copy_of_both_limits_rows_with_both_bounds(icub_plant, standing_q):
+    posture = '<task name="p" type="FullPosture"><params kp="1" weight="1"/></task>'
+    wbc = WholeBodyController(plant=icub_plant, taskset=parse_taskset_string(posture, file="a"))
+    model = wbc.model
+    # The elbow fast toward its limit (the velocity bound), the shoulder near its
+    # upper limit (the position bound).
+    q, v = _set_joint(model, standing_q, np.zeros(model.nv), "l_elbow", 1.0, 8.0)
+    shoulder = model.plant.GetJointByName("l_shoulder_pitch")
+    q[shoulder.position_start()] = model.position_upper[shoulder.position_start()] - 0.002
+    v[shoulder.velocity_start()] = 0.5
+    context = wbc.CreateDefaultContext()
+    wbc.GetInputPort("state").FixValue(context, np.concatenate([q, v]))
+    wbc.ExecuteInitializationEvents(context)
+    wbc.EvalUniquePeriodicDiscreteUpdate(context)
+    qp = wbc.controller._ws(wbc.GetSubsystemContext(wbc.controller, context)).assembler.qp
+    rows = dict(zip(qp.constraint_names, qp.constraint_rows, strict=True))
+    assert rows[POSITION] == rows[VELOCITY]
+    state = _state(model, q, v)
+    position = wbc.constraints[POSITION].term.constraints(state, {}).linear[0]
+    velocity = wbc.constraints[VELOCITY].term.constraints(state, {}).linear[0]
+    np.testing.assert_array_equal(position.A[DV], velocity.A[DV])
+    sl = rows[POSITION]
+    np.testing.assert_allclose(qp.lower[sl], np.maximum(position.lower, velocity.lower))
+    np.testing.assert_allclose(qp.upper[sl], np.minimum(position.upper, velocity.upper))
+    # Each bound binds somewhere: the merged rows keep both constraints.
+    assert np.any(velocity.upper < position.upper) and np.any(position.upper < velocity.upper)
+
+
 # ----------------------------------------------------------------------------- simulation
 
 

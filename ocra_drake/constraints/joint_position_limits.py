@@ -401,6 +401,13 @@ def braking_decelerations(
     return BrakingDecelerations(planned_plus, planned_minus, maximal_plus, maximal_minus)
 
 
+def inertia_scaled_rows_key(velocity_indices) -> tuple:
+    """The :attr:`~ocra_drake.terms.RowBlock.shared_rows` key of :func:`inertia_scaled_rows`
+    on these joints: the position and velocity limits of the same joints have the same
+    rows, so the QP keeps one copy of them with both bounds (32 rows fewer on iCub)."""
+    return ("inertia_scaled_rows", tuple(int(i) for i in velocity_indices))
+
+
 def inertia_scaled_rows(state, velocity_indices, lower, upper):
     """Acceleration bounds as rows M_jj ν̇_j ∈ M_jj [lower_j, upper_j] on the ``DV`` block.
 
@@ -550,7 +557,9 @@ class JointPositionLimitsTerm(ConstraintTerm):
         self.tau_min, self.tau_max = scale * model.torque_min, scale * model.torque_max
         self.chains = joint_chains(model)
         m = len(self.joints)
-        self.shape = (RowBlock(config.name, m, (DV,)),)
+        self.shape = (
+            RowBlock(config.name, m, (DV,), shared_rows=inertia_scaled_rows_key(self.v_index)),
+        )
         # The mirrored layout of :meth:`bounds` (upper side, then lower side), built once.
         self._sides = np.concatenate([np.ones(m), -np.ones(m)])
         self._mirrored_limits = np.concatenate([self.q_upper, -self.q_lower])

@@ -34,6 +34,7 @@ from ocra_drake.constraints.joint_position_limits import (
     DEFAULT_MIN_DECELERATION,
     check_scalar_field,
     inertia_scaled_rows,
+    inertia_scaled_rows_key,
     joint_chains,
 )
 from ocra_drake.model import Requirements
@@ -87,7 +88,9 @@ class JointVelocityLimitsTerm(ConstraintTerm):
         self.tau_min, self.tau_max = scale * model.torque_min, scale * model.torque_max
         self.chains = joint_chains(model)
         m = len(self.joints)
-        self.shape = (RowBlock(config.name, m, (DV,)),)
+        self.shape = (
+            RowBlock(config.name, m, (DV,), shared_rows=inertia_scaled_rows_key(self.v_index)),
+        )
 
     def bounds(self, state) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) acceleration bounds of the constrained joints, rad/s²."""

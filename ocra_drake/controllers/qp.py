@@ -179,6 +179,11 @@ class QpAssembler:
         self._kept = form.kept_dynamics_rows()
         #: (constraint system index, linear index) → z indices it bounds.
         self._bounds: dict[tuple[int, int], np.ndarray] = {}
+        #: (key, rows, blocks) of RowBlock.shared_rows → the rows that key owns.
+        shared_at: dict[tuple, slice] = {}
+        #: (constraint system index, linear index) of the constraints that only
+        #: intersect their bounds with rows another one owns.
+        self._sharers: set[tuple[int, int]] = set()
         start = 0
         for s_index, shape in enumerate(shapes):
             linear_index = 0
@@ -200,6 +205,17 @@ class QpAssembler:
                 if row_block.dynamics:
                     self._dynamics_at = (s_index, linear_index)
                     count = len(self._kept)
+                elif row_block.shared_rows is not None and all(
+                    form.is_identity(b) for b in row_block.blocks
+                ):
+                    key = (row_block.shared_rows, count, row_block.blocks)
+                    if key in shared_at:  # the same rows as an earlier constraint
+                        names.append(row_block.name)
+                        rows.append((s_index, linear_index, shared_at[key]))
+                        self._sharers.add((s_index, linear_index))
+                        linear_index += 1
+                        continue
+                    shared_at[key] = slice(start, start + count)
                 names.append(row_block.name)
                 rows.append((s_index, linear_index, slice(start, start + count)))
                 start += count
@@ -212,8 +228,9 @@ class QpAssembler:
         #: Per constraint system, per linear constraint: (z indices it bounds or
         #: None, its rows in A or None, whether its rows map straight into z (no
         #: eliminated block, not the equation of motion), whether it is the
-        #: equation of motion of which only some rows are kept), so that each
-        #: tick walks a list instead of looking every constraint up.
+        #: equation of motion of which only some rows are kept, whether it only
+        #: intersects its bounds with shared rows), so that each tick walks a
+        #: list instead of looking every constraint up.
         self._plan = []
         for s_index, shape in enumerate(shapes):
             steps = []
@@ -223,7 +240,15 @@ class QpAssembler:
                     form.is_identity(b) for b in row_block.blocks
                 )
                 dynamics = self._dynamics_at == key and form.name != "full"
-                steps.append((self._bounds.get(key), self._row_of.get(key), direct, dynamics))
+                steps.append(
+                    (
+                        self._bounds.get(key),
+                        self._row_of.get(key),
+                        direct,
+                        dynamics,
+                        key in self._sharers,
+                    )
+                )
             self._plan.append(steps)
         self._linear_counts = [sum(not r.cone for r in s) for s in shapes]
         self._cone_counts = [sum(r.cone for r in s) for s in shapes]
@@ -359,10 +384,16 @@ class QpAssembler:
         lower_z, upper_z = qp.lower, qp.upper
         k = 0
         for s, cset in enumerate(constraint_sets):
-            for c, (index, sl, direct, kept_rows) in zip(cset.linear, self._plan[s], strict=True):
+            for c, (index, sl, direct, kept_rows, sharer) in zip(
+                cset.linear, self._plan[s], strict=True
+            ):
                 if index is not None:  # variable bounds: intersect with the others'
                     var_lower[index] = np.maximum(var_lower[index], c.lower)
                     var_upper[index] = np.minimum(var_upper[index], c.upper)
+                    continue
+                if sharer:  # rows written by their owner: intersect the bounds
+                    np.maximum(lower_z[sl], c.lower, out=lower_z[sl])
+                    np.minimum(upper_z[sl], c.upper, out=upper_z[sl])
                     continue
                 try:
                     if direct:  # every block is a block of z: copy the rows in place
