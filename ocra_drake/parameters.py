@@ -206,15 +206,7 @@ class RuntimeParameters:
     def _calc_unramped_values(self, context, value) -> None:
         out = {}
         for name, index, port, check in self._unramped:
-            if port is not None and port.HasValue(context):
-                array = np.array(port.Eval(context), dtype=float)
-                message = check(array)
-                if message is not None:
-                    raise InvalidInputError(
-                        f"{self.owner}: input port {name!r} = {array!r}: {message}"
-                    )
-            else:
-                array = context.get_numeric_parameter(index).get_value().copy()
+            array = np.array(self._read(context, name, index, port, check), dtype=float)
             array.setflags(write=False)  # shared by every reader until it changes
             out[name] = array
         value.set_value(out)
@@ -224,16 +216,22 @@ class RuntimeParameters:
         """The parameters whose changes ramp (empty when the transition time is 0)."""
         return tuple(self._ramps)
 
-    def _source(self, context, name: str) -> np.ndarray:
-        """The target of a parameter: its port's value when connected, else the stored one."""
-        port = self.ports.get(name)
+    def _read(self, context, name: str, parameter: int, port, check) -> np.ndarray:
+        """A parameter's source: its port's value when connected (checked), else the stored
+        value (``parameter``: its numeric-parameter index)."""
         if port is not None and port.HasValue(context):
             value = port.Eval(context)
-            message = self.specs[name].check(value)
+            message = check(value)
             if message is not None:
                 raise InvalidInputError(f"{self.owner}: input port {name!r} = {value!r}: {message}")
             return value
-        return context.get_numeric_parameter(self._index[name]).get_value()
+        return context.get_numeric_parameter(parameter).get_value()
+
+    def _source(self, context, name: str) -> np.ndarray:
+        """The target of a parameter: its port's value when connected, else the stored one."""
+        return self._read(
+            context, name, self._index[name], self.ports.get(name), self.specs[name].check
+        )
 
     def _ramp_value(self, context, name: str) -> np.ndarray:
         return _ramped(context.get_discrete_state(self._ramps[name]).get_value())
@@ -250,15 +248,7 @@ class RuntimeParameters:
         # Runs every control period in every system with a ramp, so it reads as
         # little as it can: a finished ramp whose target did not change is left.
         for name, index, port, parameter, check, n in self._ramp_table:
-            if port is not None and port.HasValue(context):
-                target = port.Eval(context)
-                message = check(target)
-                if message is not None:
-                    raise InvalidInputError(
-                        f"{self.owner}: input port {name!r} = {target!r}: {message}"
-                    )
-            else:
-                target = context.get_numeric_parameter(parameter).get_value()
+            target = self._read(context, name, parameter, port, check)
             ramp = context.get_discrete_state(index).get_value()
             same = target[0] == ramp[1] if n == 1 else (target == ramp[n : 2 * n]).all()
             if same and ramp[-1] >= 1.0:
@@ -291,14 +281,7 @@ class RuntimeParameters:
         (for a ramped parameter, where its ramp toward that source is)."""
         if name in self._ramps:
             return self._ramp_value(context, name)
-        port = self.ports.get(name)
-        if port is not None and port.HasValue(context):
-            value = port.Eval(context)
-            message = self.specs[name].check(value)
-            if message is not None:
-                raise InvalidInputError(f"{self.owner}: input port {name!r} = {value!r}: {message}")
-            return value
-        return context.get_numeric_parameter(self._index[name]).get_value()
+        return self._source(context, name)
 
     def values(self, context) -> dict[str, np.ndarray]:
         """Every parameter's value in effect (name → array), as :meth:`get` gives them
