@@ -311,8 +311,6 @@ class JointChains:
         )
         #: (state, arguments, result) of the last :meth:`decelerations`.
         self._last = None
-        #: (decelerations, result) of the last :meth:`both_sides`.
-        self._last_sides = None
 
     def decelerations(
         self, state, tau_min, tau_max, fraction: float, minimum: float
@@ -332,20 +330,6 @@ class JointChains:
         result = braking_decelerations(state, self, tau_min, tau_max, fraction, minimum)
         self._last = (state, key, result)
         return result
-
-    def both_sides(self, state, tau_min, tau_max, fraction: float, minimum: float):
-        """(planned, maximal) of :meth:`decelerations`, each (2 na,): the + side of every
-        joint, then the − side (τ order), the layout of the limit terms' mirrored bounds."""
-        A = self.decelerations(state, tau_min, tau_max, fraction, minimum)
-        last = self._last_sides
-        if last is not None and last[0] is A:
-            return last[1]
-        sides = (
-            np.concatenate([A.planned_plus, A.planned_minus]),
-            np.concatenate([A.maximal_plus, A.maximal_minus]),
-        )
-        self._last_sides = (A, sides)
-        return sides
 
     def _pairs(self, mask):
         """(k, velocity index of k, velocity index of i, start of each i) with pairs sorted by i."""
@@ -582,11 +566,12 @@ class JointPositionLimitsTerm(ConstraintTerm):
         # velocity w toward the limit, its bounds on −a for the lower side.
         d = self._mirrored_limits - self._sides * state.q[self._q_both]
         w = self._sides * state.v[self._v_both]
-        planned, maximal = self.chains.both_sides(
+        A = self.chains.decelerations(
             state, self.tau_min, self.tau_max, c.braking_fraction, c.min_deceleration
         )
-        planned, maximal = planned[self._both], maximal[self._both]
+        maximal = np.concatenate([A.maximal_plus, A.maximal_minus])[self._both]
         if self.config.method == "viability":
+            planned = np.concatenate([A.planned_plus, A.planned_minus])[self._both]
             braking = np.minimum(np.maximum(planned, stopping_deceleration(d, w)), maximal)
             bound = viability_acceleration_bound(d, w, dt, braking, integration)
         else:

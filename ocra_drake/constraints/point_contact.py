@@ -8,7 +8,7 @@ import numpy as np
 
 from ocra_drake import registry
 from ocra_drake.constraints.contact import CONTACT_PARAMS, ContactConfig, ContactSystem, ContactTerm
-from ocra_drake.constraints.friction_cone import cone_rows_in_contact_frame, exact_cone_map
+from ocra_drake.constraints.friction_cone import cone_rows, exact_cone_map
 from ocra_drake.model import Requirements
 from ocra_drake.registry import Kind, XmlRules
 from ocra_drake.rotations import cross
@@ -66,8 +66,6 @@ class PointContactTerm(ContactTerm):
         self._cone_free = np.full(n, _INF)
         self._names = tuple(f"{name}/{part}" for part in ("inactive_force", "no_motion"))
         self._cone_name = f"{name}/friction_cone"
-        #: (μ, G_C) of the last tick: the contact-frame facets change only with μ.
-        self._cone_C = (None, None)
 
     def R_WC(self, state) -> np.ndarray:
         """Orientation of the contact frame in the world this tick."""
@@ -113,9 +111,7 @@ class PointContactTerm(ContactTerm):
                 [zero, no_motion, *extra],
                 [ConeConstraint(self._cone_name, {fb: A}, c)],
             )
-        if self._cone_C[0] != mu:
-            self._cone_C = (mu, cone_rows_in_contact_frame(mu, self.config.num_facets))
-        G = self._cone_C[1] @ R_WC.T  # cone_rows(R_WC, mu, num_facets)
+        G = cone_rows(R_WC, mu, self.config.num_facets)
         if active:
             upper = np.full(self.config.num_facets, -margin)
             cone = LinearConstraint(self._cone_name, {fb: G}, self._cone_lower, upper)
