@@ -224,7 +224,7 @@ class QpAssembler:
             raise InvalidInputError(
                 f"formulation={form.name!r} needs the equation of motion among the constraints"
             )
-        self._row_of = {(s_i, c_i): sl for s_i, c_i, sl in rows}
+        row_of = {(s_i, c_i): sl for s_i, c_i, sl in rows}
         #: Per constraint system, per linear constraint: (z indices it bounds or
         #: None, its rows in A or None, whether its rows map straight into z (no
         #: eliminated block, not the equation of motion), whether it is the
@@ -243,7 +243,7 @@ class QpAssembler:
                 steps.append(
                     (
                         self._bounds.get(key),
-                        self._row_of.get(key),
+                        row_of.get(key),
                         direct,
                         dynamics,
                         key in self._sharers,

@@ -215,9 +215,9 @@ class DrakeProgramBackend(QpBackend):
 
 def _bounded_variables(qp: QpMatrices) -> np.ndarray:
     """The variables the solver must bound: the declared ones and any finite now."""
-    finite = np.flatnonzero(np.isfinite(qp.var_lower) | np.isfinite(qp.var_upper))
     if qp.bounded_variables is None:
         return np.arange(qp.H.shape[0])
+    finite = np.flatnonzero(np.isfinite(qp.var_lower) | np.isfinite(qp.var_upper))
     return np.union1d(qp.bounded_variables, finite).astype(int)
 
 
