@@ -11,6 +11,8 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from ocra_drake.constraints.equation_of_motion import EquationOfMotionTerm
 from ocra_drake.constraints.friction_cone import cone_rows as friction_cone_rows
+from ocra_drake.controllers.qp import QpMatrices
+from ocra_drake.controllers.solvers import DrakeProgramBackend
 from ocra_drake.controllers.weighted import ControlMode
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.server import WholeBodyController
@@ -323,9 +325,6 @@ def test_zero_reference_quaternion_is_refused_naming_the_port(icub_plant, standi
 
 @pytest.mark.parametrize("solver", ["osqp", "clarabel"])
 def test_a_drake_backend_bounds_the_declared_variables_and_a_newly_bounded_one(solver):
-    from ocra_drake.controllers.qp import QpMatrices
-    from ocra_drake.controllers.solvers import DrakeProgramBackend
-
     # min ½‖x‖² − Σx (optimum x = 1), one inert row, x₀ ≤ 0.5 declared as bounded.
     qp = QpMatrices(
         H=np.eye(3),
