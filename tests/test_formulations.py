@@ -124,3 +124,64 @@ def test_the_internal_force_projector_is_the_pseudo_inverse_one(columns, rank):
     P = _row_space_projector(C)
     np.testing.assert_allclose(P, np.linalg.pinv(C) @ C, atol=1e-9)
     np.testing.assert_allclose(P @ P, P, atol=1e-9)
+
+
+def test_single_support_regularization_leaves_the_net_wrench_unpenalized(icub_plant, standing_q):
+    """With the left sole's four contacts off, the internal-force term of the QP's Hessian
+    (full formulation: nothing else acts on the forces) penalizes the right sole's forces
+    only in the directions that change no floating-base generalized force: on the net
+    wrench subspace (the row space of those rows of Jᵀ, from Drake's Jacobians) its
+    eigenvalues are the total-force weight alone (≤ 1e-9), on the internal forces the
+    regularization weight.
+
+    Broken by: building the projector from every contact's columns, inactive ones included
+    (eigenvalues 0.03-0.97 of the weight on the net wrench)."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    wbc = WholeBodyController(
+        plant=icub_plant, taskset=read_taskset(TASKSETS / "standing.xml"), formulation="full"
+    )
+    context = wbc.CreateDefaultContext()
+    x = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    wbc.GetInputPort("state").FixValue(context, x)
+    left = [n for n in wbc.contacts if n.startswith("LeftSole")]
+    assert len(left) == 4
+    for name in left:
+        wbc.GetInputPort(f"active_{name}").FixValue(context, [0.0])
+    wbc.ExecuteInitializationEvents(context)
+    context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
+    ctrl = wbc.controller
+    ws = ctrl._ws(wbc.GetSubsystemContext(ctrl, context))
+    qp, z_slices = ws.assembler.qp, ws.formulation.z_slices
+    right = [n for n in wbc.contacts if n not in left]
+    index = np.concatenate(
+        [np.arange(z_slices[force_block(n)].start, z_slices[force_block(n)].stop) for n in right]
+    )
+    H_ff = qp.H[np.ix_(index, index)]
+    # The floating-base rows of Jᵀ of the right sole's corners, from Drake.
+    plant_context = icub_plant.CreateDefaultContext()
+    icub_plant.SetPositionsAndVelocities(plant_context, x)
+    world = icub_plant.world_frame()
+    columns = []
+    for name in right:
+        contact = wbc.contacts[name]
+        J = icub_plant.CalcJacobianTranslationalVelocity(
+            plant_context,
+            JacobianWrtVariable.kV,
+            icub_plant.GetFrameByName(contact.frame_name),
+            contact.p_FC,
+            world,
+            world,
+        )
+        columns.append(J[:, :6].T)
+    C = np.hstack(columns)  # (6, 12): net wrench of the right sole's forces on the base
+    _, sigma, Vt = np.linalg.svd(C)
+    assert np.sum(sigma > 1e-9 * sigma[0]) == 6
+    net, internal = Vt[:6].T, Vt[6:].T
+    reg = ws.assembler  # the weights the controller was built with
+    total, weight = 1e-9, 1e-5
+    assert reg._force_weight == weight
+    on_net = np.linalg.eigvalsh(net.T @ H_ff @ net)
+    on_internal = np.linalg.eigvalsh(internal.T @ H_ff @ internal)
+    assert np.all(on_net <= total * (1 + 1e-6) + 1e-15), on_net
+    np.testing.assert_allclose(on_internal, weight + total, rtol=1e-6)

@@ -172,6 +172,8 @@ class QpAssembler:
             self._force_slice = slice(first.start, last.stop)
             self._force_blocks = forces
             self._force_diagonal = np.diag_indices(last.stop - first.start)
+        #: Which force blocks are active → (those blocks, their index in H's force block).
+        self._active_index: dict[tuple[bool, ...], tuple] = {}
         self._unactuated = getattr(formulation, "unactuated_rows", None)
         self._diag = np.diag_indices(n)
         names, rows, cone_names, cone_sizes = [], [], [], []
@@ -374,8 +376,6 @@ class QpAssembler:
             dynamics = constraint_sets[s_index].linear[c_index]
             form.update(dynamics)
         self.objective_terms(objectives)
-        if self._internal:
-            self._add_internal_force_regularization(dynamics)
         A = qp.A
         var_lower, var_upper = qp.var_lower, qp.var_upper
         var_lower[:] = -np.inf
@@ -425,6 +425,8 @@ class QpAssembler:
                 shift = self._map(c.A, qp.cone_A[k])
                 qp.cone_c[k][:] = c.c if shift is None else c.c + shift
                 k += 1
+        if self._internal:  # after the bounds: it reads which contacts are active
+            self._add_internal_force_regularization(dynamics)
         # Cheap whole-array checks (sums propagate NaN/inf); the slow search for
         # the culprit runs only when one fails.
         if not (
@@ -445,7 +447,14 @@ class QpAssembler:
         return constraint_sets[s_index].linear[c_index]
 
     def _add_internal_force_regularization(self, dynamics) -> None:
-        """H_ff += w P, P = I − C⁺C, C the forces' columns of the floating-base rows.
+        """H_ff += w P on the active contacts' forces, P = I − C⁺C, C their columns of
+        the floating-base rows of the equation of motion.
+
+        Only the contacts active at this tick count: an inactive contact's
+        forces are held at zero by their bounds, and a projector built with its
+        columns would penalize part of the active forces' net wrench (with one
+        sole's contacts off, eigenvalues up to 0.97 of w on that subspace).
+        The inactive forces keep the plain w ‖f‖² (they are zero anyway).
 
         C⁺C = Cᵀ (C Cᵀ)⁻¹ C through a Cholesky factor L of the small C Cᵀ
         (6 × 6): the rows of L⁻¹ C are an orthonormal basis of C's row space.
@@ -460,8 +469,39 @@ class QpAssembler:
         rows = None if dynamics is None else self._floating_base_rows(dynamics)
         if rows is None:
             return
-        C = np.concatenate([dynamics.A[b][rows] for b in self._force_blocks], axis=1)
-        block -= weight * _row_space_projector(C)
+        active, index = self._active_force_blocks()
+        if not active:
+            return
+        C = np.concatenate([dynamics.A[b][rows] for b in active], axis=1)
+        if index is None:  # every contact active: the whole block
+            block -= weight * _row_space_projector(C)
+        else:
+            block[index] -= weight * _row_space_projector(C)
+
+    def _active_force_blocks(self):
+        """(the force blocks not held at zero by this tick's bounds, their index into
+        the force block of H: None when all are active, else an ``np.ix_`` pair)."""
+        qp, z_slices = self.qp, self.formulation.z_slices
+        flags = tuple(
+            not (
+                np.all(qp.var_lower[z_slices[b]] == 0.0)
+                and np.all(qp.var_upper[z_slices[b]] == 0.0)
+            )
+            for b in self._force_blocks
+        )
+        cached = self._active_index.get(flags)
+        if cached is None:
+            active = [b for b, on in zip(self._force_blocks, flags, strict=True) if on]
+            index = None
+            if len(active) < len(self._force_blocks):
+                start = self._force_slice.start
+                offsets = np.concatenate(
+                    [np.arange(z_slices[b].start, z_slices[b].stop) - start for b in active]
+                    or [np.zeros(0, dtype=int)]
+                )
+                index = np.ix_(offsets, offsets)
+            cached = self._active_index[flags] = (active, index)
+        return cached
 
     def _floating_base_rows(self, dynamics):
         """The rows of the equation of motion with no torque (a slice when contiguous),
