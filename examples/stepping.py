@@ -23,20 +23,18 @@ from ocra_drake.sim import load_scenario, run_simulation
 SCENARIO = Path(__file__).resolve().parents[1] / "diagrams" / "stepping.yaml"
 
 
-def run(steps: int = 4, duration: float | None = None, solver_time_limit: float = 0.0):
+def run(steps: int = 4, duration: float | None = None):
     """Simulates the steps and returns the run's :class:`~ocra_drake.sim.SimReport`.
 
     Args:
         steps: Number of steps (each foot in turn).
         duration: Simulated time, s (None: the scenario's, enough for 4 steps).
-        solver_time_limit: Every solve's budget, s (0: the controller's own).
     """
     scenario = load_scenario(SCENARIO)
     scenario.stepping.steps = steps
     if duration is not None:
         scenario.duration = duration
         scenario.settle_time = min(scenario.settle_time, duration)
-    scenario.solver_time_limit = solver_time_limit
     return run_simulation(scenario, progress=False)
 
 

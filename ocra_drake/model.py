@@ -361,12 +361,21 @@ class RobotState:
     Attributes:
         model: The :class:`RobotModel`.
         q: (nq,) positions. v: (nv,) velocities.
+        accelerations_in_flight: (D, nv) the accelerations ν̇ of the commands
+            already sent that will act before the command of this tick does,
+            oldest first, rad/s² (D, the loop's command delay in control
+            periods, is 0 in a Drake Diagram that connects the controller to a
+            discrete MultibodyPlant: the plant's step from the state the
+            controller measured uses the command computed from it; see
+            ``WholeBodyController(command_delay_periods=...)``). A row of a
+            command whose QP failed is NaN (unknown).
     """
 
     model: RobotModel
     q: np.ndarray
     v: np.ndarray
     requirements: Requirements
+    accelerations_in_flight: np.ndarray = field(default_factory=lambda: _NO_COMMANDS)
     _dynamics: tuple | None = field(default=None, repr=False)
     _com: ComKinematics | None = field(default=None, repr=False)
     _centroidal: CentroidalKinematics | None = field(default=None, repr=False)
@@ -454,6 +463,7 @@ def calc_robot_state(
     requirements: Requirements,
     x: np.ndarray,
     plant_context=None,
+    accelerations_in_flight: np.ndarray | None = None,
 ) -> RobotState:
     """Computes a :class:`RobotState` at the plant state x = [q; ν].
 
@@ -463,6 +473,9 @@ def calc_robot_state(
         x: (nq + nv,) plant state.
         plant_context: A Context of ``model.plant`` to compute in (it is
             overwritten); None makes a new one.
+        accelerations_in_flight: (D, nv) or (D·nv,) ν̇ of the commands in flight,
+            oldest first (see :attr:`RobotState.accelerations_in_flight`), or None
+            for none.
 
     Raises:
         InvalidInputError: for a wrongly sized or non-finite state.
@@ -549,11 +562,23 @@ def calc_robot_state(
         frames[frame_name] = FrameKinematics(
             R_WF=R_WF, p_WF=p_WF, w_WF=V[:3], v_WF=V[3:], J=J, Jdot_v=bias
         )
+    if accelerations_in_flight is None:
+        in_flight = np.zeros((0, model.nv))
+    else:
+        in_flight = np.array(accelerations_in_flight, dtype=float)
+        if in_flight.size % model.nv:
+            raise InvalidInputError(
+                f"accelerations_in_flight of size {in_flight.size}: expected a multiple of "
+                f"nv = {model.nv}"
+            )
+        in_flight = in_flight.reshape(-1, model.nv)
+        in_flight.setflags(write=False)
     return RobotState(
         model=model,
         q=q,
         v=v,
         requirements=req,
+        accelerations_in_flight=in_flight,
         _dynamics=dynamics if req.dynamics else None,
         _com=com if req.com else None,
         _centroidal=centroidal,
@@ -563,6 +588,9 @@ def calc_robot_state(
 
 
 _ORIGIN = np.zeros(3)
+#: No command in flight (a loop without delay), for the default robot state.
+_NO_COMMANDS = np.zeros((0, 0))
+_NO_COMMANDS.setflags(write=False)
 
 
 def _ro(array) -> np.ndarray:
@@ -655,28 +683,50 @@ class RobotModelSystem(LeafSystem):
         name: RobotModelSystem
         input_ports:
         - state
+        - accelerations_in_flight (when command_delay_periods > 0)
         output_ports:
         - robot_state
 
     ``state`` is the control plant's state vector [q; ν] (size nq + nv).
-    ``robot_state`` is an abstract, read-only :class:`RobotState`; it is
-    recomputed only when ``state`` changes. The plant Context it is computed
+    ``accelerations_in_flight`` (D·nv, rad/s²) holds the ν̇ of the D commands
+    sent that act before the next one (the server connects the controller's
+    output of the same name: held state, no algebraic loop), so that terms can
+    predict the state the next command acts on
+    (:attr:`RobotState.accelerations_in_flight`). ``robot_state`` is an
+    abstract, read-only :class:`RobotState`; it is recomputed only when an
+    input changes. The plant Context it is computed
     in is a cache entry of this system, one per Context.
 
     Args:
         model: The robot model.
         requirements: The union of what the controller's terms read.
+        command_delay_periods: D, the loop's command delay in control periods
+            (0: no ``accelerations_in_flight`` input).
 
     Raises:
         ModelError: when a requirement names a frame the robot lacks.
     """
 
-    def __init__(self, *, model: RobotModel, requirements: Requirements = Requirements()):
+    def __init__(
+        self,
+        *,
+        model: RobotModel,
+        requirements: Requirements = Requirements(),
+        command_delay_periods: int = 0,
+    ):
         super().__init__()
         model.check_requirements(requirements)
         self.model = model
         self.requirements = requirements
         self.state_input = self.DeclareVectorInputPort("state", model.nq + model.nv)
+        #: The commands in flight (None without a command delay).
+        self.accelerations_in_flight_input = None
+        tickets = {self.input_port_ticket(self.state_input.get_index())}
+        if command_delay_periods:
+            self.accelerations_in_flight_input = self.DeclareVectorInputPort(
+                "accelerations_in_flight", command_delay_periods * model.nv
+            )
+            tickets.add(self.input_port_ticket(self.accelerations_in_flight_input.get_index()))
         self._scratch = self.DeclareCacheEntry(
             "plant_scratch_context",
             ValueProducer(
@@ -692,13 +742,19 @@ class RobotModelSystem(LeafSystem):
             "robot_state",
             alloc=lambda: AbstractValue.Make(calc_robot_state(model, Requirements(), x0)),
             calc=self._calc_robot_state,
-            prerequisites_of_calc={self.input_port_ticket(self.state_input.get_index())},
+            prerequisites_of_calc=tickets,
         )
 
     def _calc_robot_state(self, context, output) -> None:
         scratch = self._scratch.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
+        port = self.accelerations_in_flight_input
+        in_flight = None if port is None or not port.HasValue(context) else port.Eval(context)
         output.set_value(
             calc_robot_state(
-                self.model, self.requirements, self.state_input.Eval(context), scratch.context
+                self.model,
+                self.requirements,
+                self.state_input.Eval(context),
+                scratch.context,
+                in_flight,
             )
         )

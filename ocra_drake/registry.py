@@ -367,10 +367,14 @@ class BuildContext:
             friction-cone kind, or None to keep each contact's own.
         contacts: The contact systems built so far (name → system); contacts
             are built before tasks and constraints.
+        velocity_limit_scale: The fraction of the model's velocity limits the
+            joint velocity limits keep to (their ``scale``), in (0, 1]: the
+            joint position limits never ask for more.
     """
 
     period: float = DEFAULT_PERIOD
     torque_limit_scale: float = 1.0
+    velocity_limit_scale: float = 1.0
     friction_cone: str | None = None
     contacts: Mapping[str, object] = field(default_factory=dict)
 

@@ -33,10 +33,10 @@ under ``TASKSET`` (each ``duration`` s, 2.5 by default, 2.0 with ``--short``):
   :data:`IMPOSSIBLE_COM_Y` m to the left of the start (about 20 cm outside
   the left sole's outer edge, at y ≈ 0.11 m).
 
-The controller's solves have a wall-clock time budget: on a busy machine a
-few fail for lack of time (the table shows them as "t/o");
-``--solver-time-limit S`` gives every solve S seconds instead, for results
-independent of the machine's load (the tests use 1 s).
+The solves have no wall-clock budget by default (iteration limits only), so
+the results do not depend on the machine's load; ``--solver-time-limit S``
+gives every solve a real-time budget of S seconds instead (the table then
+shows the solves out of time as "t/o").
 
 Per case: fell, verdict, unplanned QP failures (time-outs), fallback ticks, largest
 |τ|/limit, NaN-torque ticks, tick p99.9 and largest solve time (ms), the
@@ -174,7 +174,7 @@ def summarize(report) -> dict:
         "completed": report.completed,
         "qp_failures": report.qp_failures_unplanned,
         "qp_failures_total": report.qp_failures,
-        "qp_timeouts": report.qp_timeouts,
+        "qp_timeouts": report.timeouts,
         "fall_reason": report.fall_reason,
         "fallback_ticks": report.fallback_ticks,
         "max_torque_ratio": report.max_torque_ratio,
@@ -202,7 +202,7 @@ def run_case(
 ):
     """Runs one case; returns its :class:`~ocra_drake.sim.SimReport`.
 
-    ``solver_time_limit``: 0 for the controller's own solve budgets, else this
+    ``solver_time_limit``: 0 for none (iteration limits only), else this wall-clock
     budget per solve, s (see :class:`~ocra_drake.sim.SimScenario`).
     """
     from ocra_drake.sim import SimScenario, run_simulation
@@ -237,9 +237,9 @@ def run_suite(
         short: The reduced push grid and :data:`SHORT_DURATION`.
         names: Only these cases (names as in the table), or None for all.
         duration: Simulated time of each case, s; None for the default.
-        solver_time_limit: 0 for the controller's own solve budgets (wall
-            clock: a busy machine makes some solves fail), else this budget
-            per solve, s, for results independent of the machine's load.
+        solver_time_limit: 0 for no wall-clock budget (the default: results
+            independent of the machine's load), else this budget per solve, s
+            (a real-time controller's).
         log: Called with a line after each case (progress), or None.
 
     Raises:
@@ -362,7 +362,7 @@ def main(argv=None) -> int:
         type=float,
         default=0.0,
         metavar="S",
-        help="every solve's time budget, s (default 0: the controller's own, wall-clock)",
+        help="a wall-clock budget per solve, s (default 0: none, iteration limits only)",
     )
     args = parser.parse_args(argv)
     try:

@@ -40,6 +40,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from ocra_drake import registry
 from ocra_drake.constraints.contact import ContactSystem
 from ocra_drake.constraints.friction_cone import FRICTION_CONES
+from ocra_drake.constraints.joint_velocity_limits import JointVelocityLimitsConfig
 from ocra_drake.controllers.fallback import FallbackPolicy
 from ocra_drake.controllers.formulations import DEFAULT_FORMULATION
 from ocra_drake.controllers.ghc import GhcController, priorities_from_levels
@@ -134,6 +135,15 @@ class WholeBodyController(Diagram):
         solver: One of :data:`~ocra_drake.controllers.solvers.SOLVERS`; None:
             the strategy's default ("osqp" weighted, "daqp" hierarchical).
         solver_options: Extra solver options.
+        solver_time_limit: Wall-clock budget of each solve, s, for a real-time
+            deployment (a solve out of time fails, the fallback takes over and
+            ``status.timeouts`` counts it); None (the default): solvers stop on
+            their iteration limits only, so a result never depends on the
+            machine's load.
+        command_delay_periods: The loop's command delay in control periods (0 for
+            a Drake Diagram with a discrete MultibodyPlant; see
+            :class:`~ocra_drake.controllers.weighted.WeightedController`): the
+            joint limits predict the state the commands in flight lead to.
         torque_limit_scale: Fraction of the effort limits the controller may
             use (QP, output clip and fallback alike).
         friction_cone: "linear" or "exact" for every contact, or None to keep
@@ -178,6 +188,8 @@ class WholeBodyController(Diagram):
         period: float = 1e-3,
         solver: str | None = None,
         solver_options: dict | None = None,
+        solver_time_limit: float | None = None,
+        command_delay_periods: int = 0,
         torque_limit_scale: float = 1.0,
         friction_cone: str | None = None,
         joint_limits: bool = True,
@@ -228,11 +240,16 @@ class WholeBodyController(Diagram):
         self.contacts: dict[str, ContactSystem] = {}
         for config in by_kind[Kind.CONTACT]:
             self.contacts[config.name] = make_system(config, model, build)
+        constraint_configs = self._constraint_configs(by_kind[Kind.CONSTRAINT], joint_limits)
+        velocity_scales = [
+            c.scale for c in constraint_configs if isinstance(c, JointVelocityLimitsConfig)
+        ]
         build = BuildContext(
             period=period,
             torque_limit_scale=torque_limit_scale,
             friction_cone=friction_cone,
             contacts=dict(self.contacts),
+            velocity_limit_scale=min(velocity_scales, default=1.0),
         )
         self.tasks: dict[str, TaskSystem] = {}
         for config in by_kind[Kind.TASK]:
@@ -241,7 +258,7 @@ class WholeBodyController(Diagram):
         if not self.tasks:
             raise TaskSetError("the task set has no task to optimize (only contacts)", file=file)
         self.constraints = {}
-        for config in self._constraint_configs(by_kind[Kind.CONSTRAINT], joint_limits):
+        for config in constraint_configs:
             self.constraints[config.name] = make_system(config, model, build)
 
         constraint_systems = [*self.constraints.values(), *self.contacts.values()]
@@ -251,6 +268,8 @@ class WholeBodyController(Diagram):
             period=period,
             solver=solver,
             solver_options=solver_options,
+            solver_time_limit=solver_time_limit,
+            command_delay_periods=command_delay_periods,
             regularization=regularization,
             fallback=fallback,
             torque_limit_scale=torque_limit_scale,
@@ -280,7 +299,12 @@ class WholeBodyController(Diagram):
         )
         builder = DiagramBuilder()
         model_system = builder.AddNamedSystem(
-            "robot_model", RobotModelSystem(model=model, requirements=requirements)
+            "robot_model",
+            RobotModelSystem(
+                model=model,
+                requirements=requirements,
+                command_delay_periods=controller.command_delay_periods,
+            ),
         )
         self.model_system = model_system
         self.controller = builder.AddSystem(controller)
@@ -290,6 +314,12 @@ class WholeBodyController(Diagram):
             builder.ExportInput(controller.priorities_input, "priorities")
         robot_state = model_system.robot_state_output
         builder.Connect(robot_state, controller.robot_state_input)
+        if controller.command_delay_periods:
+            # The commands in flight (held state): the joint limits predict where they lead.
+            builder.Connect(
+                controller.accelerations_in_flight_output,
+                model_system.accelerations_in_flight_input,
+            )
         for name, task in self.tasks.items():
             builder.AddSystem(task)
             builder.Connect(robot_state, task.robot_state_input)

@@ -57,7 +57,7 @@ def test_task_switch_jumps_the_torques_at_once_and_not_with_a_ramp():
 def test_stepping_example_starts_its_first_step():
     """A short run (1.6 s): the CoM shift over the right sole is under way, no contact
     has switched yet, nothing failed (tests/test_stepping.py runs the four steps)."""
-    report = load("stepping").run(steps=1, duration=1.6, solver_time_limit=1.0)
+    report = load("stepping").run(steps=1, duration=1.6)
     assert report.ok and report.qp_failures == 0
     assert report.contact_events == []
     assert report.com_offset_xy_max_m > 0.02  # moving toward the right sole (7 cm away)

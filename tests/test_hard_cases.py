@@ -18,7 +18,7 @@ from ocra_drake.sim import SimScenario, run_simulation
 
 def _run(taskset: str, duration: float):
     return run_simulation(
-        SimScenario(taskset=[str(TASKSETS / taskset)], duration=duration, solver_time_limit=1.0),
+        SimScenario(taskset=[str(TASKSETS / taskset)], duration=duration),
         progress=False,
     )
 

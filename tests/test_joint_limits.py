@@ -13,6 +13,9 @@ import math
 import numpy as np
 import pytest
 from conftest import TASKSETS
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import DiscreteTimeDelay, LogVectorOutput
 
 from ocra_drake import registry
 from ocra_drake.config import ConfigError
@@ -31,8 +34,10 @@ from ocra_drake.constraints.joint_velocity_limits import (
     JointVelocityLimitsTerm,
 )
 from ocra_drake.model import Requirements, RobotModel, calc_robot_state
+from ocra_drake.robots.generic import add_robot_simulation, make_control_plant
 from ocra_drake.server import WholeBodyController
 from ocra_drake.sim import SimScenario, run_simulation
+from ocra_drake.tasks.full_posture import FullPostureTaskConfig
 from ocra_drake.taskset import parse_taskset_string
 from ocra_drake.terms import DV
 
@@ -465,19 +470,47 @@ def test_the_qp_keeps_one_copy_of_both_limits_rows_with_both_bounds(icub_plant, 
     assert np.any(velocity.upper < position.upper) and np.any(position.upper < velocity.upper)
 
 
+def test_a_scaled_velocity_limit_with_a_joint_past_its_position_limit_is_feasible(
+    icub_plant, standing_q
+):
+    """JointVelocityLimits at scale 0.5, r_hip_pitch 10 mrad past its upper limit and
+    coming back at 0.6 of its velocity limit (faster than the scaled limit): the position
+    row must not ask to come back faster than the velocity row allows, so the shared row's
+    bounds intersect and the QP solves with every limit (no relaxation).
+
+    Broken by: the position row's fallback clamped with the unscaled velocity limit
+    (then [-13580, -62.6] meets [48.6, 6375]: an empty row, an infeasible QP)."""
+    xml = (
+        '<task name="p" type="FullPosture"><params kp="1" weight="1"/></task>'
+        '<constraint type="JointVelocityLimits"><params scale="0.5"/></constraint>'
+    )
+    wbc = WholeBodyController(
+        plant=icub_plant, taskset=parse_taskset_string(xml, file="a"), solver="daqp"
+    )
+    model = wbc.model
+    j = model.actuated_index("r_hip_pitch")
+    q_upper = model.position_upper[model.actuated_position_indices[j]]
+    v_max = model.velocity_upper[model.actuated_velocity_indices[j]]
+    q, v = _set_joint(
+        model, standing_q, np.zeros(model.nv), "r_hip_pitch", q_upper + 0.01, -0.6 * v_max
+    )
+    context = wbc.CreateDefaultContext()
+    wbc.GetInputPort("state").FixValue(context, np.concatenate([q, v]))
+    wbc.ExecuteInitializationEvents(context)
+    context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
+    qp = wbc.controller._ws(wbc.GetSubsystemContext(wbc.controller, context)).assembler.qp
+    rows = dict(zip(qp.constraint_names, qp.constraint_rows, strict=True))[POSITION]
+    assert np.all(qp.lower[rows] <= qp.upper[rows])
+    status = wbc.GetOutputPort("status").Eval(context)
+    assert status.success and status.limit_relaxations == 0
+
+
 # ----------------------------------------------------------------------------- simulation
 
 
 def _reach(**fields):
-    # A 1 s solve budget: the outcome does not depend on how busy the machine is.
     return run_simulation(
-        SimScenario(
-            taskset=[REACH],
-            duration=4.0,
-            plant_joint_limits=False,
-            solver_time_limit=1.0,
-            **fields,
-        ),
+        SimScenario(taskset=[REACH], duration=4.0, plant_joint_limits=False, **fields),
         progress=False,
     )
 
@@ -511,3 +544,146 @@ def test_without_the_limit_constraints_the_same_reach_goes_past_a_limit():
     r = _reach(joint_limit_constraints=False)
     assert r.completed, r.error
     assert r.max_joint_limit_violation_rad > 1e-3 or r.max_joint_velocity_ratio > 1.02
+
+
+# ----------------------------------------------------------------------------- command delay
+ONE_JOINT = TASKSETS.parent / "tests" / "data" / "models" / "one_joint.urdf"
+
+
+class _Recorder(LeafSystem):
+    """Sends 1, 2, 3, … N·m at its ticks (1 kHz) and records the velocity it reads."""
+
+    def __init__(self):
+        super().__init__()
+        self.state_input = self.DeclareVectorInputPort("state", 2)
+        self._tau = self.DeclareDiscreteState(1)
+        self.DeclarePeriodicDiscreteUpdateEvent(DT, 0.0, self._update)
+        self.DeclareStateOutputPort("torque", self._tau)
+        self.seen = []
+
+    def _update(self, context, discrete_state):
+        self.seen.append(float(self.state_input.Eval(context)[1]))
+        discrete_state.get_mutable_vector(self._tau).SetFromVector([len(self.seen)])
+
+
+@pytest.mark.parametrize("delay_ticks, command_delay", [(0, 0), (1, 2), (2, 3)])
+def test_the_command_delay_of_a_drake_loop_is_measured(delay_ticks, command_delay):
+    """Drake's semantics behind the default ``command_delay_periods=0``: a controller that
+    feeds a discrete MultibodyPlant directly has its command (computed from the state it
+    read) act from that very state; a ``DiscreteTimeDelay`` of N ticks in the torque path
+    makes it act N + 1 periods later. Measured on the one-joint arm: the command k N·m
+    (0.05 kg·m²) changes the velocity by 0.02 k rad/s per 1 ms step."""
+    builder = DiagramBuilder()
+    sim = add_robot_simulation(
+        builder, ONE_JOINT, fixed_base=True, ground=False, joint_limits=False
+    )
+    recorder = builder.AddSystem(_Recorder())
+    port = sim.plant.get_actuation_input_port(sim.model_instance)
+    if delay_ticks:
+        delay = builder.AddSystem(DiscreteTimeDelay(DT, delay_ticks, 1))
+        builder.Connect(recorder.get_output_port(), delay.get_input_port())
+        builder.Connect(delay.get_output_port(), port)
+    else:
+        builder.Connect(recorder.get_output_port(), port)
+    builder.Connect(sim.plant.get_state_output_port(sim.model_instance), recorder.state_input)
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo(8 * DT)
+    seen = np.array(recorder.seen)
+    # Command k (sent at tick k-1) first acts in the step after the state read at tick
+    # k-1+D: the velocity read then grows by 0.02 k from the next reading on.
+    steps = np.diff(seen) / (DT / 0.05)
+    expected = np.concatenate([np.zeros(command_delay), np.arange(1, steps.size + 1)])
+    np.testing.assert_allclose(steps, expected[: steps.size], atol=1e-9)
+
+
+def _drive_into_the_limit(delay_ticks: int, command_delay: int, duration: float = 1.0):
+    """The one-joint arm asked by a posture task for 1 rad (limit 0.5 rad), torques
+    through ``delay_ticks`` of actuator delay, the controller told ``command_delay``:
+    (largest q past the limit, rad; largest |q̇| over the last 0.3 s, rad/s)."""
+    builder = DiagramBuilder()
+    sim = add_robot_simulation(
+        builder, ONE_JOINT, fixed_base=True, ground=False, joint_limits=False
+    )
+    posture = FullPostureTaskConfig(name="Posture", kp=400.0, desired=(1.0,))
+    wbc = builder.AddSystem(
+        WholeBodyController(
+            plant=make_control_plant(ONE_JOINT, fixed_base=True),
+            taskset=[posture],
+            solver="daqp",
+            command_delay_periods=command_delay,
+        )
+    )
+    state = sim.plant.get_state_output_port(sim.model_instance)
+    builder.Connect(state, wbc.GetInputPort("state"))
+    port = sim.plant.get_actuation_input_port(sim.model_instance)
+    if delay_ticks:
+        delay = builder.AddSystem(DiscreteTimeDelay(DT, delay_ticks, 1))
+        builder.Connect(wbc.GetOutputPort("torques"), delay.get_input_port())
+        builder.Connect(delay.get_output_port(), port)
+    else:
+        builder.Connect(wbc.GetOutputPort("torques"), port)
+    log = LogVectorOutput(state, builder, publish_period=DT)
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo(duration)
+    q, v = log.FindLog(simulator.get_context()).data()
+    status = wbc.GetOutputPort("status").Eval(wbc.GetMyContextFromRoot(simulator.get_context()))
+    assert status.total_failures == 0
+    return float(q.max() - 0.5), float(np.abs(v[-300:]).max())
+
+
+@pytest.mark.parametrize("delay_ticks, command_delay", [(0, 0), (1, 2)])
+def test_a_joint_driven_into_its_limit_stays_within_it_under_the_loops_command_delay(
+    delay_ticks, command_delay
+):
+    """Drake simulation: the arm reaches its limit at speed and stops there, within
+    1e-5 rad and without oscillating (|q̇| ≤ 1 mrad/s over the last 0.3 s), whether the
+    torques reach the plant at once or through a delay the controller knows (its joint
+    limits then predict the state the commands in flight lead to).
+
+    Broken by: the bounds taken at the measured state under a delay (20 mrad past the
+    limit and a limit cycle of about 0.2 rad/s, checked below), or a prediction when
+    there is no delay."""
+    overshoot, speed = _drive_into_the_limit(delay_ticks, command_delay)
+    assert overshoot <= 1e-5 and speed <= 1e-3, (overshoot, speed)
+    if delay_ticks:  # the same loop with the bounds at the measured state
+        overshoot, speed = _drive_into_the_limit(delay_ticks, 0)
+        assert overshoot > 1e-3 and speed > 1e-2, (overshoot, speed)
+
+
+def test_a_joint_following_its_bound_one_period_late_stays_within_its_limit():
+    """A loop with exactly one period of command delay, integrated here (Drake's
+    semi-implicit step, the arm's inertia and torque limit): each command, the largest
+    acceleration the position-limit bound allows within the torque limit, acts one
+    period after the state it was computed from, the bound told the command in flight.
+    The joint stops within 1e-5 rad of its limit and comes to rest (what is left is a
+    decaying ringing of a few µrad: the "both" bound asks a joint past its limit for
+    the exact model's correction, twice the semi-implicit one).
+
+    Broken by: the bound ignoring the command in flight (it passes the limit and keeps
+    oscillating, checked below)."""
+    model = RobotModel(make_control_plant(ONE_JOINT, fixed_base=True))
+    term = JointPositionLimitsTerm(JointPositionLimitsConfig(name=POSITION), model, _build())
+    inertia = calc_robot_state(model, Requirements(dynamics=True), np.zeros(2)).mass_matrix[0, 0]
+    a_max = model.torque_max[0] / inertia
+
+    def run(tell_the_bound: bool):
+        q, v, in_flight = 0.0, 0.0, 0.0
+        qs, vs = [], []
+        for _ in range(1500):
+            flight = np.array([[in_flight]]) if tell_the_bound else None
+            state = calc_robot_state(
+                model, Requirements(dynamics=True), np.array([q, v]), None, flight
+            )
+            _, upper = term.bounds(state)
+            command = float(np.clip(upper[0], -a_max, a_max))  # the task wants +∞
+            v += DT * in_flight  # the command sent a period ago acts now
+            q += DT * v
+            in_flight = command
+            qs.append(q)
+            vs.append(v)
+        return max(qs) - term.q_upper[0], float(np.abs(vs[-300:]).max())
+
+    overshoot, speed = run(True)
+    assert overshoot <= 1e-5 and speed <= 1e-3, (overshoot, speed)
+    overshoot, speed = run(False)
+    assert overshoot > 1e-3 and speed > 1e-2, (overshoot, speed)

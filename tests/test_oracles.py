@@ -33,12 +33,15 @@ from conftest import TASKSETS
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.solvers import SolutionResult
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from ocra_drake.controllers import weighted
 from ocra_drake.controllers.fallback import ControlMode, FallbackPolicy
+from ocra_drake.controllers.qp import QpMatrices
+from ocra_drake.controllers.solvers import QpSolution, make_backend
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.server import WholeBodyController
 from ocra_drake.taskset import read_taskset
@@ -49,14 +52,10 @@ STANDING = TASKSETS / "standing.xml"
 SCALE = 0.5
 G = 9.81
 KV = JacobianWrtVariable.kV
-#: Every solve gets this budget, s, so that a busy machine does not turn a
-#: solve into a failure (the controller's own budgets are wall-clock).
-BUDGET = {"time_limit": 1.0}
 
 
 # ----- helpers ---------------------------------------------------------------------------------
 def make_controller(plant, **kwargs) -> WholeBodyController:
-    kwargs.setdefault("solver_options", BUDGET)
     return WholeBodyController(plant=plant, taskset=read_taskset(STANDING), **kwargs)
 
 
@@ -456,7 +455,7 @@ def simulate_outage(initial_joint_velocity=0.0, outage=(0.0, 0.4), duration=0.2,
     from ocra_drake.robots.icub import icub_standing_positions
     from ocra_drake.sim import SimScenario, build_simulation
 
-    scenario = SimScenario(solver_outage=list(outage), solver_time_limit=1.0)
+    scenario = SimScenario(solver_outage=list(outage))
     diagram, plant, wbc, instance = build_simulation(scenario)
     simulator = Simulator(diagram)
     root = simulator.get_mutable_context()
@@ -500,9 +499,7 @@ def test_a_400_ms_solver_outage_keeps_icub_standing():
     from ocra_drake.sim import SimScenario, run_simulation
 
     report = run_simulation(
-        SimScenario(
-            duration=0.7, solver_outage=[0.2, 0.4], settle_time=0.65, solver_time_limit=1.0
-        ),
+        SimScenario(duration=0.7, solver_outage=[0.2, 0.4], settle_time=0.65),
         progress=False,
     )
     assert report.completed and not report.fell, report.fall_reason or report.error
@@ -658,9 +655,7 @@ def test_icub_stands_at_a_slower_control_rate(rate):
 
     duration = 1.0
     report = run_simulation(
-        SimScenario(
-            duration=duration, control_rate_hz=rate, settle_time=0.5, solver_time_limit=1.0
-        ),
+        SimScenario(duration=duration, control_rate_hz=rate, settle_time=0.5),
         progress=False,
     )
     assert report.ok and not report.fell, report.problems or report.fall_reason
@@ -873,7 +868,82 @@ def test_joint_limits_that_cannot_all_hold_are_relaxed_not_dropped_to_the_fallba
         assert not status.success and status.solver_result == "kInfeasibleConstraints"
         return
     assert status.success and status.limit_relaxations == 1
+    assert status.mode == ControlMode.RELAXED and status.limits_relaxed
     tau = wbc.GetOutputPort("torques").Eval(context)
     assert np.all(np.abs(tau) <= model.torque_max + 1e-9)
     dv = wbc.GetOutputPort("accelerations").Eval(context)
     assert np.all(np.isfinite(dv))
+
+
+def _failing_solve(timed_out):
+    """A backend's solve that fails as a solver out of time (or numerically) would."""
+
+    def solve(qp, x_guess, active_guess=None):
+        return QpSolution(
+            x=np.full(qp.H.shape[0], np.nan),
+            success=False,
+            status="kSolverSpecificError",
+            status_code=int(SolutionResult.kSolverSpecificError),
+            solve_time=0.0,
+            timed_out=timed_out,
+        )
+
+    return solve
+
+
+@pytest.mark.parametrize("timed_out", [True, False])
+def test_a_failed_solve_that_is_not_infeasible_goes_to_the_fallback_not_a_relaxation(
+    icub_plant, standing_q, timed_out
+):
+    """A solve that fails for another reason than a proof of infeasibility (a time-out,
+    emulated, or a numerical failure) is not solved again without the joint limits: the
+    fallback sends its command, the tick counts as a failure (and as a time-out when it
+    was one), and no relaxation is reported.
+
+    Broken by: relaxing the limits after any failure (the retry then succeeds, the
+    tick reports success and the failure is not counted)."""
+    wbc = make_controller(icub_plant)
+    rest = at_rest(icub_plant, standing_q)
+    context = started(wbc, rest)
+    assert tick(wbc, context, rest).mode == ControlMode.QP
+    ws = wbc.controller._ws(wbc.GetSubsystemContext(wbc.controller, context))
+    real = ws.backend.solve
+    failing = _failing_solve(timed_out)
+    calls = []
+
+    def first_call_fails(qp, x_guess, active_guess=None):
+        calls.append(1)
+        return failing(qp, x_guess, active_guess) if len(calls) == 1 else real(qp, x_guess, None)
+
+    ws.backend.solve = first_call_fails
+    status = tick(wbc, context, rest)
+    assert len(calls) == 1  # no second solve without the limits
+    assert not status.success and status.mode == ControlMode.HOLD
+    assert status.total_failures == 1 and status.limit_relaxations == 0
+    assert status.timeouts == (1 if timed_out else 0)
+
+
+@pytest.mark.parametrize("solver", ["osqp", "clarabel", "daqp"])
+def test_each_backend_reports_a_solve_out_of_its_wall_clock_budget(solver):
+    """A budget no solve can meet (1 ns) on a warm-started 150-variable QP: every backend
+    fails it and says it timed out; without a budget (the default) the same QP solves."""
+    rng = np.random.default_rng(3)
+    n, m = 150, 200
+    R = rng.standard_normal((n, n))
+    A = rng.standard_normal((m, n))
+    qp = QpMatrices(
+        H=R @ R.T + 1e-2 * np.eye(n),
+        g=rng.standard_normal(n),
+        A=A,
+        lower=np.full(m, -np.inf),
+        upper=rng.random(m),
+        constraint_names=["rows"],
+        constraint_rows=[slice(0, m)],
+        var_lower=np.full(n, -10.0),
+        var_upper=np.full(n, 10.0),
+    )
+    guess = np.zeros(n)
+    free = make_backend(solver).solve(qp, guess)
+    assert free.success and not free.timed_out
+    late = make_backend(solver, time_limit=1e-9).solve(qp, guess)
+    assert not late.success and late.timed_out and not late.infeasible

@@ -5,10 +5,9 @@ and a 130 N side push survived with no failed QP, a 400 ms solver outage
 survived, ±20 % mass stands with the centre of mass within 1 cm
 horizontally, sensor noise tamed by the filter, and in every case no torque
 above its limit and no NaN torque. Each case is simulated once (2 s) and
-shared by the tests; the slower ones are marked ``slow``. Every solve gets a
-1 s time budget (``solver_time_limit``), so that the outcome does not depend
-on how busy the machine is (the controller's own budget is wall-clock: a
-loaded machine turns a few solves into failures).
+shared by the tests; the slower ones are marked ``slow``. The solves have no
+wall-clock budget (the default), so the outcome does not depend on how busy
+the machine is.
 
 What the controller does not do yet is an ``xfail(strict=True)`` with the
 figure measured.
@@ -32,7 +31,7 @@ _RESULTS: dict = {}
 def case(name: str) -> dict:
     """The summary of one case of the short suite (simulated once per test session)."""
     if name not in _RESULTS:
-        results = robustness.run_suite(STANDING, short=True, names=[name], solver_time_limit=1.0)
+        results = robustness.run_suite(STANDING, short=True, names=[name])
         _RESULTS[name] = results["cases"][name]
     return _RESULTS[name]
 

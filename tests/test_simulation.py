@@ -487,13 +487,11 @@ def test_the_monitor_books_each_tick(sim_plant):
     from ocra_drake.sim.run import build_simulation
 
     diagram, plant, controller, instance = build_simulation(SimScenario())
-    monitor = RunMonitor(
-        diagram, plant, controller, instance, 1.0, outage=[0.002, 0.002], time_budget=0.01
-    )
+    monitor = RunMonitor(diagram, plant, controller, instance, 1.0, outage=[0.002, 0.002])
     na = controller.model.na
     ticks = [
         (ControlMode.QP, True, 0.001, np.zeros(na)),  # t = 0
-        (ControlMode.HOLD, False, 0.0095, np.zeros(na)),  # t = 1 ms: a time-out
+        (ControlMode.HOLD, False, 0.0095, np.zeros(na)),  # t = 1 ms: a failure
         (ControlMode.BALANCE, False, 0.0, np.zeros(na)),  # t = 2 ms: the outage
         (ControlMode.BALANCE, False, 0.0, np.full(na, np.nan)),  # t = 3 ms: the outage, NaN
         (ControlMode.HOLD, False, 0.002, np.zeros(na)),  # t = 4 ms: a failure
@@ -501,7 +499,6 @@ def test_the_monitor_books_each_tick(sim_plant):
     for i, (mode, success, solve, tau) in enumerate(ticks, start=1):
         monitor._tick(ControllerStatus(mode, success, 0, 0, solve, 0.001, i), tau)
     assert monitor.outage_ticks == 2 and monitor.planned_failures == 2
-    assert monitor.timeouts == 1
     assert monitor.fallback_ticks == 4 and monitor.nan_ticks == 1
     assert sum(monitor.solver_results.values()) == 3
 

@@ -61,7 +61,7 @@ def test_icub_takes_four_steps(tmp_path):
     out = tmp_path / "stepping.json"
     # A generous solve budget: the outcome must not depend on how loaded the machine is
     # (the controller's wall-clock budgets turn slow solves into failures).
-    args = [str(SCENARIO), "--no-progress", "--solver-time-limit", "1", "--json", str(out)]
+    args = [str(SCENARIO), "--no-progress", "--json", str(out)]
     status = main(args)
     report = json.loads(out.read_text())
     assert report["completed"] and not report["fell"], report["fall_reason"]

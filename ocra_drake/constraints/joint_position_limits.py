@@ -194,6 +194,43 @@ def check_scalar_field(config, field_name: str, **limits) -> None:
     config.normalize_rows(field_name, **limits)
 
 
+def predicted_joint_state(state, q_index, v_index, period: float):
+    """Where the joints will be when the command computed at this tick starts to act.
+
+    In a loop with a command delay of D control periods, the D commands
+    already sent (``state.accelerations_in_flight``, oldest first; a failed
+    QP's row, NaN, counts as 0) act before this tick's does. Each moves
+    every joint by one period,
+
+        v⁺ = v + Δt a,    q⁺ = q + Δt v + c Δt² a,
+
+    with c = ½ for a held acceleration ("exact") and c = 1 for Drake's
+    semi-implicit step (q⁺ = q + Δt v⁺). Bounds computed from the predicted
+    state are those of the state the new command acts on. With D = 0 (a
+    Drake Diagram whose controller feeds a discrete MultibodyPlant directly:
+    the plant's step from the measured state uses the command computed from
+    it) this is the measured state.
+
+    Args:
+        state: The :class:`~ocra_drake.model.RobotState`.
+        q_index, v_index: The joints' position and velocity indices.
+        period: The control period Δt, s.
+
+    Returns:
+        (q_exact, q_semi_implicit, v⁺): the positions predicted by each
+        integration model and the predicted velocities.
+    """
+    q, v = state.q[q_index], state.v[v_index]
+    q_exact = q_semi = q
+    dt = period
+    for a in state.accelerations_in_flight[:, v_index]:
+        a = np.where(np.isfinite(a), a, 0.0)
+        q_exact = q_exact + dt * v + 0.5 * dt * dt * a
+        v = v + dt * a
+        q_semi = q_semi + dt * v
+    return q_exact, q_semi, v
+
+
 @dataclass(frozen=True, kw_only=True)
 class JointPositionLimitsConfig(ConstraintConfig):
     """Joint position limits as acceleration bounds.
@@ -213,6 +250,11 @@ class JointPositionLimitsConfig(ConstraintConfig):
         braking_fraction: Fraction s ∈ (0, 1] of the torque left after the
             bias n(q, ν) that a joint's deceleration bound A may count on.
         min_deceleration: Floor of the deceleration bounds A, rad/s² (> 0).
+
+    The bounds are taken at the state the command will act on
+    (:func:`predicted_joint_state`): the measured one in a loop without command
+    delay (a Drake Diagram with a discrete MultibodyPlant), else the state the
+    commands in flight lead to.
     """
 
     #: Left out by ``WholeBodyController(joint_limits=False)``.
@@ -532,8 +574,11 @@ class JointPositionLimitsTerm(ConstraintTerm):
         self.q_index = q_index[self.joints]
         self.v_index = model.actuated_velocity_indices[self.joints]
         self.q_lower, self.q_upper = lower[self.joints], upper[self.joints]
-        self.v_lower = model.velocity_lower[self.v_index]
-        self.v_upper = model.velocity_upper[self.v_index]
+        # The velocity limits of JointVelocityLimits (its ``scale`` included), so that
+        # this row's fallback never asks to come back faster than that row allows.
+        scale_v = float(build.velocity_limit_scale)
+        self.v_lower = scale_v * model.velocity_lower[self.v_index]
+        self.v_upper = scale_v * model.velocity_upper[self.v_index]
         # The velocity limit away from each limit, mirrored like the lower side.
         self._w_limit = np.concatenate([self.v_lower, -self.v_upper])
         scale = float(build.torque_limit_scale)
@@ -562,10 +607,19 @@ class JointPositionLimitsTerm(ConstraintTerm):
         """(lower, upper) acceleration bounds of the constrained joints, rad/s²."""
         dt, integration, c = self.period, self.config.integration, self.config
         m = len(self.joints)
+        # Where the joints will be when this tick's command acts (predicted_joint_state).
+        q_exact, q_semi, v = predicted_joint_state(state, self.q_index, self.v_index, dt)
         # Both sides at once, the lower limit mirrored (q → −q): distance d and
-        # velocity w toward the limit, its bounds on −a for the lower side.
-        d = self._mirrored_limits - self._sides * state.q[self._q_both]
-        w = self._sides * state.v[self._v_both]
+        # velocity w toward the limit, its bounds on −a for the lower side; with
+        # both integration models the nearer of the two predicted positions.
+        if integration == "exact":
+            q_side = np.concatenate([q_exact, q_exact])
+        elif integration == "semi_implicit":
+            q_side = np.concatenate([q_semi, q_semi])
+        else:
+            q_side = np.concatenate([np.maximum(q_exact, q_semi), np.minimum(q_exact, q_semi)])
+        d = self._mirrored_limits - self._sides * q_side
+        w = self._sides * np.concatenate([v, v])
         A = self.chains.decelerations(
             state, self.tau_min, self.tau_max, c.braking_fraction, c.min_deceleration
         )

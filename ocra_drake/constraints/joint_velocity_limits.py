@@ -36,6 +36,7 @@ from ocra_drake.constraints.joint_position_limits import (
     inertia_scaled_rows,
     inertia_scaled_rows_key,
     joint_chains,
+    predicted_joint_state,
 )
 from ocra_drake.model import Requirements
 from ocra_drake.registry import Kind, ParamKind, XmlParam, XmlRules
@@ -51,6 +52,9 @@ class JointVelocityLimitsConfig(ConstraintConfig):
         braking_fraction: Fraction ∈ (0, 1] of the torque left after the bias
             that the cap on the demanded deceleration counts on.
         min_deceleration: Floor of that cap, rad/s² (> 0).
+
+    v is the velocity the command will act on
+    (:func:`~ocra_drake.constraints.joint_position_limits.predicted_joint_state`).
     """
 
     #: Left out by ``WholeBodyController(joint_limits=False)``.
@@ -82,6 +86,7 @@ class JointVelocityLimitsTerm(ConstraintTerm):
         #: τ indices of the constrained joints (one row each).
         self.joints = np.flatnonzero(np.isfinite(lower) | np.isfinite(upper))
         self.v_index = v_index[self.joints]
+        self.q_index = model.actuated_position_indices[self.joints]
         self.v_lower, self.v_upper = lower[self.joints], upper[self.joints]
         scale = float(build.torque_limit_scale)
         #: The scaled torque limits of every actuated joint, N·m.
@@ -94,8 +99,8 @@ class JointVelocityLimitsTerm(ConstraintTerm):
 
     def bounds(self, state) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) acceleration bounds of the constrained joints, rad/s²."""
-        v = state.v[self.v_index]
         c = self.config
+        _, _, v = predicted_joint_state(state, self.q_index, self.v_index, self.period)
         A = self.chains.decelerations(
             state, self.tau_min, self.tau_max, c.braking_fraction, c.min_deceleration
         ).select(self.joints)

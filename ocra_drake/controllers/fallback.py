@@ -50,6 +50,10 @@ class ControlMode(enum.IntEnum):
     #: The QP kept failing: static balance on the active contacts plus a PD
     #: toward the last good posture.
     BALANCE = 3
+    #: The solver proved the QP infeasible with the joint position and velocity
+    #: limits: the command is the QP's without their rows (every other
+    #: constraint kept).
+    RELAXED = 4
 
 
 @dataclass(frozen=True)

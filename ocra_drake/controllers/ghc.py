@@ -121,6 +121,7 @@ class GhcSolution:
         metric_deviation: max |M − I|, 0 for the weighted sum (α = 0).
         solve_time: Wall time of the solver call, s.
         update_time: Wall time of the assembly, projectors and metric, s.
+        timed_out: Whether the solve ran out of its wall-clock budget.
     """
 
     z: np.ndarray
@@ -131,6 +132,7 @@ class GhcSolution:
     metric_deviation: float
     solve_time: float
     update_time: float
+    timed_out: bool = False
 
 
 class GeneralizedHierarchy:
@@ -145,6 +147,8 @@ class GeneralizedHierarchy:
         rank_tolerance: Directions whose singular value is below this
             fraction of the largest are dropped (dependent rows, in the
             projectors and in (Z Y)⁺).
+        time_limit: Wall-clock budget of each solve, s, or None (the default:
+            iteration limits only).
 
     Raises:
         InvalidInputError: for repeated task names, an unknown solver or
@@ -159,6 +163,7 @@ class GeneralizedHierarchy:
         solver_options: dict | None = None,
         *,
         rank_tolerance: float = 1e-10,
+        time_limit: float | None = None,
     ):
         self.task_names = list(task_names)
         if len(set(self.task_names)) != len(self.task_names):
@@ -172,7 +177,9 @@ class GeneralizedHierarchy:
         self.assembler = assembler
         self.rank_tolerance = float(rank_tolerance)
         self._index = {name: i for i, name in enumerate(self.task_names)}
-        self.backend = make_backend(solver, solver_options, cones=bool(assembler.qp.cone_A))
+        self.backend = make_backend(
+            solver, solver_options, cones=bool(assembler.qp.cone_A), time_limit=time_limit
+        )
 
     def check_priorities(self, priorities) -> np.ndarray:
         """The priority matrix as an array, its diagonal set to 0.
@@ -246,6 +253,7 @@ class GeneralizedHierarchy:
             metric_deviation=float(np.abs(M - np.eye(M.shape[0])).max()),
             solve_time=solution.solve_time,
             update_time=loaded - start + solution.update_time,
+            timed_out=solution.timed_out,
         )
 
     def _rows(self, objectives: list[Objective]) -> dict[int, tuple[np.ndarray, np.ndarray]]:
@@ -456,7 +464,11 @@ class GhcController(WeightedController):
 
     def _extend_workspace(self, ws) -> None:
         ws.ghc = GeneralizedHierarchy(
-            ws.assembler, self.task_names, self.solver, self._solver_options
+            ws.assembler,
+            self.task_names,
+            self.solver,
+            self._solver_options,
+            time_limit=self.solver_time_limit,
         )
         ws.ghc_solution = None
 
@@ -483,6 +495,7 @@ class GhcController(WeightedController):
                 if solution.success
                 else SolutionResult.kSolverSpecificError
             ),
+            timed_out=solution.timed_out,
         )
 
     def _store_warm_start(self, context, discrete_state, ws, solution) -> None:

@@ -164,6 +164,7 @@ class HierarchySolution:
         status: Each level's solver status.
         solve_time: Wall time of all the solver calls, s.
         update_time: Wall time spent building the levels' programs, s.
+        timed_out: Whether the level that failed ran out of its wall-clock budget.
     """
 
     z: np.ndarray
@@ -178,6 +179,7 @@ class HierarchySolution:
     status: list[str]
     solve_time: float
     update_time: float
+    timed_out: bool = False
 
 
 @dataclass
@@ -261,6 +263,8 @@ class HierarchicalSolver:
             module docstring); None: :data:`DEFAULT_RELAXATION` of the solver.
         rank_tolerance: Singular values of a level's rows below this fraction
             of its largest are not kept (directions the level hardly sees).
+        time_limit: Wall-clock budget of each level's solve, s, or None (the
+            default: iteration limits only).
 
     Raises:
         InvalidInputError: for an unknown solver, a bad option, or a
@@ -275,6 +279,7 @@ class HierarchicalSolver:
         *,
         relaxation: float | None = None,
         rank_tolerance: float = 1e-10,
+        time_limit: float | None = None,
     ):
         if solver not in SOLVERS:
             raise InvalidInputError(f"solver={solver!r}: valid choices are {SOLVERS}")
@@ -292,7 +297,9 @@ class HierarchicalSolver:
         self.rank_tolerance = float(rank_tolerance)
         self._options = {**_LEVEL_OPTIONS[solver], **(solver_options or {})}
         self._cones = bool(assembler.qp.cone_A)
-        make_backend(solver, self._options, cones=self._cones)  # a bad option fails here
+        self.time_limit = time_limit
+        # A bad option or budget fails here.
+        make_backend(solver, self._options, cones=self._cones, time_limit=time_limit)
         self._programs: list[_LevelProgram] = []
         #: How many times a level's program had to be rebuilt (more kept rows than allocated).
         self.rebuilds = 0
@@ -307,7 +314,9 @@ class HierarchicalSolver:
         if program is None or program.capacity < needed:
             if program is not None:
                 self.rebuilds += 1
-            backend = make_backend(self.solver, self._options, cones=self._cones)
+            backend = make_backend(
+                self.solver, self._options, cones=self._cones, time_limit=self.time_limit
+            )
             program = _LevelProgram(base, max(capacity, needed), backend)
             self._programs[position] = program
         return program
@@ -349,6 +358,7 @@ class HierarchicalSolver:
         out_z, out_active, status, own = [], [], [], []
         solve_time = 0.0
         failed = None
+        timed_out = False
         for position, lv in enumerate(levels):
             program = self._program(position, kept_A.shape[0], int(rows_above[position]))
             H = H_reg + lv.A.T @ lv.A
@@ -373,6 +383,7 @@ class HierarchicalSolver:
             status.append(solution.status)
             if not solution.success:
                 failed = lv.level
+                timed_out = solution.timed_out
                 break
             z = solution.x
             out_z.append(z)
@@ -404,6 +415,7 @@ class HierarchicalSolver:
             status=status,
             solve_time=solve_time,
             update_time=total - solve_time,
+            timed_out=timed_out,
         )
 
     def _kept_rows(self, A: np.ndarray, basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -642,7 +654,11 @@ class HierarchicalController(WeightedController):
 
     def _extend_workspace(self, ws) -> None:
         ws.hierarchy = HierarchicalSolver(
-            ws.assembler, self.solver, self._solver_options, relaxation=self.relaxation
+            ws.assembler,
+            self.solver,
+            self._solver_options,
+            relaxation=self.relaxation,
+            time_limit=self.solver_time_limit,
         )
         ws.hierarchy_solution = None
 
@@ -683,6 +699,7 @@ class HierarchicalController(WeightedController):
                 if solution.success
                 else SolutionResult.kSolverSpecificError
             ),
+            timed_out=solution.timed_out and not solution.success,
         )
 
     def _store_warm_start(self, context, discrete_state, ws, solution) -> None:

@@ -12,6 +12,11 @@
 Each backend's warm start comes from the Context (the previous solution and
 active set), never from a solver's hidden memory, so that two Contexts with
 the same state give the same torques.
+
+**Determinism.** By default a solve stops on the solver's iteration limit
+only, so its result does not depend on the machine's load. A wall-clock
+budget (``time_limit``) is for real-time deployments that ask for one; a solve
+that runs out of it returns ``timed_out`` (and the controller counts it).
 """
 
 from __future__ import annotations
@@ -36,18 +41,11 @@ SOLVERS = ("osqp", "clarabel", "daqp")
 #: The default solver: a Drake solver interface, chosen by measurement
 #: (robustness first, then speed; see the README).
 DEFAULT_SOLVER = "osqp"
-#: Time budget of a warm-started solve per solver, s: a tick whose solve would
-#: take longer ends with the controller's fallback (never with a 40 ms solve).
-#: Measured on iCub's standing, reach and push cases (warm, a quiet machine):
-#: DAQP 0.02-0.2 ms, OSQP 0.4-1.5 ms (3 ms in the reduced formulation),
-#: Clarabel 3-6 ms with its 1e-10 gap tolerances (10 ms reduced). A budget is
-#: a safety net against a runaway solve, set at about 3x the slowest case so
-#: that a busy machine does not turn normal solves into failures.
-TIME_BUDGETS = {"daqp": 5e-3, "osqp": 10e-3, "clarabel": 30e-3}
-#: Time budget of a cold solve (no previous solution: the first tick), s. A
-#: cold OSQP solve of a hard problem took 8 ms; the first tick has the robot
-#: at its start, and later failures warm-start from the last good solution.
-COLD_TIME_BUDGET = 50e-3
+#: The shortest wall-clock budget of a cold solve (no previous solution: the
+#: first tick, or the first after a failure) when a budget is set, s: a cold
+#: OSQP solve of a hard problem took 8 ms, and a real-time loop's first tick
+#: happens before the robot moves.
+COLD_TIME_LIMIT = 50e-3
 #: Solvers that take second-order cone constraints (the exact friction cone).
 CONE_SOLVERS = ("clarabel",)
 
@@ -78,6 +76,13 @@ class QpSolution:
     active: np.ndarray | None = None
     #: Iterations the solver took, when it reports them.
     iterations: int = -1
+    #: Whether the solve stopped on its wall-clock budget (only with a ``time_limit``).
+    timed_out: bool = False
+
+    @property
+    def infeasible(self) -> bool:
+        """Whether the solver proved the constraints infeasible."""
+        return self.status_code == int(SolutionResult.kInfeasibleConstraints)
 
 
 class QpBackend:
@@ -89,6 +94,8 @@ class QpBackend:
     """
 
     name = "none"
+    #: The wall-clock budget of a warm solve, s, or None (iteration limits only).
+    time_limit: float | None = None
 
     def solve(
         self, qp: QpMatrices, x_guess: np.ndarray | None, active_guess: np.ndarray | None = None
@@ -102,12 +109,23 @@ class DrakeProgramBackend(QpBackend):
     Args:
         solver: "osqp" (default) or "clarabel".
         options: Extra solver options, name → value (e.g. ``{"eps_abs": 1e-6}``).
+        cones: Whether the problem has second-order cone constraints.
+        time_limit: Wall-clock budget of each warm solve, s (a cold one gets at
+            least :data:`COLD_TIME_LIMIT`), or None: none, the solve stops on its
+            iteration limit only (deterministic).
 
     Raises:
         InvalidInputError: for an unknown or unavailable solver.
     """
 
-    def __init__(self, solver: str = "osqp", options: dict | None = None, *, cones: bool = False):
+    def __init__(
+        self,
+        solver: str = "osqp",
+        options: dict | None = None,
+        *,
+        cones: bool = False,
+        time_limit: float | None = None,
+    ):
         if solver not in SOLVERS:
             raise InvalidInputError(f"solver={solver!r}: valid choices are {SOLVERS}")
         if cones and solver not in CONE_SOLVERS:
@@ -121,12 +139,13 @@ class DrakeProgramBackend(QpBackend):
         if not self._solver.available():
             raise InvalidInputError(f"solver={solver!r} is not available in this Drake build")
         defaults = _OSQP_DEFAULTS if solver == "osqp" else _CLARABEL_DEFAULTS
-        self._options = self._solver_options(
-            {"time_limit": TIME_BUDGETS[solver], **defaults, **(options or {})}
-        )
-        self._cold_options = self._solver_options(
-            {"time_limit": COLD_TIME_BUDGET, **defaults, **(options or {})}
-        )
+        options, self.time_limit = _split_time_limit(options, time_limit)
+        warm, cold = dict(defaults), dict(defaults)
+        if self.time_limit is not None:
+            warm["time_limit"] = self.time_limit
+            cold["time_limit"] = max(self.time_limit, COLD_TIME_LIMIT)
+        self._options = self._solver_options({**warm, **options})
+        self._cold_options = self._solver_options({**cold, **options})
         self._prog = None
         if options:
             self._check_options(options)
@@ -203,6 +222,13 @@ class DrakeProgramBackend(QpBackend):
         solved = time.perf_counter()
         success = bool(result.is_success())
         x = result.GetSolution(self._x) if success else np.full(qp.H.shape[0], np.nan)
+        details = result.get_solver_details()
+        if self.name == "osqp":
+            timed_out = details.status_val == _OSQP_TIME_LIMIT_REACHED
+            iterations = int(details.iter)
+        else:
+            timed_out = details.status == "MaxTime"
+            iterations = int(details.iterations)
         return QpSolution(
             x=x,
             success=success and bool(np.all(np.isfinite(x))),
@@ -210,7 +236,39 @@ class DrakeProgramBackend(QpBackend):
             status_code=int(result.get_solution_result()),
             solve_time=solved - loaded,
             update_time=loaded - start,
+            iterations=iterations,
+            timed_out=bool(timed_out) and not success,
         )
+
+
+def _split_time_limit(options: dict | None, time_limit: float | None):
+    """(the options without "time_limit", the budget): a "time_limit" option is the budget.
+
+    Raises:
+        InvalidInputError: for a budget that is not a positive number of seconds,
+            or two different budgets.
+    """
+    options = dict(options or {})
+    if "time_limit" in options:
+        given = options.pop("time_limit")
+        if time_limit is not None and given != time_limit:
+            raise InvalidInputError(
+                f"solver_options time_limit={given!r} and solver_time_limit={time_limit!r}: "
+                "give the budget once"
+            )
+        time_limit = given
+    if time_limit is not None and not (
+        isinstance(time_limit, (int, float)) and np.isfinite(time_limit) and time_limit > 0
+    ):
+        raise InvalidInputError(
+            f"solver_time_limit={time_limit!r}: expected a positive number of seconds, or None "
+            "for no wall-clock budget"
+        )
+    return options, None if time_limit is None else float(time_limit)
+
+
+#: OSQP's status value for a solve stopped by its time limit (OSQP 1.x).
+_OSQP_TIME_LIMIT_REACHED = 8
 
 
 def _bounded_variables(qp: QpMatrices) -> np.ndarray:
@@ -261,7 +319,10 @@ _DAQP_RESULTS = {
     -4: SolutionResult.kIterationLimit,
     -5: SolutionResult.kSolverSpecificError,  # non-convex
     -6: SolutionResult.kSolverSpecificError,  # initial active set infeasible
+    -7: SolutionResult.kSolverSpecificError,  # time limit
 }
+#: DAQP's exit flag for a solve stopped by its time limit.
+_DAQP_TIME_LIMIT = -7
 #: Bound DAQP reads as "no bound".
 _DAQP_INF = 1e30
 
@@ -278,6 +339,8 @@ class DaqpBackend(QpBackend):
 
     Args:
         options: DAQP settings (``iter_limit``, ``primal_tol``, ...).
+        time_limit: Wall-clock budget of each warm solve, s (a cold one gets at
+            least :data:`COLD_TIME_LIMIT`), or None: iteration limit only.
 
     Raises:
         InvalidInputError: for an unknown setting or a missing ``daqp`` package.
@@ -285,7 +348,7 @@ class DaqpBackend(QpBackend):
 
     name = "daqp"
 
-    def __init__(self, options: dict | None = None):
+    def __init__(self, options: dict | None = None, *, time_limit: float | None = None):
         try:
             import daqp
         except ImportError:  # pragma: no cover - a dependency of ocra_drake
@@ -293,8 +356,12 @@ class DaqpBackend(QpBackend):
                 "solver='daqp' needs the daqp package (pip install daqp)"
             ) from None
         self._daqp = daqp
-        self._options = {"time_limit": TIME_BUDGETS["daqp"], **_DAQP_DEFAULTS, **(options or {})}
-        self._cold_options = {**self._options, "time_limit": COLD_TIME_BUDGET}
+        options, self.time_limit = _split_time_limit(options, time_limit)
+        self._options = {**_DAQP_DEFAULTS, **options}
+        self._cold_options = dict(self._options)
+        if self.time_limit is not None:  # DAQP reads 0 as "no limit"
+            self._options["time_limit"] = self.time_limit
+            self._cold_options["time_limit"] = max(self.time_limit, COLD_TIME_LIMIT)
         probe = daqp.Model()
         unknown = set(self._options) - set(probe.settings)
         if unknown:
@@ -317,12 +384,13 @@ class DaqpBackend(QpBackend):
         sense = np.where(all_lower == all_upper, 5, 0).astype(np.int32)
         if active_guess is not None:
             sense |= (active_guess > 0.5).astype(np.int32) & (sense == 0)
+        cold = x_guess is None
         if self._model is None:
             self._model = self._daqp.Model()
-            self._model.settings = self._cold_options
+            self._model.settings = self._cold_options if cold else self._options
+            self._cold = cold
             self._model.setup(qp.H, qp.g, qp.A, upper, lower, sense)
         else:
-            cold = x_guess is None
             if cold != self._cold:  # the time budget of a cold or a warm solve
                 self._model.settings = self._cold_options if cold else self._options
                 self._cold = cold
@@ -342,6 +410,7 @@ class DaqpBackend(QpBackend):
             update_time=loaded - start,
             active=None if lam is None else (lam != 0.0).astype(float),
             iterations=int(info.get("iterations", -1)),
+            timed_out=int(flag) == _DAQP_TIME_LIMIT,
         )
 
 
@@ -351,21 +420,28 @@ _DAQP_DEFAULTS = {"iter_limit": 1000, "eq_reduction": 1}
 
 
 def make_backend(
-    solver: str = "osqp", options: dict | None = None, *, cones: bool = False
+    solver: str = "osqp",
+    options: dict | None = None,
+    *,
+    cones: bool = False,
+    time_limit: float | None = None,
 ) -> QpBackend:
     """The backend for a solver name (one of :data:`SOLVERS`).
 
     Args:
         solver: The solver name.
-        options: Extra solver options.
+        options: Extra solver options (a "time_limit" among them is the budget).
         cones: Whether the problem has second-order cone constraints.
+        time_limit: Wall-clock budget per solve, s, or None (the default: the
+            solver stops on its iteration limit only, so that a result does not
+            depend on the machine's load).
 
     Raises:
-        InvalidInputError: for an unknown solver, a bad option, or cones
-            with a solver that cannot take them.
+        InvalidInputError: for an unknown solver, a bad option or budget, or
+            cones with a solver that cannot take them.
     """
     if solver == "daqp":
         if cones:
             DrakeProgramBackend(solver, options, cones=cones)  # raises the cone message
-        return DaqpBackend(options)
-    return DrakeProgramBackend(solver, options, cones=cones)
+        return DaqpBackend(options, time_limit=time_limit)
+    return DrakeProgramBackend(solver, options, cones=cones, time_limit=time_limit)

@@ -55,9 +55,12 @@ class ControllerStatus:
         level_failures: Ticks at which a lower level failed (the higher ones solved).
         task_residuals: GHC: each task's weighted residual at the command, in
             the controller's task order (NaN for an inactive task).
-        limit_relaxations: Ticks whose QP was infeasible with the joint position
-            and velocity limits and was solved without them (the command then
-            keeps every other constraint; see :meth:`WeightedController._solve`).
+        limit_relaxations: Ticks whose QP the solver proved infeasible with the
+            joint position and velocity limits and that was solved without them
+            (mode :attr:`ControlMode.RELAXED`: the command keeps every other
+            constraint; see :meth:`WeightedController._solve`).
+        timeouts: Failed solves that ran out of the wall-clock budget
+            (``solver_time_limit``; always 0 without one). Each is also a failure.
     """
 
     mode: ControlMode
@@ -73,6 +76,12 @@ class ControllerStatus:
     level_failures: int = 0
     task_residuals: tuple[float, ...] = ()
     limit_relaxations: int = 0
+    timeouts: int = 0
+
+    @property
+    def limits_relaxed(self) -> bool:
+        """Whether the command of the last tick comes from the QP without the joint limits."""
+        return self.mode == ControlMode.RELAXED
 
 
 #: What a tick with its QP disabled (``qp_enabled`` input at 0) reports.
@@ -86,8 +95,18 @@ _DISABLED = QpSolution(
 
 # Layout of the "info" discrete state group (no wall-clock times: those live in
 # the workspace, so that two Contexts that went through the same ticks are equal).
-_I_MODE, _I_SUCCESS, _I_CONSEC, _I_TOTAL, _I_TICKS, _I_HOLD, _I_RESULT, _I_RELAXED = range(8)
-_INFO_SIZE = 8
+(
+    _I_MODE,
+    _I_SUCCESS,
+    _I_CONSEC,
+    _I_TOTAL,
+    _I_TICKS,
+    _I_HOLD,
+    _I_RESULT,
+    _I_RELAXED,
+    _I_TIMEOUTS,
+) = range(9)
+_INFO_SIZE = 9
 _TIMING_KEYS = ("model", "tasks", "qp_update", "solve")
 
 
@@ -98,18 +117,49 @@ class _Workspace:
 
     def __init__(self, *args):
         self.args = args
-        layout, shapes, regularization, solver, options, cones, formulation, model, extend = args
+        (
+            layout,
+            shapes,
+            regularization,
+            solver,
+            options,
+            time_limit,
+            cones,
+            formulation,
+            model,
+            extend,
+        ) = args
         self.formulation = Formulation(formulation, layout, model)
         self.assembler = QpAssembler(layout, shapes, regularization, self.formulation)
-        self.backend = make_backend(solver, options, cones=cones)
+        self.backend = make_backend(solver, options, cones=cones, time_limit=time_limit)
         self.last_split = dict.fromkeys(_TIMING_KEYS, 0.0)
         self.last_status = ""
+        #: Whether this tick's command comes from the QP without the joint limits.
+        self.relaxed = False
         self.solve_time = 0.0
         self.tick_time = 0.0
         extend(self)  # a subclass's solver objects (e.g. one backend per hierarchy level)
 
     def __deepcopy__(self, memo):
         return _Workspace(*self.args)
+
+
+#: The largest command delay accepted, control periods.
+MAX_COMMAND_DELAY = 10
+
+
+def check_command_delay(command_delay_periods) -> None:
+    """Raises InvalidInputError unless the command delay is an integer in [0, MAX_COMMAND_DELAY]."""
+    value = command_delay_periods
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, np.integer))
+        or not 0 <= value <= MAX_COMMAND_DELAY
+    ):
+        raise InvalidInputError(
+            f"command_delay_periods={value!r}: expected an integer number of control periods "
+            f"in [0, {MAX_COMMAND_DELAY}] (0 for a Drake Diagram with a discrete MultibodyPlant)"
+        )
 
 
 class WeightedController(LeafSystem):
@@ -128,6 +178,7 @@ class WeightedController(LeafSystem):
         - contact_forces
         - status
         - solve_time
+        - accelerations_in_flight
 
     - ``torques`` (na, N·m, actuator order): the command, always within the
       actuator limits;
@@ -136,7 +187,10 @@ class WeightedController(LeafSystem):
       3 per corner for a planar one; N, world axes, force on the robot),
       in the order of :attr:`contact_names` (NaN after a failed QP);
     - ``status``: abstract :class:`ControllerStatus`;
-    - ``solve_time`` (1, s): wall time of the last solve.
+    - ``solve_time`` (1, s): wall time of the last solve;
+    - ``accelerations_in_flight`` (D·nv, rad/s²): the ν̇ of the last D
+      commands, oldest first (NaN for a failed QP's), D =
+      ``command_delay_periods``: what acts before the next command does.
 
     All outputs come from the controller's discrete state: they change only
     at ticks (every ``period`` seconds, from t = 0).
@@ -156,6 +210,21 @@ class WeightedController(LeafSystem):
         formulation: The solver's variables: "full" (x = [ν̇; τ; f]),
             "acc-force" (τ eliminated) or "reduced" (ν̇ eliminated); see
             :mod:`ocra_drake.controllers.formulations`.
+        solver_time_limit: Wall-clock budget of each solve, s, for a real-time
+            deployment that wants one (a solve that runs out of it fails: the
+            fallback takes over and ``status.timeouts`` counts it). None (the
+            default): solvers stop on their iteration limits only, so that a
+            Context's result never depends on the machine's load.
+        command_delay_periods: D, how many control periods pass between the
+            state a command is computed from and the state it starts to act on,
+            ≥ 0. 0 (the default) in a Drake Diagram that connects the
+            controller to a discrete MultibodyPlant (measured: the plant's step
+            from the state the controller read uses the command computed from
+            it); a robot whose torques go out at the next tick has 1; each
+            ``DiscreteTimeDelay`` of N ticks in the torque path adds N + 1.
+            The joint limits take their bounds at the state the D commands in
+            flight lead to (see
+            :func:`~ocra_drake.constraints.joint_position_limits.predicted_joint_state`).
     """
 
     #: What the controller itself reads from the robot state (the fallback's gravity).
@@ -174,8 +243,11 @@ class WeightedController(LeafSystem):
         fallback: FallbackPolicy = FallbackPolicy(),
         torque_limit_scale: float = 1.0,
         formulation: str = DEFAULT_FORMULATION,
+        solver_time_limit: float | None = None,
+        command_delay_periods: int = 0,
     ):
         super().__init__()
+        check_command_delay(command_delay_periods)
         if formulation not in FORMULATIONS:
             raise InvalidInputError(
                 f"formulation={formulation!r}: valid choices are {FORMULATIONS}"
@@ -188,9 +260,13 @@ class WeightedController(LeafSystem):
             )
         shapes = [tuple(c.shape) for c in constraints]
         cones = any(r.cone for shape in shapes for r in shape)
-        # Builds one backend now so that a bad solver or option fails here,
+        # Builds one backend now so that a bad solver, option or budget fails here,
         # not when the first Context allocates its workspace.
-        make_backend(solver, solver_options, cones=cones)
+        probe_backend = make_backend(
+            solver, solver_options, cones=cones, time_limit=solver_time_limit
+        )
+        #: The wall-clock budget per solve, s, or None (deterministic: iteration limits only).
+        self.solver_time_limit = probe_backend.time_limit
         self._shapes = shapes
         self._regularization = regularization
         self._solver_options = solver_options
@@ -217,8 +293,8 @@ class WeightedController(LeafSystem):
         self.contact_names = [b.contact for b in self.layout.force_blocks()]
         self.task_names = list(task_names)
         self.constraint_names = [c.get_name() for c in constraints]
-        # The joint position and velocity limits' rows: a QP that fails with them is
-        # solved again without them (see _solve), rather than handed to the fallback.
+        # The joint position and velocity limits' rows: a QP that the solver proves
+        # infeasible with them is solved again without them (see _solve).
         relaxable = {c.get_name() for c in constraints if getattr(c.config, "joint_limit", False)}
         rows = [
             np.arange(r.start, r.stop)
@@ -260,6 +336,11 @@ class WeightedController(LeafSystem):
         # on the Context alone.
         self._active_index = self.DeclareDiscreteState(np.zeros(num_rows))
         self._info_index = self.DeclareDiscreteState(_INFO_SIZE)
+        #: D, the command delay of the loop, in control periods.
+        self.command_delay_periods = int(command_delay_periods)
+        self._in_flight_index = self.DeclareDiscreteState(
+            np.full(self.command_delay_periods * model.nv, np.nan)
+        )
         self._workspace = self.DeclareCacheEntry(
             "qp_workspace",
             ValueProducer(
@@ -270,6 +351,7 @@ class WeightedController(LeafSystem):
                         regularization,
                         solver,
                         solver_options,
+                        self.solver_time_limit,
                         cones,
                         formulation,
                         model,
@@ -285,6 +367,9 @@ class WeightedController(LeafSystem):
         self.torques_output = self.DeclareStateOutputPort("torques", self._tau_index)
         self.accelerations_output = self.DeclareStateOutputPort("accelerations", self._dv_index)
         self.contact_forces_output = self.DeclareStateOutputPort("contact_forces", self._f_index)
+        self.accelerations_in_flight_output = self.DeclareStateOutputPort(
+            "accelerations_in_flight", self._in_flight_index
+        )
         # The timings come from the workspace, which the tick writes together
         # with the info state: the state ticket covers both.
         timing_tickets = {self.discrete_state_ticket(self._info_index)}
@@ -312,6 +397,7 @@ class WeightedController(LeafSystem):
         objectives = [port.Eval(context) for port in self.objective_inputs.values()]
         constraint_sets = [port.Eval(context) for port in self.constraint_inputs.values()]
         t_inputs = time.perf_counter()
+        ws.relaxed = False
         if self.qp_enabled_input.HasValue(context) and self.qp_enabled_input.Eval(context)[0] < 0.5:
             ws.assembler.assemble([], constraint_sets)  # the fallback reads this tick's rows
             solution = _DISABLED
@@ -333,7 +419,7 @@ class WeightedController(LeafSystem):
         if solution.success:
             x = ws.formulation.recover(solution.x)
             tau = np.clip(x[layout[TAU]], lo, hi)
-            mode = ControlMode.QP
+            mode = ControlMode.RELAXED if ws.relaxed else ControlMode.QP
             info[_I_CONSEC] = 0
             info[_I_HOLD] = 0
             discrete_state.get_mutable_vector(self._x_index).SetFromVector(x)
@@ -352,6 +438,7 @@ class WeightedController(LeafSystem):
             had_success = info[_I_TICKS] > info[_I_TOTAL]
             info[_I_CONSEC] += 1
             info[_I_TOTAL] += 1
+            info[_I_TIMEOUTS] += 1.0 if solution.timed_out else 0.0
             if had_success and info[_I_HOLD] < self.fallback.hold_ticks:
                 info[_I_HOLD] += 1
                 mode = ControlMode.HOLD
@@ -377,11 +464,17 @@ class WeightedController(LeafSystem):
                 vector = discrete_state.get_mutable_vector(index)
                 vector.SetFromVector(np.full(vector.size(), np.nan))
         discrete_state.get_mutable_vector(self._tau_index).SetFromVector(tau)
+        if self.command_delay_periods:  # drop the oldest, add this tick's (NaN: failed)
+            history = context.get_discrete_state(self._in_flight_index).get_value()
+            dv = x[layout[DV]] if solution.success else np.full(self.model.nv, np.nan)
+            discrete_state.get_mutable_vector(self._in_flight_index).SetFromVector(
+                np.concatenate([history[self.model.nv :], dv])
+            )
         info[_I_MODE] = mode
         info[_I_SUCCESS] = 1.0 if solution.success else 0.0
         info[_I_RESULT] = solution.status_code
         info[_I_TICKS] += 1
-        info[_I_RELAXED] += 1.0 if getattr(ws, "relaxed", False) and solution.success else 0.0
+        info[_I_RELAXED] += 1.0 if mode == ControlMode.RELAXED else 0.0
         ws.solve_time = solution.solve_time
         ws.tick_time = time.perf_counter() - start
         discrete_state.get_mutable_vector(self._info_index).SetFromVector(info)
@@ -398,14 +491,16 @@ class WeightedController(LeafSystem):
         guess = ws.formulation.guess(x_prev) if np.all(np.isfinite(x_prev)) else None
         active = context.get_discrete_state(self._active_index).get_value()
         solution = ws.backend.solve(qp, guess, active if guess is not None else None)
-        ws.relaxed = False
-        if not solution.success and self._relaxable_rows is not None:
+        if solution.infeasible and self._relaxable_rows is not None:
             # The joint limits are acceleration bounds computed joint by joint (each
             # joint's braking from the torque limits): after a push they can ask
             # together for more than the torques allow, and the QP is infeasible. The
             # fallback would ignore every limit and every task; solving again without
             # the joint-limit rows keeps the tasks, the contacts, the torque limits
-            # and the equation of motion (the status counts these ticks).
+            # and the equation of motion (mode RELAXED; the status counts these
+            # ticks). Only a proof of infeasibility does this: any other failure
+            # (an iteration limit, a time-out, a numerical error) goes to the
+            # fallback and counts as a failure.
             rows = self._relaxable_rows
             qp.lower[rows] = -np.inf
             qp.upper[rows] = np.inf
@@ -484,6 +579,7 @@ class WeightedController(LeafSystem):
                 if info[_I_TICKS] > 0
                 else "kSolutionResultNotSet",
                 limit_relaxations=int(info[_I_RELAXED]),
+                timeouts=int(info[_I_TIMEOUTS]),
                 **self._status_extras(context),
             )
         )

@@ -130,7 +130,16 @@ def _parser() -> argparse.ArgumentParser:
         "--actuator-delay",
         type=int,
         metavar="TICKS",
-        help="the torques reach the plant 0, 1 or 2 control periods late",
+        help="the torques reach the plant 0, 1 or 2 control periods late (unknown to the "
+        "controller unless --command-delay says it)",
+    )
+    parser.add_argument(
+        "--command-delay",
+        type=int,
+        metavar="PERIODS",
+        help="the controller's model of the loop's command delay (default 0, right for this "
+        "plant; an actuator delay of N ticks makes it N + 1): the joint limits predict the "
+        "state the commands in flight lead to",
     )
     parser.add_argument(
         "--joint-friction",
@@ -154,8 +163,9 @@ def _parser() -> argparse.ArgumentParser:
         "--solver-time-limit",
         type=float,
         metavar="S",
-        help="every solve's time budget, s (default: the controller's per-solver budgets; "
-        "a large one makes the outcome independent of the machine's load)",
+        help="a wall-clock budget per solve, s, as in a real-time deployment (default: none, "
+        "solvers stop on iteration limits, so the outcome does not depend on the machine's "
+        "load); time-outs are counted",
     )
     parser.add_argument("--meshcat", action="store_true", help="live view in Meshcat")
     parser.add_argument("--html", metavar="FILE", help="write a self-contained replay (HTML)")
@@ -193,6 +203,7 @@ def scenario_from_args(args) -> SimScenario:
         ("formulation", "formulation"),
         ("mass_scale", "mass_scale"),
         ("actuator_delay", "actuator_delay_ticks"),
+        ("command_delay", "command_delay_periods"),
         ("joint_friction", "joint_friction"),
         ("velocity_filter", "velocity_filter_hz"),
         ("position_filter", "position_filter_hz"),

@@ -109,10 +109,9 @@ class RunMonitor:
         settle_time: Errors after this time are reported separately, s.
         outage: (start, duration) in s of a deliberate solver outage, or None:
             the ticks in it are counted apart (``outage_ticks``,
-            ``planned_failures``).
-        time_budget: The solver's time budget per solve, s, or None: a failed
-            solve outside the outage that took 90 % of it or more counts as a
-            time-out (``timeouts``).
+            ``planned_failures``). Time-outs (``timeouts``) are the
+            controller's own count (``ControllerStatus.timeouts``; only with a
+            ``solver_time_limit``).
     """
 
     def __init__(
@@ -123,7 +122,6 @@ class RunMonitor:
         model_instance,
         settle_time,
         outage=None,
-        time_budget=None,
     ):
         self.diagram, self.plant, self.controller = diagram, plant, controller
         self.model_instance = model_instance
@@ -177,7 +175,6 @@ class RunMonitor:
         self.solve_times: list[float] = []
         self.solver_results: dict[str, int] = {}
         self.planned_failures = 0
-        self.time_budget = time_budget
         self.timeouts = 0
         self.outage_ticks = 0
         self.fallback_ticks = 0
@@ -235,12 +232,6 @@ class RunMonitor:
             self.solver_results[result] = self.solver_results.get(result, 0) + 1
         if not status.success and in_outage:
             self.planned_failures += 1
-        elif (
-            not status.success
-            and self.time_budget is not None
-            and status.solve_time >= 0.9 * self.time_budget
-        ):
-            self.timeouts += 1
         if status.mode in (ControlMode.HOLD, ControlMode.BALANCE):
             self.fallback_ticks += 1
         finite = bool(np.all(np.isfinite(tau)))
@@ -264,6 +255,7 @@ class RunMonitor:
             self._tick(status, tau)
         self.qp_failures = status.total_failures
         self.limit_relaxations = status.limit_relaxations
+        self.timeouts = status.timeouts
         # Non-finite torques are counted apart (nan_ticks); the ratio is that of the others.
         ratios = np.abs(tau) / self.limits
         torque_ratio = float(np.max(np.where(np.isfinite(ratios), ratios, 0.0)))

@@ -65,9 +65,9 @@ class SimReport:
       order; ``feet``: per support frame, ``{"start", "end"}`` positions (m,
       world) and ``supported_slip_m``, its largest slip while a support.
     - ``controller``: the strategy ("wocra", "hocra" or "ghc").
-    - ``limit_relaxations``: ticks whose QP was infeasible with the joint
-      position and velocity limits and was solved without them (weighted
-      controller; see ``ControllerStatus.limit_relaxations``).
+    - ``limit_relaxations``: ticks whose QP the solver proved infeasible with
+      the joint position and velocity limits and that were solved without them
+      (weighted controller; see ``ControllerStatus.limit_relaxations``).
     - ``max_torque_ratio``: max |τ| over the configured (scaled) limit.
     - ``max_joint_limit_violation_rad``: the largest excursion of an actuated
       joint past a position limit of the model (≤ 0 while inside: then minus
@@ -79,18 +79,18 @@ class SimReport:
       has a region of three or more points).
     - ``qp_failures``: every failed QP; ``qp_failures_unplanned`` those outside
       a deliberate ``solver_outage`` (whose ticks, ``outage_ticks``, all fail
-      on purpose); ``qp_timeouts`` the unplanned ones whose solve ran out of
-      the solver's wall-clock time budget (90 % of it or more: the machine's
-      load, not the problem; they count as failures all the same);
-      ``ticks``: controller ticks done.
+      on purpose); ``timeouts`` the failed solves that ran out of the
+      wall-clock budget ``solver_time_limit`` (0 without one: the default
+      has none, so a run's result does not depend on the machine's load;
+      they count as failures all the same); ``ticks``: controller ticks done.
     - ``fallback_ticks``: ticks that sent the fallback (HOLD or BALANCE),
       outage included; ``nan_ticks``: ticks whose torques were not finite.
     - ``tick_p999_ms``: the 99.9th percentile of the tick's wall time;
       ``max_solve_ms``: the longest solve call; ``solver_results``: how many
       ticks outside the outage ended with each Drake ``SolutionResult``
-      (a solve stopped by the controller's time budget, a matter of the
-      machine's load, is "kSolverSpecificError" with a solve time at the
-      budget; an infeasible QP "kInfeasibleConstraints").
+      (an infeasible QP "kInfeasibleConstraints", a solve out of its
+      iteration limit "kIterationLimit", one out of its wall-clock budget
+      "kSolverSpecificError").
     - ``lost_support``: each time a support frame lost its contact, as
       ``{"frame", "start_s", "duration_s"}``: its contacts were active in the
       controller, which commanded more than 5 % of the robot's weight on it,
@@ -153,7 +153,7 @@ class SimReport:
     warnings: list = field(default_factory=list)
     ticks: int = 0
     qp_failures_unplanned: int = 0
-    qp_timeouts: int = 0
+    timeouts: int = 0
     outage_ticks: int = 0
     fallback_ticks: int = 0
     nan_ticks: int = 0
@@ -201,9 +201,7 @@ def judge(report: SimReport) -> tuple[list[str], list[str]]:
     share = failures / ticks
     where = " outside the deliberate outage" if planned_ticks else ""
     timeouts = (
-        f", {report.qp_timeouts} of them out of the solver's time budget"
-        if report.qp_timeouts
-        else ""
+        f", {report.timeouts} of them out of the solver's time budget" if report.timeouts else ""
     )
     if share > MAX_QP_FAILURE_SHARE:
         problems.append(

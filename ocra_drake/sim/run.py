@@ -14,7 +14,6 @@ from pydrake.systems.primitives import DiscreteTimeDelay
 from pydrake.visualization import ApplyVisualizationConfig
 
 from ocra_drake.clients.stepping import add_stepping
-from ocra_drake.controllers.solvers import TIME_BUDGETS
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 from ocra_drake.filters import VelocityFilter
 from ocra_drake.robots.generic import add_robot_simulation, make_control_plant
@@ -82,9 +81,8 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
             period=period,
             solver=scenario.solver or None,
             strategy=scenario.controller or None,
-            solver_options=(
-                {"time_limit": scenario.solver_time_limit} if scenario.solver_time_limit else None
-            ),
+            solver_time_limit=scenario.solver_time_limit or None,
+            command_delay_periods=int(scenario.command_delay_periods),
             torque_limit_scale=scenario.torque_limit_scale,
             friction_cone=scenario.friction_cone or None,
             joint_limits=scenario.joint_limit_constraints,
@@ -281,7 +279,6 @@ def run_simulation(
         instance,
         scenario.settle_time,
         outage=scenario.solver_outage or None,
-        time_budget=scenario.solver_time_limit or TIME_BUDGETS.get(controller.controller.solver),
     )
     simulator.set_monitor(monitor)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
@@ -365,7 +362,7 @@ def _report(scenario, monitor: RunMonitor, simulated, wall, error, completed, wa
         warnings=list(warnings),
         ticks=monitor.ticks,
         qp_failures_unplanned=monitor.qp_failures - monitor.planned_failures,
-        qp_timeouts=monitor.timeouts,
+        timeouts=monitor.timeouts,
         outage_ticks=monitor.outage_ticks,
         fallback_ticks=monitor.fallback_ticks,
         nan_ticks=monitor.nan_ticks,

@@ -19,6 +19,7 @@ from ocra_drake.clients.stepping import SteppingConfig
 from ocra_drake.constraints.friction_cone import FRICTION_CONES
 from ocra_drake.controllers.formulations import DEFAULT_FORMULATION, FORMULATIONS
 from ocra_drake.controllers.solvers import SOLVERS
+from ocra_drake.controllers.weighted import check_command_delay
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.registry import STRATEGIES
 from ocra_drake.sim.disturbances import check_state_noise
@@ -97,8 +98,15 @@ class SimScenario:
             control tick, the same for the same seed
             (:class:`~ocra_drake.sim.disturbances.StateNoise`); [] for none.
         actuator_delay_ticks: The torques reach the plant this many control
-            periods later than they would (0, 1 or 2; on top of the one period
-            any sampled controller has), Drake's ``DiscreteTimeDelay``.
+            periods later than they would (0, 1 or 2), through Drake's
+            ``DiscreteTimeDelay``; unknown to the controller unless
+            ``command_delay_periods`` says it (a ``DiscreteTimeDelay`` of N ticks
+            makes the loop's command delay N + 1 periods: measured, see
+            ``WholeBodyController(command_delay_periods=...)``).
+        command_delay_periods: The controller's model of the loop's command
+            delay, control periods (0, the default, is right for this discrete
+            plant without ``actuator_delay_ticks``): its joint limits predict the
+            state the commands in flight lead to.
         joint_friction: Coulomb friction, N·m in [0, 100], on every joint of the
             simulated robot, unknown to the controller; smooth,
             −F tanh(v / 0.01 rad/s) (:class:`~ocra_drake.sim.disturbances.JointFriction`).
@@ -108,11 +116,12 @@ class SimScenario:
         position_filter_hz: Cut-off, Hz, of the same filter on the measured
             joint angles (floating base excluded); 0 for none. Needs
             ``velocity_filter_hz`` > 0.
-        solver_time_limit: 0 keeps the controller's own time budget per solve
-            (:data:`ocra_drake.controllers.solvers.TIME_BUDGETS`, wall-clock: on
-            a busy machine some solves run out of it and fail); > 0 gives every
-            solve this budget, s, for runs whose outcome must not depend on the
-            machine's load (the tests).
+        solver_time_limit: 0 (the default): no wall-clock budget, the solvers
+            stop on their iteration limits only, so the run's result does not
+            depend on the machine's load; > 0: every solve gets this
+            wall-clock budget, s, as a real-time controller would (a solve out
+            of time fails, the fallback takes over and ``timeouts`` counts
+            it; the result then depends on the machine).
     """
 
     taskset: list[str] = field(default_factory=lambda: [str(TASKSETS_DIR / "standing.xml")])
@@ -142,6 +151,7 @@ class SimScenario:
     mass_scale: float = 1.0
     state_noise: list[float] = field(default_factory=list)
     actuator_delay_ticks: int = 0
+    command_delay_periods: int = 0
     joint_friction: float = 0.0
     velocity_filter_hz: float = 0.0
     position_filter_hz: float = 0.0
@@ -220,6 +230,7 @@ class SimScenario:
             raise InvalidInputError(
                 f"actuator_delay_ticks={delay!r}: expected 0, 1 or 2 control periods"
             )
+        check_command_delay(self.command_delay_periods)
         if not (np.isfinite(self.joint_friction) and 0.0 <= self.joint_friction <= 100.0):
             raise InvalidInputError(
                 f"joint_friction={self.joint_friction!r}: expected a level in [0, 100] N·m"
@@ -242,8 +253,8 @@ class SimScenario:
             )
         if not (np.isfinite(self.solver_time_limit) and 0 <= self.solver_time_limit <= 60):
             raise InvalidInputError(
-                f"solver_time_limit={self.solver_time_limit!r}: expected 0 (the controller's "
-                "budgets) or a budget in (0, 60] s"
+                f"solver_time_limit={self.solver_time_limit!r}: expected 0 (no wall-clock "
+                "budget) or a budget in (0, 60] s"
             )
         if self.friction_cone not in ("", *FRICTION_CONES):
             raise InvalidInputError(
