@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ocra_drake.cli import single_threaded_blas
 from ocra_drake.sim import load_scenario, run_simulation
 
 SCENARIO = Path(__file__).resolve().parents[1] / "diagrams" / "stepping.yaml"
@@ -43,7 +42,6 @@ def main(argv=None) -> int:
     parser.add_argument("--steps", type=int, default=4, help="number of steps")
     parser.add_argument("--duration", type=float, default=None, help="simulated time, s")
     args = parser.parse_args(argv)
-    single_threaded_blas()
     report = run(args.steps, args.duration)
     for event in report.contact_events:
         print(

@@ -36,7 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ocra_drake.cli import check_output_path, single_threaded_blas
+from ocra_drake.cli import check_output_path
+from ocra_drake.controllers.blas import single_threaded_blas
 from ocra_drake.controllers.formulations import FORMULATIONS
 from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError

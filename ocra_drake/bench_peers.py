@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ocra_drake.cli import single_threaded_blas
+from ocra_drake.controllers.blas import single_threaded_blas
 from ocra_drake.controllers.qp import Regularization
 from ocra_drake.robots.icub import make_icub_control_plant
 from ocra_drake.rotations import cross

@@ -7,11 +7,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ocra_drake.cli import single_threaded_blas
-
-# The controllers' matrices are small: threaded BLAS only slows them (and the suite).
-single_threaded_blas()
-
 REPO = Path(__file__).resolve().parents[1]
 TASKSETS = REPO / "tasksets"
 

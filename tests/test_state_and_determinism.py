@@ -10,7 +10,11 @@
 
 from __future__ import annotations
 
+import ast
 import copy
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -136,3 +140,30 @@ def test_the_same_contact_on_two_frames_gives_the_same_rows(icub_plant, standing
     assert no_motion.name.endswith("no_motion")
     assert np.abs(no_motion.lower).max() > 0.1  # a moving foot: the target is not trivially 0
     assert force_block("c") in rows[0].linear[0].A
+
+
+def test_building_a_controller_makes_blas_single_threaded(tmp_path):
+    """In a fresh process where nothing else limited BLAS, building a controller leaves
+    every BLAS library on one thread (the controllers' small matrices: a threaded SVD
+    made GHC's tick 167 ms against 30 ms on a loaded machine).
+
+    Broken by: the controller not calling ``single_threaded_blas``."""
+    standing = str(TASKSETS / "standing.xml")
+    script = "\n".join(
+        [
+            "import numpy, threadpoolctl",
+            "from ocra_drake.robots.icub import make_icub_control_plant",
+            "from ocra_drake.server import WholeBodyController",
+            "from ocra_drake.taskset import read_taskset",
+            "plant = make_icub_control_plant()",
+            f"WholeBodyController(plant=plant, taskset=read_taskset({standing!r}))",
+            "info = threadpoolctl.threadpool_info()",
+            "print([i['num_threads'] for i in info if i['user_api'] == 'blas'])",
+        ]
+    )
+    env = {k: v for k, v in os.environ.items() if not k.endswith("NUM_THREADS")}
+    out = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, env=env, check=True
+    )
+    counts = ast.literal_eval(out.stdout.strip().splitlines()[-1])
+    assert counts and all(n == 1 for n in counts), out.stdout

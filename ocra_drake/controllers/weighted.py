@@ -17,6 +17,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.solvers import SolutionResult
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
+from ocra_drake.controllers.blas import single_threaded_blas
 from ocra_drake.controllers.fallback import (
     ControlMode,
     FallbackPolicy,
@@ -247,6 +248,7 @@ class WeightedController(LeafSystem):
         command_delay_periods: int = 0,
     ):
         super().__init__()
+        single_threaded_blas()
         check_command_delay(command_delay_periods)
         if formulation not in FORMULATIONS:
             raise InvalidInputError(
