@@ -20,7 +20,8 @@ from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 from ocra_drake.controllers.fallback import (
     ControlMode,
     FallbackPolicy,
-    static_balance_torques,
+    cone_balance,
+    contact_force_rows,
 )
 from ocra_drake.controllers.formulations import DEFAULT_FORMULATION, FORMULATIONS, Formulation
 from ocra_drake.controllers.qp import QpAssembler, Regularization, VariableLayout
@@ -428,8 +429,9 @@ class WeightedController(LeafSystem):
             discrete_state.get_mutable_vector(self._active_index).SetFromVector(solution.active)
 
     def balance_torques(self, robot_state, dynamics, qp, z_slices, q_good) -> np.ndarray:
-        """The BALANCE fallback command (before clipping), N·m: minimum-norm torques
-        holding the weight on the active contacts, plus the PD toward ``q_good``
+        """The BALANCE fallback command (before clipping), N·m: the smallest torques
+        holding the robot at rest on its active contacts with forces inside their
+        friction cones (:meth:`balance_forces`), plus the PD toward ``q_good``
         (see :mod:`ocra_drake.controllers.fallback`).
 
         Args:
@@ -440,26 +442,41 @@ class WeightedController(LeafSystem):
             z_slices: Where each force block sits in the QP's variables.
             q_good: The PD's target, actuated joints, rad.
         """
-        columns = []
-        if dynamics is not None:
-            for block in self.layout.force_blocks():
-                z = z_slices[block]
-                if np.all(qp.var_lower[z] == 0.0) and np.all(qp.var_upper[z] == 0.0):
-                    continue  # an inactive contact: no force
-                columns.append(-dynamics.A[block])
-        jacobian_T = np.hstack(columns) if columns else np.zeros((self.model.nv, 0))
-        tau, _ = static_balance_torques(
-            robot_state.gravity_force,
-            jacobian_T,
-            self._actuated,
-            self._unactuated,
-            self.fallback.force_regularization,
-        )
+        tau, _ = self.balance_forces(robot_state, dynamics, qp, z_slices)
         return (
             tau
             + self._stiffness * (q_good - robot_state.actuated_q)
             - self._damping * robot_state.actuated_v
         )
+
+    def balance_forces(self, robot_state, dynamics, qp, z_slices) -> tuple[np.ndarray, dict]:
+        """The static balance of the BALANCE command: (τ (na,), N·m, {contact: its
+        forces (world axes, on the robot), N}), the forces within the QP's rows on
+        them (:func:`~ocra_drake.controllers.fallback.cone_balance`); an inactive
+        contact's forces are zero. Arguments as in :meth:`balance_torques`."""
+        blocks = self.layout.force_blocks()
+        active = []
+        if dynamics is not None:
+            # An inactive contact's forces have zero bounds: no force.
+            free = (qp.var_lower != 0.0) | (qp.var_upper != 0.0)
+            active = [b for b in blocks if free[z_slices[b]].any()]
+        jacobian_T = np.hstack([-dynamics.A[b] for b in active] or [np.zeros((self.model.nv, 0))])
+        rows = contact_force_rows(qp, [z_slices[b] for b in active], [z_slices[b] for b in blocks])
+        balance = cone_balance(
+            robot_state.gravity_force,
+            jacobian_T,
+            self._actuated,
+            self._unactuated,
+            rows,
+            self.fallback.force_regularization,
+        )
+        forces = {b.contact: np.zeros(self.layout.sizes[b]) for b in blocks}
+        start = 0
+        for block in active:
+            size = self.layout.sizes[block]
+            forces[block.contact] = balance.forces[start : start + size]
+            start += size
+        return balance.tau, forces
 
     # ----- outputs ---------------------------------------------------------------------------
     def _info(self, context) -> np.ndarray:
