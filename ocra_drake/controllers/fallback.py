@@ -146,6 +146,12 @@ def static_balance_torques(
 PYRAMID_FACETS = 8
 #: DAQP's stand-in for an infinite bound.
 _DAQP_INF = 1e30
+#: The pyramid's facets on z = (z₀, z₁, z₂) of a Lorentz cone z₀ ≥ ‖(z₁, z₂)‖:
+#: cos θ_i z₁ + sin θ_i z₂ − cos(π/N) z₀ ≤ 0, θ_i = 2πi/N.
+_THETA = 2.0 * np.pi * np.arange(PYRAMID_FACETS) / PYRAMID_FACETS
+_PYRAMID = np.column_stack(
+    [np.full(PYRAMID_FACETS, -np.cos(np.pi / PYRAMID_FACETS)), np.cos(_THETA), np.sin(_THETA)]
+)
 
 
 @dataclass(frozen=True)
@@ -209,16 +215,14 @@ def contact_force_rows(qp, active: list[slice], forces: list[slice]) -> ForceRow
     )
     rows, lower, upper = [A[keep]], [qp.lower[keep]], [qp.upper[keep]]
     if qp.cone_A and columns.size:
-        theta = 2.0 * np.pi * np.arange(PYRAMID_FACETS) / PYRAMID_FACETS
-        facets = np.column_stack(
-            [np.full(PYRAMID_FACETS, -np.cos(np.pi / PYRAMID_FACETS)), np.cos(theta), np.sin(theta)]
-        )  # facet i: facets[i] · z ≤ 0 for z = A f + c
-        for cone_A, cone_c in zip(qp.cone_A, qp.cone_c, strict=True):
-            if cone_A[:, others].any() or not cone_A[:, columns].any():
-                continue  # not a cone on the active forces alone
-            rows.append(facets @ cone_A[:, columns])
-            upper.append(-(facets @ cone_c))
-            lower.append(np.full(PYRAMID_FACETS, -np.inf))
+        cone_A = np.stack(qp.cone_A)  # (cones, 3, n_z)
+        on_active = cone_A[:, :, columns]
+        # Cones on the active forces alone (an inactive contact's cone is A = 0).
+        keep = ~cone_A[:, :, others].any(axis=(1, 2)) & on_active.any(axis=(1, 2))
+        # Facet i: _PYRAMID[i] · z ≤ 0 for z = A f + c.
+        rows.append((_PYRAMID @ on_active[keep]).reshape(-1, columns.size))
+        upper.append(-(np.stack(qp.cone_c)[keep] @ _PYRAMID.T).ravel())
+        lower.append(np.full(upper[-1].size, -np.inf))
     return ForceRows(
         columns=columns,
         A=np.concatenate(rows),
