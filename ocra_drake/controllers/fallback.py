@@ -23,7 +23,8 @@ Sequence (documented in the README):
      support polygon), the floating-base rows are met as closely as the cones
      allow instead. If DAQP ever fails, the closed form
      :func:`static_balance_torques` (no cones) is sent instead: the command
-     is always finite. Cost: ~0.1–0.3 ms, on failing ticks only.
+     is always finite. Cost (2 busy cores): 0.13–0.3 ms, ~0.5 ms when the
+     cones cannot hold the posture (three small QPs), on failing ticks only.
    - PD: τ += kp ⊙ (q_good − q) − kd ⊙ q̇ on the actuated joints, with gains
      scaled to each joint's torque limit (``stiffness`` and ``damping`` are in
      "torque limits per rad" and "per rad/s"), so that wrists and knees get
@@ -97,7 +98,9 @@ def static_balance_torques(
     unactuated: np.ndarray,
     force_regularization: float = 1e-6,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Minimum-norm torques (and forces) that hold the robot still on its contacts.
+    """Minimum-norm torques (and forces) that hold the robot still on its contacts,
+    without unilateral or friction constraints: the closed form behind
+    :func:`cone_balance` (used only if DAQP fails).
 
     Solves min ‖τ‖² + ε‖f‖² s.t. the equation of motion at rest,
     τ_a rows: τ = −τ_g,a − Jᵀ_a f and floating-base rows: Jᵀ_u f = −τ_g,u
@@ -269,8 +272,8 @@ def cone_balance(
     1. min ‖τ‖² + ε‖f‖² s.t. C f = d and the force rows (lower ≤ A f ≤ upper,
        var_lower ≤ f ≤ var_upper; :func:`contact_force_rows`): the balance,
        exact in the floating-base rows.
-    2. Only when DAQP finds 1 infeasible (the cones cannot hold this posture,
-       e.g. its centre of mass is past the support polygon): f* = argmin
+    2. Only when 1 fails (DAQP finds it infeasible when the cones cannot hold
+       this posture, e.g. its centre of mass past the support polygon): f* = argmin
        ‖C f − d‖² + ε‖f‖² s.t. the force rows, the nearest floating-base force
        (N and N·m, Euclidean norm) the cones allow; then 1 again with C f = C f*
        in place of C f = d (f* itself if that fails).
