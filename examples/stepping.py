@@ -4,12 +4,12 @@ and the soles' contacts of a weighted whole-body controller.
 The scenario is ``diagrams/stepping.yaml`` (task set ``tasksets/stepping.xml``):
 the client (:class:`~ocra_drake.clients.stepping.SteppingClient`) shifts the CoM
 over one sole, switches the other sole's contact off and its pose task on,
-swings it 5 cm forward and 3 cm up, and switches the contact back on when the
-simulated foot's measured normal force says it has touched down; then the
-other foot. The run's report lists the contact switches and where each foot
-started and ended.
+swings it 5 cm forward and 3 cm up, brings it down to 2 mm above the ground and
+on down at 5 mm/s, and switches the contact back on when the simulated foot's
+measured normal force says it has touched down; then the other foot. The run's
+report lists the contact switches and where each foot started and ended.
 
-Run: python examples/stepping.py [--steps 4] [--duration 13]
+Run: python examples/stepping.py [--steps 4] [--duration 15]
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from conftest import REPO
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, EventStatus
 
 from ocra_drake.clients.stepping import Foot, StepPhase, SteppingClient, SteppingConfig
 from ocra_drake.exceptions import InvalidInputError
@@ -26,31 +26,63 @@ def test_bad_stepping_configurations_are_refused(icub_plant):
         SteppingClient(plant=icub_plant, config=SteppingConfig(shift_time=0))
     with pytest.raises(InvalidInputError, match="no foot frame 'l_foot_x'"):
         SteppingClient(plant=icub_plant, config=SteppingConfig(left=Foot(frame="l_foot_x")))
+    with pytest.raises(InvalidInputError, match=r"approach_height=0\.002: expected at most"):
+        SteppingClient(plant=icub_plant, config=SteppingConfig(step_height=0.001))
+    with pytest.raises(InvalidInputError, match="approach_speed=0"):
+        SteppingClient(plant=icub_plant, config=SteppingConfig(approach_speed=0.0))
 
 
 def test_the_swing_reference_is_smooth_and_consistent(icub_plant, standing_q):
-    """The swing foot's reference: its rates are the derivatives of its values
-    (central differences), it starts and ends at rest, rises by step_height and ends
-    step_length ahead and press_depth lower."""
+    """The swing foot's reference, swing and approach: its rates are the derivatives of
+    its values (central differences), value, rate and acceleration are continuous where
+    its pieces meet, it starts at rest, rises by step_height, ends the swing step_length
+    ahead and approach_height up at approach_speed down, and comes no faster than that
+    wherever it is within approach_height of the start height (the ground the foot left),
+    down to press_depth below it, where it stops."""
     config = SteppingConfig()
     client = SteppingClient(plant=icub_plant, config=config)
     x = np.zeros(32)
     x[10:17] = [0.1, 0.07, 0.0, 1.0, 0.0, 0.0, 0.0]
     T = config.swing_time
+    # The approach reaches the floor press_depth below the start at this time, s.
+    t_floor = T + (config.approach_height + config.press_depth) / config.approach_speed
     h = 1e-5
-    for s in np.linspace(0.02, 0.98, 25):
-        _, v, a = client._swing_pose(x, s)
-        ahead, _, _ = client._swing_pose(x, s + h / T)
-        behind, _, _ = client._swing_pose(x, s - h / T)
+    checked = 0
+    for t in np.linspace(0.01, t_floor + 0.2, 97):
+        if abs(t - t_floor) < 3 * h:  # the approach's velocity steps to 0 at the floor
+            continue
+        _, v, a = client._swing_pose(x, t)
+        ahead, v_ahead, _ = client._swing_pose(x, t + h)
+        behind, v_behind, _ = client._swing_pose(x, t - h)
         np.testing.assert_allclose(v, (ahead[:3] - behind[:3]) / (2 * h), atol=1e-6)
-        v_ahead = client._swing_pose(x, s + h / T)[1]
-        v_behind = client._swing_pose(x, s - h / T)[1]
         np.testing.assert_allclose(a, (v_ahead - v_behind) / (2 * h), atol=1e-3)
+        checked += 1
+    assert checked >= 95
+    # Where the pieces meet (rise/descent, descent/approach), all three are continuous.
+    for t in (0.5 * T, T):
+        before = np.concatenate([r[:3] for r in client._swing_pose(x, t - 1e-9)])
+        after = np.concatenate([r[:3] for r in client._swing_pose(x, t + 1e-9)])
+        np.testing.assert_allclose(before, after, atol=1e-6)
     start, v0, a0 = client._swing_pose(x, 0.0)
-    end, v1, a1 = client._swing_pose(x, 1.0)
-    np.testing.assert_allclose([*v0, *a0, *v1, *a1], 0.0, atol=1e-12)
-    np.testing.assert_allclose(end[:3] - start[:3], [config.step_length, 0, -config.press_depth])
-    assert client._swing_pose(x, 0.5)[0][2] == pytest.approx(config.step_height)
+    np.testing.assert_allclose([*v0, *a0], 0.0, atol=1e-12)
+    assert client._swing_pose(x, 0.5 * T)[0][2] == pytest.approx(config.step_height)
+    end, v1, a1 = client._swing_pose(x, T)
+    np.testing.assert_allclose(
+        end[:3] - start[:3], [config.step_length, 0, config.approach_height], atol=1e-12
+    )
+    np.testing.assert_allclose([*v1, *a1], [0, 0, -config.approach_speed, 0, 0, 0], atol=1e-12)
+    # Near the ground the reference is slow, and it never rises on the way down.
+    times = np.linspace(0.5 * T, t_floor + 0.2, 2001)
+    z = np.array([client._swing_pose(x, t)[0][2] for t in times])
+    vz = np.array([client._swing_pose(x, t)[1][2] for t in times])
+    assert np.all(np.diff(z) <= 1e-12)
+    near = z <= config.approach_height + 1e-9
+    assert near.sum() > 1000
+    assert np.all(np.abs(vz[near]) <= config.approach_speed + 1e-9)
+    floor, v_floor, a_floor = client._swing_pose(x, t_floor + 0.1)
+    assert floor[2] == pytest.approx(-config.press_depth, abs=1e-12)
+    np.testing.assert_allclose([*v_floor, *a_floor], 0.0, atol=1e-12)
+    assert floor[0] - start[0] == pytest.approx(config.step_length)
 
 
 @pytest.mark.slow
@@ -118,6 +150,54 @@ def test_a_touch_down_is_what_switches_the_contact_on(icub_plant):
     simulator2.AdvanceTo(1.0)
     assert client.phase(sub2) is StepPhase.DONE
     assert client.contact_active_outputs[0].Eval(sub2)[0] == 1.0
+
+
+def test_the_approach_runs_on_from_the_swing_and_a_failure_holds_it(icub_plant, standing_q):
+    """Without ground under the swing foot, the client's reference output for it runs on
+    from the swing into the approach without a jump (each tick's change is the integral
+    of its velocities), down at approach_speed to press_depth below the start, and holds
+    that pose once the client gives up (FAILED)."""
+    config = SteppingConfig(
+        steps=1, start_delay=0.0, shift_time=0.1, release_time=0.01, swing_time=0.2
+    )
+    builder = DiagramBuilder()
+    client = builder.AddSystem(SteppingClient(plant=icub_plant, config=config, period=1e-3))
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    sub = client.GetMyMutableContextFromRoot(context)
+    client.state_input.FixValue(
+        sub, np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    )
+    for port in client.force_inputs:
+        port.FixValue(sub, np.zeros(3))
+    samples = []
+
+    def record(root):
+        reference = client.foot_reference_outputs[0].Eval(sub)
+        samples.append((root.get_time(), client.phase(sub), reference[2], reference[9]))
+        return EventStatus.Succeeded()
+
+    simulator = Simulator(diagram, context)
+    simulator.set_monitor(record)
+    simulator.AdvanceTo(0.32 + config.swing_time + config.touchdown_timeout + 0.1)
+    t, phase, z, vz = (np.array(column) for column in zip(*samples, strict=True))
+    z0 = z[phase == StepPhase.RELEASE][0]
+    moving = (phase == StepPhase.SWING) | (phase == StepPhase.TOUCHDOWN)
+    assert moving.sum() > 0.9e3 * (config.swing_time + config.touchdown_timeout)
+    steps = np.flatnonzero(moving[:-1] & moving[1:])
+    integral = 0.5 * (vz[steps] + vz[steps + 1]) * np.diff(t)[steps]
+    # 5 µm: the trapezoid's error (2.5 µm where the approach stops at the floor); a
+    # misplaced clock would jump by millimetres.
+    np.testing.assert_allclose(np.diff(z)[steps], integral, atol=5e-6)
+    approach = phase == StepPhase.TOUCHDOWN
+    above_floor = approach & (z > z0 - config.press_depth + 1e-9)
+    assert above_floor.sum() > 0.9e3 * (config.approach_height + config.press_depth) / 0.005
+    np.testing.assert_allclose(vz[above_floor], -config.approach_speed)
+    failed = phase == StepPhase.FAILED
+    assert failed.sum() > 50
+    np.testing.assert_allclose(z[failed], z0 - config.press_depth, atol=1e-12)
+    np.testing.assert_allclose(vz[failed], 0.0)
+    assert z[approach][-1] == pytest.approx(z0 - config.press_depth, abs=1e-12)
 
 
 def test_the_scenario_file_loads_through_drakes_config_machinery():

@@ -13,17 +13,23 @@ foot's pose task (reference and ``active``) and each foot's contact
    cap ramps to zero over the contact's transition time) and W's pose task
    on, holding the pose W had;
 3. **swing** (``swing_time``): W's pose reference rises by ``step_height``
-   over the first half and comes down over the second (minimum jerk each:
-   it lifts off and lands vertically, at rest), ending ``press_depth``
-   below where it started so that the foot reaches the ground, and goes
-   ``step_length`` forward (world x) over the middle 80 % (minimum jerk);
-4. **touch-down**: as soon as W's measured contact force (the simulated
-   plant's contact results, :class:`~ocra_drake.sensors.ContactWrenchSensor`)
-   exceeds ``touchdown_force`` in the last quarter of the swing, or at the latest once
-   the swing has ended and the force is there, W's contact is switched on
-   and its pose task off; if no touch-down comes within
+   over the first half (minimum jerk, from rest: it lifts off vertically) and
+   comes down over the second half to ``approach_height`` above where it
+   started (the ground it left), arriving there at ``approach_speed`` with
+   zero acceleration (the quintic of minimum jerk for those end conditions);
+   it goes ``step_length`` forward (world x) over the middle 80 % (minimum
+   jerk), so the foot comes down vertically;
+4. **touch-down**: the reference goes on down at ``approach_speed`` (slow:
+   the foot meets the ground at that speed, not at the swing's) to at most
+   ``press_depth`` below the start height, where it stops, so that the foot
+   also finds a ground somewhat lower than the one it left. As soon as W's
+   measured contact force (the simulated plant's contact results,
+   :class:`~ocra_drake.sensors.ContactWrenchSensor`) exceeds
+   ``touchdown_force`` (from the last quarter of the swing on), W's contact
+   is switched on and its pose task off; if no touch-down comes within
    ``touchdown_timeout`` after the swing, the client stops (phase
-   ``failed``) with W's contact off and its pose task holding;
+   ``failed``) with W's contact off and its pose task holding where the
+   reference was;
 5. **settle** (``settle_time``), then the next step with the roles swapped.
 
 After the last step the CoM goes back between the feet (``shift``) and the
@@ -100,8 +106,16 @@ class SteppingConfig:
         first_swing: "left" or "right".
         step_length: How far forward (world x) each step puts the swing foot, m.
         step_height: How high the swing foot rises, m.
-        press_depth: How far below its start height the swing reference
-            ends, m (the foot meets the ground before the reference ends).
+        approach_height: Where the swing's descent ends, above the start
+            height (the ground the foot left), m; the slow approach starts there.
+            At most ``step_height``.
+        approach_speed: Speed of the foot's reference at the end of the swing
+            and during the approach that follows, m/s (the foot meets the
+            ground at about this speed). The descent is monotonic while
+            approach_speed · swing_time / 2 ≤ 2.5 (step_height − approach_height).
+        press_depth: How far below its start height the approach goes at
+            most, m; the reference stops there (a ground up to that much
+            lower than the one the foot left is still found).
         support_offset: (3,) the support's centre in the foot frame, m (where
             the CoM goes over; iCub's sole rectangles are centred 2 cm ahead of
             the sole frame).
@@ -111,8 +125,14 @@ class SteppingConfig:
             inverted pendulum; h ≈ 0.53 m on iCub), and must stay on the soles.
             The default 1.6 s moves iCub's CoM 14 cm (one sole centre to the
             other, 5 cm ahead) with a lead of 1.7 cm, inside the 4 cm soles.
-        touchdown_force: Normal force that counts as touch-down, N.
-        touchdown_timeout: Longest wait for touch-down after the swing, s.
+        touchdown_force: Normal force that counts as touch-down, N. The slow
+            approach meets the ground gently and then presses on it with little
+            more than its pose task's error times the foot's inertia (1–2 N on
+            iCub in the simulation, where a foot in the air measures exactly 0);
+            raise it for a noisy force sensor.
+        touchdown_timeout: Longest wait for touch-down after the swing, s. The
+            approach reaches ``press_depth`` after
+            (approach_height + press_depth) / approach_speed (0.8 s by default).
         start_delay: Time before the first shift, s.
     """
 
@@ -123,14 +143,16 @@ class SteppingConfig:
     first_swing: str = "left"
     step_length: float = 0.05
     step_height: float = 0.03
+    approach_height: float = 0.002
+    approach_speed: float = 0.005
     press_depth: float = 0.002
     support_offset: list[float] = field(default_factory=lambda: [0.02, 0.0, 0.0])
     shift_time: float = 1.6
     release_time: float = 0.15
     swing_time: float = 0.8
     settle_time: float = 0.2
-    touchdown_force: float = 20.0
-    touchdown_timeout: float = 0.5
+    touchdown_force: float = 1.0
+    touchdown_timeout: float = 1.0
     start_delay: float = 0.2
 
     def validate(self) -> None:
@@ -141,11 +163,29 @@ class SteppingConfig:
             )
         if isinstance(self.steps, bool) or not isinstance(self.steps, int) or self.steps < 0:
             raise InvalidInputError(f"steps={self.steps!r}: expected an integer >= 0")
-        for name in ("step_height", "press_depth", "start_delay", "release_time", "settle_time"):
+        for name in (
+            "step_height",
+            "approach_height",
+            "press_depth",
+            "start_delay",
+            "release_time",
+            "settle_time",
+        ):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise InvalidInputError(f"{name}={value!r}: expected a number >= 0")
-        for name in ("shift_time", "swing_time", "touchdown_force", "touchdown_timeout"):
+        if self.approach_height > self.step_height:
+            raise InvalidInputError(
+                f"approach_height={self.approach_height!r}: expected at most "
+                f"step_height={self.step_height!r}"
+            )
+        for name in (
+            "shift_time",
+            "swing_time",
+            "approach_speed",
+            "touchdown_force",
+            "touchdown_timeout",
+        ):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise InvalidInputError(f"{name}={value!r}: expected a number > 0")
@@ -359,9 +399,11 @@ class SteppingClient(LeafSystem):
                 x[_SWING] = stance
                 start(StepPhase.SETTLE)
             elif phase is StepPhase.SWING and elapsed >= c.swing_time:
-                x[feet[swing]] = self._swing_pose(x, 1.0)[0]
-                start(StepPhase.TOUCHDOWN)
+                # The approach goes on from the swing's end (its clock runs on exactly).
+                x[_PHASE] = StepPhase.TOUCHDOWN
+                x[_T0] += c.swing_time
             elif phase is StepPhase.TOUCHDOWN and elapsed >= c.touchdown_timeout:
+                x[feet[swing]] = self._swing_pose(x, c.swing_time + elapsed)[0]
                 start(StepPhase.FAILED)
         discrete_state.get_mutable_vector(self._state_index).SetFromVector(x)
         return EventStatus.Succeeded()
@@ -396,16 +438,26 @@ class SteppingClient(LeafSystem):
             out[:3] = x[_COM1]
         output.SetFromVector(out)
 
-    def _swing_pose(self, x, s: float):
-        """The swing foot's reference at progress s: (pose (7), velocity (3), acceleration (3)).
+    def _swing_pose(self, x, t: float):
+        """The swing foot's reference t seconds after the swing began (the approach
+        after ``swing_time``): (pose (7), velocity (3), acceleration (3)).
 
-        Up by ``step_height`` over the first half (minimum jerk), down to
-        ``press_depth`` below the start over the second; forward by
-        ``step_length`` over the middle 80 % (minimum jerk): the foot leaves
-        the ground vertically and lands vertically, at rest.
+        Vertically (z, from the start height z₀; T = swing_time, h = step_height,
+        c = approach_height, v = approach_speed):
+
+        - rise, t ∈ [0, T/2]: z₀ + h σ(u), u = 2t/T (minimum jerk, rest to rest);
+        - descent, t ∈ [T/2, T]: from z₀ + h at rest to z₀ + c at velocity −v and
+          zero acceleration, z₀ + h + (c − h) σ(u) − v (T/2) β(u), u = 2t/T − 1,
+          with β(u) = −4u³ + 7u⁴ − 3u⁵ (β = β' = β'' = 0 at 0, β' = 1 at 1);
+        - approach, t > T: z₀ + c − v (t − T) at velocity −v, down to
+          z₀ − ``press_depth``, then at rest there.
+
+        Forward by ``step_length`` over the middle 80 % of the swing (minimum jerk):
+        the foot leaves the ground and comes down vertically.
         """
         c = self.config
         T = c.swing_time
+        s = t / T
         start = x[_FOOT0]
         pose = start.copy()
         velocity = np.zeros(3)
@@ -418,27 +470,41 @@ class SteppingClient(LeafSystem):
         pose[0] += sigma * c.step_length
         velocity[0] = dsigma * c.step_length / span if inside else 0.0
         acceleration[0] = ddsigma * c.step_length / span**2 if inside else 0.0
-        # up, then down
+        # up, down to the approach height, then the approach
         half = 0.5 * T
         if s < 0.5:
-            sigma, dsigma, ddsigma = minimum_jerk_profile(2.0 * s)
-            rise = c.step_height
-            pose[2] += sigma * rise
+            sigma, dsigma, ddsigma = minimum_jerk_profile(max(2.0 * s, 0.0))
+            pose[2] += sigma * c.step_height
+            velocity[2] = dsigma * c.step_height / half
+            acceleration[2] = ddsigma * c.step_height / half**2
+        elif s < 1.0:
+            u = 2.0 * s - 1.0
+            sigma, dsigma, ddsigma = minimum_jerk_profile(u)
+            drop = c.approach_height - c.step_height
+            end_rate = -c.approach_speed * half  # dz/du at u = 1
+            beta = u**3 * (-4.0 + 7.0 * u - 3.0 * u**2)
+            dbeta = u**2 * (-12.0 + 28.0 * u - 15.0 * u**2)
+            ddbeta = u * (-24.0 + 84.0 * u - 60.0 * u**2)
+            pose[2] += c.step_height + sigma * drop + beta * end_rate
+            velocity[2] = (dsigma * drop + dbeta * end_rate) / half
+            acceleration[2] = (ddsigma * drop + ddbeta * end_rate) / half**2
         else:
-            sigma, dsigma, ddsigma = minimum_jerk_profile(min(2.0 * s - 1.0, 1.0))
-            rise = -(c.step_height + c.press_depth)
-            pose[2] += c.step_height + sigma * rise
-        velocity[2] = dsigma * rise / half
-        acceleration[2] = ddsigma * rise / half**2
+            lowest = -c.press_depth
+            z = c.approach_height - c.approach_speed * (t - T)
+            pose[2] += max(z, lowest)
+            velocity[2] = -c.approach_speed if z > lowest else 0.0
         return pose, velocity, acceleration
 
     def _calc_foot(self, context, output, foot: int) -> None:
         x = self._state(context)
         phase = StepPhase(int(x[_PHASE]))
         out = np.zeros(19)
-        if phase is StepPhase.SWING and int(x[_SWING]) == foot:
-            s = min(max((context.get_time() - x[_T0]) / self.config.swing_time, 0.0), 1.0)
-            pose, v, a = self._swing_pose(x, s)
+        moving = phase in (StepPhase.SWING, StepPhase.TOUCHDOWN)
+        if moving and int(x[_SWING]) == foot:
+            t = context.get_time() - x[_T0]
+            if phase is StepPhase.TOUCHDOWN:
+                t += self.config.swing_time
+            pose, v, a = self._swing_pose(x, max(t, 0.0))
             out[:7] = pose
             out[7:10] = v
             out[13:16] = a
