@@ -4,6 +4,7 @@ simulation of iCub, and the contacts follow the simulated touch-downs."""
 from __future__ import annotations
 
 import json
+from collections import deque
 
 import numpy as np
 import pytest
@@ -11,9 +12,10 @@ from conftest import REPO
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 
+import ocra_drake.sim.run as run_module
 from ocra_drake.clients.stepping import Foot, StepPhase, SteppingClient, SteppingConfig
 from ocra_drake.exceptions import InvalidInputError
-from ocra_drake.sim import load_scenario
+from ocra_drake.sim import RunMonitor, load_scenario
 from ocra_drake.sim.cli import main
 
 SCENARIO = REPO / "diagrams" / "stepping.yaml"
@@ -85,12 +87,85 @@ def test_the_swing_reference_is_smooth_and_consistent(icub_plant, standing_q):
     assert floor[0] - start[0] == pytest.approx(config.step_length)
 
 
+#: A touch-down: the simulated plant's contact results put more than this normal force
+#: on a sole, N, ...
+TOUCH_FORCE = 0.5
+#: ... that was in the air (no contact force, this much above its start height, m).
+AIRBORNE_HEIGHT = 0.005
+#: The sole's vertical velocity is checked over this many simulation steps up to and
+#: including the touch-down (10 ms at the scenario's 1 ms step).
+TOUCHDOWN_WINDOW = 11
+
+
+class TouchdownMonitor(RunMonitor):
+    """The run's monitor, which also books each touch-down of a sole on the simulated
+    plant: its time, the sole frame's largest vertical speed |v_z| (m/s) over the last
+    :data:`TOUCHDOWN_WINDOW` steps up to and including it, and the largest vertical speed
+    of the sole's points in contact at that step."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.touchdowns: list[dict] = []
+        self._feet = {
+            s.frame.name(): {"airborne": False, "z0": None, "vz": deque(maxlen=TOUCHDOWN_WINDOW)}
+            for s in self.supports
+        }
+
+    def __call__(self, root_context):
+        status = super().__call__(root_context)
+        plant = self.plant
+        plant_context = self.diagram.GetSubsystemContext(plant, root_context)
+        contacts = plant.get_contact_results_output_port().Eval(plant_context)
+        normal, points = {}, {}
+        for i in range(contacts.num_point_pair_contacts()):
+            info = contacts.point_pair_contact_info(i)
+            a, b = info.bodyA_index(), info.bodyB_index()
+            body, sign = (b, 1.0) if a == self.world else (a, -1.0)  # force on B
+            normal[body] = normal.get(body, 0.0) + sign * info.contact_force()[2]
+            points.setdefault(body, []).append(info.contact_point())
+        for support in self.supports:
+            foot = self._feet[support.frame.name()]
+            z = support.frame.CalcPoseInWorld(plant_context).translation()[2]
+            v_z = support.frame.CalcSpatialVelocityInWorld(plant_context).translational()[2]
+            foot["vz"].append(v_z)
+            if foot["z0"] is None:
+                foot["z0"] = z
+            force = normal.get(support.body, 0.0)
+            if force <= 0.0 and z > foot["z0"] + AIRBORNE_HEIGHT:
+                foot["airborne"] = True
+            elif foot["airborne"] and force > TOUCH_FORCE:
+                foot["airborne"] = False
+                body = plant.get_body(support.body)
+                V_WB = body.EvalSpatialVelocityInWorld(plant_context)
+                p_WBo = body.EvalPoseInWorld(plant_context).translation()
+                self.touchdowns.append(
+                    {
+                        "frame": support.frame.name(),
+                        "time_s": root_context.get_time(),
+                        "sole_speed": float(np.max(np.abs(foot["vz"]))),
+                        "contact_point_speed": max(
+                            abs(V_WB.Shift(p_WC - p_WBo).translational()[2])
+                            for p_WC in points[support.body]
+                        ),
+                    }
+                )
+        return status
+
+
 @pytest.mark.slow
-def test_icub_takes_four_steps(tmp_path):
+def test_icub_takes_four_steps(tmp_path, monkeypatch):
     """diagrams/stepping.yaml: four steps without falling or a failed QP, four contact
-    switches off and four on (each on after its foot touched down), each foot 10 ± 1 cm
-    ahead at the end, and no support slipping 2 mm."""
+    switches off and four on, each on after its foot touched down on the simulated
+    ground, every touch-down with the sole moving down at 1 cm/s at most (measured on the
+    simulated plant), each foot 10 ± 1 cm ahead at the end, and no support slipping 2 mm."""
     out = tmp_path / "stepping.json"
+    monitors = []
+
+    def monitor(*args, **kwargs):
+        monitors.append(TouchdownMonitor(*args, **kwargs))
+        return monitors[-1]
+
+    monkeypatch.setattr(run_module, "RunMonitor", monitor)
     # A generous solve budget: the outcome must not depend on how loaded the machine is
     # (the controller's wall-clock budgets turn slow solves into failures).
     args = [str(SCENARIO), "--no-progress", "--solver-time-limit", "1", "--json", str(out)]
@@ -101,10 +176,20 @@ def test_icub_takes_four_steps(tmp_path):
     events = report["contact_events"]
     assert [e["on"] for e in events].count(False) == 4
     assert [e["on"] for e in events].count(True) == 4
-    # Contacts alternate: each foot off, then on again, before the other lifts.
-    for off, on in zip(events[0::2], events[1::2], strict=True):
+    (recorder,) = monitors
+    touchdowns = recorder.touchdowns
+    assert [td["frame"] for td in touchdowns] == ["l_sole", "r_sole", "l_sole", "r_sole"]
+    soles = {"LeftSole": "l_sole", "RightSole": "r_sole"}
+    # Contacts alternate: each foot off, then on again (once it has touched down), before
+    # the other lifts.
+    for off, on, touchdown in zip(events[0::2], events[1::2], touchdowns, strict=True):
         assert not off["on"] and on["on"] and off["contact"] == on["contact"]
         assert on["time_s"] > off["time_s"] + 0.5  # the swing takes 0.8 s
+        assert soles[on["contact"]] == touchdown["frame"]
+        assert off["time_s"] < touchdown["time_s"] <= on["time_s"]
+    for touchdown in touchdowns:
+        assert touchdown["sole_speed"] <= 0.01, touchdowns
+        assert touchdown["contact_point_speed"] <= 0.01, touchdowns
     for frame, foot in report["feet"].items():
         advance = foot["end"][0] - foot["start"][0]
         assert advance == pytest.approx(0.10, abs=0.01), frame
