@@ -44,6 +44,8 @@ def tick(wbc, context, state, ticks=1):
     wbc.GetInputPort("state").FixValue(context, state)
     for _ in range(ticks):
         context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
+        # then the time moves on by one period, as in a Simulator (ramps follow the time)
+        context.SetTime(context.get_time() + wbc.controller.period)
     return wbc.GetOutputPort("status").Eval(context)
 
 

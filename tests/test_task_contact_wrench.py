@@ -126,6 +126,8 @@ def make_task(model, build, **fields):
 def tick(task, context, ticks=1):
     for _ in range(ticks):
         context.SetDiscreteState(task.EvalUniquePeriodicDiscreteUpdate(context))
+        # then the time moves on by one period, as in a Simulator (ramps follow the time)
+        context.SetTime(context.get_time() + DT)
 
 
 def test_the_integral_grows_by_epsilon_dt_per_tick(model, build):
