@@ -14,12 +14,32 @@ checked each tick like a parameter value; a bad one raises
 
 **Smooth transitions.** A parameter declared with ``ramp=True`` (a task's and
 a contact's ``active``, the hierarchy's priorities) does not jump when its
-source changes: the system checks its source once per
-control period (a periodic discrete update), and when the target changed, the
-value in effect moves from where it was to the new target along a smooth
-step 3s² − 2s³ over the system's transition time T (s = elapsed / T). The
-ramp's start, end and start time are discrete state, so a Context's value
-depends on the Context alone. T = 0 switches at once (OCRA's behaviour).
+source changes: the value in effect moves from where it was to the new
+target along a smooth step σ(s) = 3s² − 2s³, s = (t − t_start) / T clamped to
+[0, 1], T the system's transition time and t the Context's time. The ramp
+[from; to; t_start; t_checked] is discrete state, so the value in effect
+depends on the Context alone, and it is computed from the time, not advanced
+by events: it holds in any Context, a Simulator's or a bare
+``CreateDefaultContext()`` one.
+
+- A change through :meth:`RuntimeParameters.set` (``set_parameter``,
+  ``set_active``, ``set_priorities``...) starts its ramp at once, at the
+  Context's time, from the value in effect then.
+- A change of a connected input port is registered by a periodic event (one
+  per control period) that starts the ramp at the event's time; the event
+  also notes the time of each check, t_checked. Until an event registers
+  it, the change counts from the first check after the last one,
+  t_checked + period: in a Simulator that is the tick at which the
+  controller first sees the new value, so the value in effect at that tick
+  is still the old one and the ramp starts there (as when the ramp advanced
+  one period per tick). In a Context where no check ever ran (a bare
+  Context with the port fixed by ``FixValue``), it counts from the last
+  registered start t_start: the time of the last ``set()`` that started a
+  ramp of the parameter, or 0. Such a Context does not know when its port
+  changed, so a change long after t_start is in effect at once.
+- The initialization event latches the source as from = to, with no ramp.
+
+T = 0 switches at once (OCRA's behaviour), without any ramp state or event.
 
 Typical use, inside a running simulation::
 
@@ -77,12 +97,15 @@ def check_nonnegative_or_nan(value: np.ndarray) -> str | None:
 DEFAULT_TRANSITION_TIME = 0.1
 
 
-def _ramped(ramp: np.ndarray) -> np.ndarray:
-    """The value in effect of a ramp state [from (n); to (n); s]: a smooth step."""
-    n = (ramp.size - 1) // 2
-    s = ramp[-1]
+def _smooth(ramp: np.ndarray, n: int, t: float, transition_time: float) -> np.ndarray:
+    """The value at time ``t`` (s) of a registered ramp [from (n); to (n); t_start;
+    t_checked] over ``transition_time`` (s): from + σ(s)(to − from), σ(s) = 3s² − 2s³,
+    s = (t − t_start) / transition_time clamped to [0, 1]. A new array."""
+    s = (t - ramp[2 * n]) / transition_time
     if s >= 1.0:
-        return ramp[n : 2 * n]
+        return ramp[n : 2 * n].copy()
+    if s <= 0.0:
+        return ramp[:n].copy()
     s = s * s * (3.0 - 2.0 * s)
     return ramp[:n] + s * (ramp[n : 2 * n] - ramp[:n])
 
@@ -122,7 +145,7 @@ class RuntimeParameters:
         specs: The parameters, in order.
         owner: How messages name the system, e.g. "task 'ComTask'".
         transition_time: T of the ramped parameters, s (0: no ramp).
-        period: How often the ramped parameters' sources are checked, s (the
+        period: How often the ramped parameters' port values are checked, s (the
             controller's period); needed when ``transition_time`` > 0.
     """
 
@@ -157,7 +180,9 @@ class RuntimeParameters:
                 f"{owner}: transition_time={transition_time!r}: expected >= 0 s"
             )
         self.transition_time = float(transition_time)
-        #: name → discrete state index of its ramp [from (n); to (n); s], for ramped specs.
+        #: name → discrete state index of its ramp, for ramped specs: [from (n); to (n);
+        #: t_start (s); t_checked (s): the last time an event compared the source with
+        #: the target, -inf before any].
         self._ramps = {}
         ramped = [s for s in specs if s.ramp]
         if ramped and self.transition_time > 0:
@@ -168,20 +193,26 @@ class RuntimeParameters:
                 )
             for spec in ramped:
                 self._ramps[spec.name] = system.DeclareDiscreteState(
-                    np.concatenate([spec.default, spec.default, [1.0]])
+                    np.concatenate([spec.default, spec.default, [0.0, -np.inf]])
                 )
-            self._step = float(period) / self.transition_time
-            #: (name, ramp state index, port, parameter index, check, size) per ramp.
+            self._period = float(period)
+            #: (name, ramp state index, size) per ramp.
             self._ramp_table = tuple(
-                (
-                    name,
-                    index,
-                    self.ports.get(name),
-                    self._index[name],
-                    self.specs[name].check,
-                    self.specs[name].size,
-                )
-                for name, index in self._ramps.items()
+                (name, index, self.specs[name].size) for name, index in self._ramps.items()
+            )
+            # Their sources (checked), as a cache entry for the same reason as the values
+            # below: read again only when a parameter or one of their ports changed.
+            self._ramp_sources = system.DeclareCacheEntry(
+                f"ramp sources of {owner}",
+                ValueProducer(
+                    allocate=lambda: AbstractValue.Make(dict()), calc=self._calc_ramp_sources
+                ),
+                {system.all_parameters_ticket()}
+                | {
+                    system.input_port_ticket(self.ports[name].get_index())
+                    for name in self._ramps
+                    if name in self.ports
+                },
             )
             system.DeclareInitializationDiscreteUpdateEvent(self._start_ramps)
             system.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update_ramps)
@@ -202,6 +233,14 @@ class RuntimeParameters:
             ),
             tickets,
         )
+
+    def _calc_ramp_sources(self, context, value) -> None:
+        out = {}
+        for name in self._ramps:
+            array = np.array(self._source(context, name), dtype=float)
+            array.setflags(write=False)
+            out[name] = array
+        value.set_value(out)
 
     def _calc_unramped_values(self, context, value) -> None:
         out = {}
@@ -233,29 +272,63 @@ class RuntimeParameters:
             context, name, self._index[name], self.ports.get(name), self.specs[name].check
         )
 
-    def _ramp_value(self, context, name: str) -> np.ndarray:
-        return _ramped(context.get_discrete_state(self._ramps[name]).get_value())
+    def _settled(self, ramp: np.ndarray, n: int, source: np.ndarray, t: float) -> np.ndarray:
+        """The ramp state with the source's change registered, if it is one: a source
+        other than the ramp's target counts from the first check after the last one,
+        t_checked + period, or from t_start when no check ran (t_checked = -inf), but
+        not later than ``t`` (s), and from the value in effect then. A new array, or
+        ``ramp`` itself when the source is its target."""
+        to = ramp[n : 2 * n]
+        if (source[0] == to[0]) if n == 1 else (source == to).all():
+            return ramp
+        start = min(max(ramp[2 * n], ramp[2 * n + 1] + self._period), t)
+        here = _smooth(ramp, n, start, self.transition_time)
+        return np.concatenate([here, source, [start, ramp[2 * n + 1]]])
+
+    def _ramp_values(self, context, out: dict) -> None:
+        """Puts the value in effect at the Context's time of every ramped parameter in
+        ``out`` (name → read-only array). Called for every objective and constraint of
+        every tick, so it reads the sources only when it must: within a period of the
+        last check (in a Simulator, always) a change the check did not see counts from
+        the next check, which is not before now, so the registered ramp is in effect."""
+        t = context.get_time()
+        sources = None
+        for name, index, n in self._ramp_table:
+            ramp = context.get_discrete_state(index).get_value()
+            if t > ramp[2 * n + 1] + self._period:
+                if sources is None:
+                    sources = self._ramp_sources.Eval(context)
+                ramp = self._settled(ramp, n, sources[name], t)
+            value = _smooth(ramp, n, t, self.transition_time)
+            value.setflags(write=False)
+            out[name] = value
 
     def _start_ramps(self, context, discrete_state):
+        t = context.get_time()
+        sources = self._ramp_sources.Eval(context)
         for name, index in self._ramps.items():
-            value = self._source(context, name)
+            value = sources[name]
             discrete_state.get_mutable_vector(index).SetFromVector(
-                np.concatenate([value, value, [1.0]])
+                np.concatenate([value, value, [t, t]])
             )
         return EventStatus.Succeeded()
 
     def _update_ramps(self, context, discrete_state):
-        # Runs every control period in every system with a ramp, so it reads as
-        # little as it can: a finished ramp whose target did not change is left.
-        for name, index, port, parameter, check, n in self._ramp_table:
-            target = self._read(context, name, parameter, port, check)
+        # Runs every control period in every system with a ramp, so it does little:
+        # it compares the (cached) source with the target and notes the time of the
+        # check; a source other than the target (a port's new value; set() registers
+        # the stored ones itself) is registered at the event's time.
+        t = context.get_time()
+        sources = self._ramp_sources.Eval(context)
+        for name, index, n in self._ramp_table:
+            source = sources[name]
             ramp = context.get_discrete_state(index).get_value()
-            same = target[0] == ramp[1] if n == 1 else (target == ramp[n : 2 * n]).all()
-            if same and ramp[-1] >= 1.0:
+            to = ramp[n : 2 * n]
+            if (source[0] == to[0]) if n == 1 else (source == to).all():
+                discrete_state.get_mutable_value(index)[2 * n + 1] = t
                 continue
-            # A new target starts again from the value in effect.
-            ramp = ramp.copy() if same else np.concatenate([_ramped(ramp), target, [0.0]])
-            ramp[-1] = min(1.0, ramp[-1] + self._step)
+            ramp = self._settled(ramp, n, source, t)
+            ramp[2 * n + 1] = t
             discrete_state.get_mutable_vector(index).SetFromVector(ramp)
         return EventStatus.Succeeded()
 
@@ -278,17 +351,20 @@ class RuntimeParameters:
 
     def get(self, context, name: str) -> np.ndarray:
         """The value in effect: the input port's when connected, else the parameter's
-        (for a ramped parameter, where its ramp toward that source is)."""
+        (for a ramped parameter, where its ramp toward that source is at the Context's
+        time; see the module docstring)."""
         if name in self._ramps:
-            return self._ramp_value(context, name)
+            out = {}
+            self._ramp_values(context, out)
+            return out[name]
         return self._source(context, name)
 
     def values(self, context) -> dict[str, np.ndarray]:
         """Every parameter's value in effect (name → array), as :meth:`get` gives them
         (read-only arrays)."""
         out = dict(self._unramped_values.Eval(context))
-        for name, index in self._ramps.items():
-            out[name] = _ramped(context.get_discrete_state(index).get_value())
+        if self._ramps:
+            self._ramp_values(context, out)
         return out
 
     def get_stored(self, context, name: str) -> np.ndarray:
@@ -298,6 +374,11 @@ class RuntimeParameters:
 
     def set(self, context, name: str, value) -> None:
         """Checks and stores a parameter value (a scalar is broadcast to its size).
+
+        A ramped parameter whose port is not connected starts its ramp at once: from
+        the value in effect at the Context's time to ``value``, over the transition
+        time (the same value again leaves a running ramp as it is). With its port
+        connected the stored value changes, and the port's value stays in effect.
 
         Raises:
             InvalidInputError: for an unknown name, a wrong size or a bad value.
@@ -313,7 +394,25 @@ class RuntimeParameters:
         message = spec.check(array)
         if message is not None:
             raise InvalidInputError(f"{self.owner}: {name}={value!r}: {message} ({spec.unit})")
+        if name in self._ramps and not (name in self.ports and self.ports[name].HasValue(context)):
+            self._start_ramp(context, name, array)
         context.get_mutable_numeric_parameter(self._index[name]).SetFromVector(array)
+
+    def _start_ramp(self, context, name: str, target: np.ndarray) -> None:
+        """Registers a change of stored ramped parameter ``name`` to ``target`` (checked)
+        at the Context's time (before the stored value changes)."""
+        index = self._ramps[name]
+        n = self.specs[name].size
+        t = context.get_time()
+        stored = context.get_numeric_parameter(self._index[name]).get_value()
+        registered = context.get_discrete_state(index).get_value()
+        ramp = self._settled(registered, n, stored, t)
+        if (ramp[n : 2 * n] != target).any():
+            here = _smooth(ramp, n, t, self.transition_time)
+            ramp = np.concatenate([here, target, [t, ramp[2 * n + 1]]])
+        elif ramp is registered:
+            return  # the same target again: the running ramp goes on
+        context.get_mutable_discrete_state(index).SetFromVector(ramp)
 
     def describe(self) -> list[str]:
         """One line per parameter: name, size, unit, port, doc (for docs and errors)."""

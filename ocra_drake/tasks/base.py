@@ -592,10 +592,15 @@ class TaskSystem(LeafSystem):
         self.set_parameter(context, "weight", weight)
 
     def set_active(self, context, active: bool) -> None:
-        """Activates or deactivates the task."""
+        """Activates or deactivates the task from the Context's time on: its weight
+        ramps to the full weight or to 0 over the transition time (at once when it
+        is 0), in any Context, simulated or not. A connected ``active`` port wins."""
         self.set_parameter(context, "active", 1.0 if active else 0.0)
 
     def is_active(self, context) -> bool:
+        """Whether the task counts in ``context``: its activation in effect at the
+        Context's time is above 0. While it ramps either way it counts (True); after a
+        deactivation it is False once the transition time has passed."""
         return bool(self.parameters.get(context, "active")[0] > 0.0)
 
     def _params(self, context) -> dict:
