@@ -12,6 +12,7 @@ from pydrake.systems.analysis import Simulator
 
 from ocra_drake.model import RobotModel, calc_robot_state
 from ocra_drake.registry import BuildContext
+from ocra_drake.robots.arm import make_arm_control_plant
 from ocra_drake.server import WholeBodyController
 from ocra_drake.tasks.com import ComTask
 from ocra_drake.taskset import read_taskset
@@ -123,6 +124,30 @@ def test_a_controller_in_a_bare_context_sees_a_deactivated_task_at_weight_zero(
     context.SetTime(0.2 + T)
     np.testing.assert_array_equal(objective.Eval(controller_context).weight, 0.0)
     assert not com.is_active(wbc.GetSubsystemContext(com, context))
+
+
+def test_ghc_priorities_in_a_bare_context_ramp_with_the_time():
+    """GHC's priority matrix, set in a bare Context at t0: α in effect (what the tick
+    solves with) is σ((t − t0)/T) of the new value, 1/2 at t0 + T/2, whole at t0 + T.
+
+    Broken by: the ramp advanced by the periodic event only (α stays 0)."""
+    plant = make_arm_control_plant()
+    wbc = WholeBodyController(
+        plant=plant,
+        taskset=read_taskset(TASKSETS / "arm_reach.xml"),
+        strategy="ghc",
+        solver_options={"time_limit": 1.0},
+    )
+    context = wbc.CreateDefaultContext()
+    assert wbc.priorities(context) == {}
+    t0 = 0.25
+    context.SetTime(t0)
+    wbc.set_priority(context, "ToolReach", "FullPosture", 1.0)
+    assert wbc.priorities(context) == {}  # σ(0)
+    context.SetTime(t0 + T / 2)
+    assert wbc.priorities(context) == {("ToolReach", "FullPosture"): pytest.approx(0.5)}
+    context.SetTime(t0 + T)
+    assert wbc.priorities(context) == {("ToolReach", "FullPosture"): 1.0}
 
 
 def test_a_port_fixed_to_zero_in_a_bare_context_counts_from_the_last_registered_start(
