@@ -160,9 +160,10 @@ def facets(mu, num_facets):
     return np.column_stack([np.cos(theta), np.sin(theta)]), mu * np.cos(np.pi / num_facets)
 
 
-def least_base_residual(statics, wbc, context) -> float:
+def least_base_residual(statics, wbc, context, with_margins=True) -> float:
     """The smallest ‖J_uᵀ f + τ_g,u‖ of any forces inside the contacts' pyramids with their
-    margin (each facet's unit row at least ``margin`` from the force), by Clarabel."""
+    margin (each facet's unit row at least ``margin`` from the force; no margin when
+    ``with_margins`` is False), by Clarabel."""
     prog = MathematicalProgram()
     C = statics.jacobian_T()[statics.base]
     f = prog.NewContinuousVariables(C.shape[1], "f")
@@ -171,6 +172,7 @@ def least_base_residual(statics, wbc, context) -> float:
     k = 0
     for name, points in statics.points.items():
         mu, margin, n = friction(wbc, context, name)
+        margin = margin if with_margins else 0.0
         directions, mu_i = facets(mu, n)
         for _, R_WC in points:
             # direction · f_t − μ_i f_n ≤ −margin √(1 + μ_i²)
@@ -204,15 +206,19 @@ def check_balance(plant, wbc, standing_q, seed, monkeypatch, *, pyramid=True):
     assert np.abs(residual[actuated]).max() < 1e-9 * scale
     # Every force pushes, inside its friction cone.
     assert cone_violations(statics, wbc, context, forces) == []
-    if pyramid:  # and inside the contact's own pyramid, the margin away from each facet
+    base_residual = float(np.linalg.norm(residual[statics.base]))
+    # Where the cones with their margins can hold the posture the margins are kept; where
+    # they cannot, the fallback drops the margins (the cones themselves stay).
+    balanced = base_residual < 1e-9 * scale
+    if pyramid:  # inside the contact's own pyramid, the margin away from each facet
         for name, f_n, f_t in statics.normal_tangential(forces):
             mu, margin, n = friction(wbc, context, name)
+            margin = margin if balanced else 0.0
             directions, mu_i = facets(mu, n)
             assert np.all(directions @ f_t - mu_i * f_n <= -margin * np.hypot(1, mu_i) + TOL)
     # The floating base's rows: balanced as well as any forces inside the cones can.
-    base_residual = float(np.linalg.norm(residual[statics.base]))
     if pyramid:
-        least = least_base_residual(statics, wbc, context)
+        least = least_base_residual(statics, wbc, context, with_margins=balanced)
         assert base_residual <= least * (1 + 1e-4) + 1e-9 * scale
     # The old closed form, at the same posture (Drake's gravity and Jacobians), pulls or slides.
     _, f_old = static_balance_torques(
@@ -235,7 +241,8 @@ def test_balance_at_perturbed_postures_pushes_inside_the_friction_cones(
     its cone (and its pyramid, with the margin), the torques sent exactly those of the
     forces, and the floating base balanced (seeds 2, 5: to 1e-9 of the largest gravity
     force) or, where the cones cannot hold the posture (seed 3: the least floating-base
-    residual is 17.4, N and N·m), as closely as any forces inside the cones can.
+    residual is well above 1 N or N·m), as closely as any forces inside the cones (without
+    their margins, which the fallback then drops) can.
 
     Broken by: the cone rows dropped from the balance QP (contact_force_rows keeping no
     row: corners pull, down to −155 N at seed 3); the infeasible case sent to the

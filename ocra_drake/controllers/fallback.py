@@ -41,6 +41,7 @@ before the clip).
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 from dataclasses import dataclass
 
@@ -180,6 +181,17 @@ class ForceRows:
     var_lower: np.ndarray
     var_upper: np.ndarray
 
+    def without_margins(self) -> ForceRows:
+        """The same rows with every bound widened to admit f = 0 (a cone's margin, a
+        least normal force, dropped; the cones and caps themselves kept)."""
+        return dataclasses.replace(
+            self,
+            lower=np.minimum(self.lower, 0.0),
+            upper=np.maximum(self.upper, 0.0),
+            var_lower=np.minimum(self.var_lower, 0.0),
+            var_upper=np.maximum(self.var_upper, 0.0),
+        )
+
 
 def contact_force_rows(qp, active: list[slice], forces: list[slice]) -> ForceRows:
     """The constraints of this tick's QP on the active contacts' forces alone.
@@ -276,12 +288,15 @@ def cone_balance(
     1. min ‖τ‖² + ε‖f‖² s.t. C f = d and the force rows (lower ≤ A f ≤ upper,
        var_lower ≤ f ≤ var_upper; :func:`contact_force_rows`): the balance,
        exact in the floating-base rows.
-    2. Only when 1 fails (DAQP finds it infeasible when the cones cannot hold
+    2. Only when 1 fails: 1 again with each bound of the force rows widened to
+       admit f = 0 (:meth:`ForceRows.without_margins`: the cones themselves, a
+       margin being the QP's preference, and maybe what made it fail).
+    3. Only when 2 fails (DAQP finds it infeasible when the cones cannot hold
        this posture, e.g. its centre of mass past the support polygon): f* = argmin
        ‖C f − d‖² + ε‖f‖² s.t. the force rows, the nearest floating-base force
-       (N and N·m, Euclidean norm) the cones allow; then 1 again with C f = C f*
+       (N and N·m, Euclidean norm) the cones allow; then 2 again with C f = C f*
        in place of C f = d (f* itself if that fails).
-    3. Only if DAQP fails on those (it should not: their constraints always
+    4. Only if DAQP fails on those (it should not: their constraints always
        hold somewhere, since the cones are not empty), the closed form
        :func:`static_balance_torques`, which ignores the cones (``solved`` False).
 
@@ -319,6 +334,9 @@ def cone_balance(
     H[np.diag_indices(n_f)] += eps
     g = -K.T @ tau0
     f = _solve_force_qp(H, g, rows, C, d)
+    if f is None:  # the cones without their margins (a margin may be what failed the QP)
+        rows = rows.without_margins()
+        f = _solve_force_qp(H, g, rows, C, d)
     if f is None:
         H_wrench = C.T @ C
         H_wrench[np.diag_indices(n_f)] += eps
