@@ -24,8 +24,11 @@ is optimal are exactly those with Ā_j z − b̄_j = r_j*: keeping the residual
 vector is exact for any active set of inequalities, it never asks for
 Ā_j z = b̄_j (infeasible when level j could not be met), and it pins only
 the row space of Ā_j, the directions the lower levels may not use. (OCRA's
-HOCRA kept P z = P z*_j with P level j's regularized, full-rank Hessian,
-which pins all of z and leaves the lower levels no freedom.) Those rows are
+``CascadeQPSolver`` does the same in its ``updateHierarchicalContraints``: each
+higher task's rows become equalities A_task x = A_task x* at that task's
+optimum, regularization excluded; one commit of April 2016 fixed P x = P x*
+with the whole level Hessian P instead, and was replaced four days later.
+Here the kept rows are compressed and relaxed, below.) Those rows are
 rank-deficient in general (more task rows than directions, e.g. two tasks on
 one body, or rows that repeat a higher level's), which active-set solvers
 do not accept as equalities. So the fixed rows are compressed, level by

@@ -293,9 +293,11 @@ _OSQP_DEFAULTS = {
     "delta": 1e-9,
     "polish_refine_iter": 10,
     # Warm solves take 25-250 iterations, a cold first one ~650 and one with
-    # many binding torque limits over 2000; an infeasible QP spends ~15 ms
-    # reaching 4000 (~40 ms for 10000) before the fallback takes over.
-    "max_iter": 4000,
+    # many binding torque limits over 2000; one tick of the 45 cm reach
+    # (tasksets/reach_far.xml) needs between 4000 and 8000 (35 ms). With no
+    # wall-clock budget by default the limit is what bounds a tick: an
+    # infeasible QP spends ~40 ms reaching 10000 before the fallback takes over.
+    "max_iter": 10000,
     "verbose": 0,
 }
 # Clarabel's default gap tolerances (1e-8) leave the torques 1e-3 to 4e-3 N·m
