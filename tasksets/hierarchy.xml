@@ -1,14 +1,23 @@
 <?xml version="1.0"?>
 <!-- ocra_drake task set: reach_far.xml's reach, 45 cm forward and 10 cm up
-     (weight 1, kp 50), in
-     a strict hierarchy: balance (the CoM, level 0) above the hand (level 1)
-     above the torso and the posture (level 2). Under the weighted controller
-     the hand's error outweighs the CoM's and iCub falls; here the CoM keeps
-     what it can achieve and the hand gets what is left:
+     (weight 1, kp 20), out of the arm's reach, in a strict hierarchy: balance
+     (the CoM, level 0) above everything else (level 1: the hand, the torso's
+     orientation and the posture, traded by their weights). Under the weighted
+     controller the hand's error outweighs the CoM's and iCub falls; here the
+     CoM keeps what it can achieve and the hand gets what is left (its error
+     stays about 24 cm: the arm is stretched, the torso held upright by its
+     weight):
 
          python -m ocra_drake.sim tasksets/hierarchy.xml    (HOCRA: the file says so)
          python -m ocra_drake.sim tasksets/hierarchy.xml with the controller
              option set to wocra (it falls) or ghc
+
+     The torso and the posture share the hand's level on purpose: a strict level
+     below an unreachable task gets nothing (the task asks for the largest
+     acceleration it can have at every tick), so with the torso and the posture
+     a level lower the reach contorted the whole body, saturated the torques and
+     tipped a sole (measured: posture error 3.4 rad, a CoP 53 mm outside the
+     support, a sole sliding 21 mm).
 
      <controller strategy="hocra"/> (an ocra_drake extension) chooses the
      strategy; the command line and the API may override it.
@@ -23,7 +32,7 @@
   <controller strategy="hocra"/>
 
   <task name="FullPosture" type="FullPosture">
-    <params kp="5.0" kd="4.5" weight="0.0001" hierarchyLevel="2"/>
+    <params kp="5.0" kd="4.5" weight="0.01" hierarchyLevel="1"/>
   </task>
 
   <task name="ComTask" type="CoM">
@@ -32,13 +41,13 @@
 
   <task name="LeftHandFarReach" type="Cartesian">
     <segment>l_hand</segment>
-    <params kp="50" weight="1" hierarchyLevel="1"/>
+    <params kp="20" weight="1" hierarchyLevel="1"/>
     <desired relative="true" x="0.45" z="0.10"/>
   </task>
 
   <task name="TorsoOrientationTask" type="Orientation">
     <segment>torso</segment>
-    <params kp="10.0" weight="0.002" hierarchyLevel="2"/>
+    <params kp="10.0" weight="1.0" hierarchyLevel="1"/>
   </task>
 
   <!-- Left sole: the corners of a 8 x 4 cm rectangle in the sole frame. -->

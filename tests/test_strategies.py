@@ -15,8 +15,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from ocra_drake.exceptions import InvalidInputError, TaskSetError
 from ocra_drake.robots.arm import add_arm_simulation, arm_home_positions, make_arm_control_plant
-from ocra_drake.robots.icub import add_icub_simulation, icub_standing_positions
 from ocra_drake.server import WholeBodyController
+from ocra_drake.sim import SimScenario, run_simulation
 from ocra_drake.taskset import read_taskset, robot_names
 
 
@@ -72,8 +72,8 @@ def test_hocra_keeps_the_balance_level_and_reports_each_level(icub_plant, standi
     )
     _, status, context = tick_once(hocra, x)
     assert status.success and status.failed_level is None
-    assert hocra.controller.levels == [0, 1, 2]
-    assert len(status.level_residuals) == 3
+    assert hocra.controller.levels == [0, 1]
+    assert len(status.level_residuals) == 2
     com = status.level_residuals[0]
     assert com < 1e-4
     # The weighted controller trades the CoM away for the hand.
@@ -128,10 +128,8 @@ def test_strategy_and_priority_errors(icub_plant):
     # The default matrix follows the levels: each task yields to every higher level.
     assert wbc.priorities(context) == {
         ("FullPosture", "ComTask"): 1.0,
-        ("FullPosture", "LeftHandFarReach"): 1.0,
         ("LeftHandFarReach", "ComTask"): 1.0,
         ("TorsoOrientationTask", "ComTask"): 1.0,
-        ("TorsoOrientationTask", "LeftHandFarReach"): 1.0,
     }
     with pytest.raises(InvalidInputError, match="tasks:"):
         wbc.set_priority(context, "ComTask", "Nope", 1.0)
@@ -222,55 +220,28 @@ def test_a_ghc_priority_swap_ramps_the_torques(tmp_path):
 
 
 @pytest.mark.slow
-def test_hierarchy_xml_stands_under_hocra_and_falls_under_wocra(icub_plant):
-    """The issue's case: a reach 45 cm forward, 10 cm up. HOCRA keeps the CoM within
-    5 mm after settling while the hand's error drops by more than a third; the
-    weighted controller gives the CoM away."""
-
-    def run(strategy, duration):
-        builder = DiagramBuilder()
-        sim = add_icub_simulation(builder, time_step=1e-3)
-        wbc = builder.AddSystem(
-            WholeBodyController(
-                plant=icub_plant,
-                taskset=read(icub_plant, TASKSETS / "hierarchy.xml"),
-                strategy=strategy,
-            )
-        )
-        plant, instance = sim.plant, sim.model_instance
-        builder.Connect(plant.get_state_output_port(instance), wbc.GetInputPort("state"))
-        builder.Connect(wbc.GetOutputPort("torques"), plant.get_actuation_input_port(instance))
-        simulator = Simulator(builder.Build())
-        root = simulator.get_mutable_context()
-        plant.SetPositions(
-            plant.GetMyMutableContextFromRoot(root),
-            instance,
-            icub_standing_positions(plant, instance),
-        )
-        simulator.Initialize()
-
-        def errors():
-            context = wbc.GetMyContextFromRoot(root)
-            return [
-                float(np.linalg.norm(wbc.GetOutputPort(f"error_{n}").Eval(context)))
-                for n in ("ComTask", "LeftHandFarReach")
-            ]
-
-        start = errors()
-        com_after_settling = []
-        t = 0.0
-        while t < duration - 1e-9:
-            t += 0.1
-            simulator.AdvanceTo(t)
-            if t > 0.95:
-                com_after_settling.append(errors()[0])
-        return start, errors(), com_after_settling
-
-    start, end, com = run("hocra", 2.0)
-    assert max(com) < 5e-3
-    assert end[1] < start[1] * 2 / 3
-    _, end_w, _ = run("wocra", 1.5)
-    assert end_w[0] > 0.05
+def test_hierarchy_xml_stands_under_hocra_and_falls_under_wocra():
+    """The issue's case: a reach 45 cm forward, 10 cm up, out of the arm's reach. Under
+    HOCRA the simulation's verdict is OK for 5 s: no QP fails, the CoM stays within 5 mm
+    of its target, both soles keep their contact (no loss, no slip over 1 mm, the centre
+    of pressure inside each sole's support region), and the hand's error drops by more
+    than a third; the weighted controller gives the CoM away and falls."""
+    hocra = run_simulation(
+        SimScenario(taskset=[str(TASKSETS / "hierarchy.xml")], duration=5.0), progress=False
+    )
+    assert hocra.controller == "hocra"
+    assert hocra.ok, hocra.problems
+    assert hocra.qp_failures == 0 and not hocra.lost_support
+    assert hocra.max_foot_slip_m < 1e-3
+    assert hocra.min_cop_margin_m > 0.0
+    assert hocra.tasks["ComTask"]["max_error"] < 5e-3
+    hand = hocra.tasks["LeftHandFarReach"]
+    assert hand["final_error"] < hand["max_error"] * 2 / 3
+    wocra = run_simulation(
+        SimScenario(taskset=[str(TASKSETS / "hierarchy.xml")], duration=1.5, controller="wocra"),
+        progress=False,
+    )
+    assert wocra.tasks["ComTask"]["final_error"] > 0.05
 
 
 PRIORITY_XML = """<taskSet>
