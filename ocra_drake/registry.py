@@ -26,7 +26,7 @@ import pkgutil
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from ocra_drake.exceptions import OcraDrakeError
+from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 
 
 class Kind(enum.Enum):
@@ -221,7 +221,8 @@ class TypeInfo:
 
 _TYPES: dict[str, TypeInfo] = {}
 _LOADED = False
-_PACKAGES = ("ocra_drake.tasks", "ocra_drake.constraints")
+#: The packages whose modules register types and strategies (imported on first use).
+_PACKAGES = ("ocra_drake.tasks", "ocra_drake.constraints", "ocra_drake.controllers.strategies")
 
 
 def register(info: TypeInfo) -> TypeInfo:
@@ -315,11 +316,54 @@ def type_of_system(system) -> TypeInfo | None:
     return None
 
 
-#: How a controller combines its tasks: weighted (OCRA's WOCRA), strict hierarchy
-#: (HOCRA) and generalized hierarchy (GHC); a task set may choose with
-#: ``<controller strategy="..."/>``.
-STRATEGIES = ("wocra", "hocra", "ghc")
+# ----- strategies -------------------------------------------------------------------------------
+#: How a controller combines its tasks (a task set chooses with
+#: ``<controller strategy="..."/>``): name → the strategy class, each registered by
+#: its own module of :mod:`ocra_drake.controllers.strategies` with
+#: :func:`register_strategy` (weighted "wocra", strict hierarchy "hocra",
+#: generalized hierarchy "ghc" are built in).
+_STRATEGIES: dict[str, type] = {}
+#: The strategy used when neither the caller nor the task set names one.
 DEFAULT_STRATEGY = "wocra"
+
+
+def register_strategy(cls: type) -> type:
+    """Class decorator: makes a strategy selectable by its ``name`` attribute.
+
+    Raises:
+        InvalidInputError: for a missing name or one already taken.
+    """
+    name = getattr(cls, "name", None)
+    if not name or not isinstance(name, str):
+        raise InvalidInputError(f"{cls.__name__}: a strategy needs a name, got {name!r}")
+    if name in _STRATEGIES and _STRATEGIES[name] is not cls:
+        raise InvalidInputError(
+            f"strategy name {name!r} is taken by {_STRATEGIES[name].__qualname__}"
+        )
+    _STRATEGIES[name] = cls
+    return cls
+
+
+def strategy_names() -> tuple[str, ...]:
+    """The registered strategies' names, the built-in ones first."""
+    _load()
+    return tuple(_STRATEGIES)
+
+
+def strategy_class(name: str) -> type:
+    """The strategy registered as ``name``.
+
+    Raises:
+        InvalidInputError: naming the valid choices.
+    """
+    _load()
+    try:
+        return _STRATEGIES[name]
+    except (KeyError, TypeError):
+        raise InvalidInputError(
+            f"strategy={name!r}: valid choices are {strategy_names()}"
+        ) from None
+
 
 #: Names of the systems the server adds itself, besides the default
 #: constraints: a task or contact may not use them.
@@ -370,11 +414,14 @@ class BuildContext:
         velocity_limit_scale: The fraction of the model's velocity limits the
             joint velocity limits keep to (their ``scale``), in (0, 1]: the
             joint position limits never ask for more.
+        command_delay_periods: The loop's command delay, control periods (the
+            commands in flight the joint limits' prediction reads).
     """
 
     period: float = DEFAULT_PERIOD
     torque_limit_scale: float = 1.0
     velocity_limit_scale: float = 1.0
+    command_delay_periods: int = 0
     friction_cone: str | None = None
     contacts: Mapping[str, object] = field(default_factory=dict)
 

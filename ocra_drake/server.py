@@ -18,7 +18,7 @@ what they all declared, and the QP controller, wires them, and exports
   ``exported_inputs`` class attribute (e.g. ``measured_<task>`` of a
   contact-wrench task; optional);
 - outputs ``torques``, ``accelerations``, ``contact_forces``, ``status``,
-  ``solve_time`` (see :class:`~ocra_drake.controllers.weighted.WeightedController`)
+  ``solve_time`` (see :class:`~ocra_drake.controllers.controller.QpController`)
   and ``error_<task>`` (each task's error).
 
 A task system may also map some of its input ports to controller outputs in
@@ -41,17 +41,17 @@ from ocra_drake import registry
 from ocra_drake.constraints.contact import ContactSystem
 from ocra_drake.constraints.friction_cone import FRICTION_CONES
 from ocra_drake.constraints.joint_velocity_limits import JointVelocityLimitsConfig
+from ocra_drake.controllers.controller import ControllerStatus, QpController
 from ocra_drake.controllers.fallback import FallbackPolicy
 from ocra_drake.controllers.formulations import DEFAULT_FORMULATION
-from ocra_drake.controllers.ghc import GhcController, priorities_from_levels
-from ocra_drake.controllers.hierarchy import DEFAULT_HIERARCHY_SOLVER, HierarchicalController
+from ocra_drake.controllers.kernel import DEFAULT_KERNEL
 from ocra_drake.controllers.qp import Regularization
-from ocra_drake.controllers.solvers import DEFAULT_SOLVER
-from ocra_drake.controllers.weighted import WeightedController
+from ocra_drake.controllers.strategies import DEFAULT_STRATEGY, strategy_class
+from ocra_drake.controllers.strategies.ghc import Ghc, priorities_from_levels
 from ocra_drake.exceptions import ConfigError, InvalidInputError, ModelError, TaskSetError
 from ocra_drake.model import Requirements, RobotModel, RobotModelSystem
 from ocra_drake.parameters import DEFAULT_TRANSITION_TIME
-from ocra_drake.registry import DEFAULT_STRATEGY, STRATEGIES, BuildContext, Kind
+from ocra_drake.registry import BuildContext, Kind
 from ocra_drake.tasks.base import (
     GainStabilityWarning,
     ServoTaskConfig,
@@ -142,8 +142,11 @@ class WholeBodyController(Diagram):
             machine's load.
         command_delay_periods: The loop's command delay in control periods (0 for
             a Drake Diagram with a discrete MultibodyPlant; see
-            :class:`~ocra_drake.controllers.weighted.WeightedController`): the
+            :class:`~ocra_drake.controllers.controller.QpController`): the
             joint limits predict the state the commands in flight lead to.
+        kernel: "compiled" (the default: the terms' rows written by the C++
+            kernel in one call per tick) or "python" (the Python terms, the
+            readable reference); see :mod:`ocra_drake.controllers.kernel`.
         torque_limit_scale: Fraction of the effort limits the controller may
             use (QP, output clip and fallback alike).
         friction_cone: "linear" or "exact" for every contact, or None to keep
@@ -156,7 +159,8 @@ class WholeBodyController(Diagram):
             (:mod:`ocra_drake.controllers.formulations`).
         regularization: QP regularization.
         fallback: The safe command on QP failure.
-        strategy: How the tasks are combined (:data:`STRATEGIES`): "wocra"
+        strategy: How the tasks are combined (a registered strategy's name,
+            :func:`~ocra_drake.registry.strategy_names`): "wocra"
             (weighted sum), "hocra" (strict hierarchy by each task's
             ``hierarchy_level``, one QP per level) or "ghc" (generalized
             hierarchy: a priority matrix α that ramps when changed); None: the
@@ -166,6 +170,8 @@ class WholeBodyController(Diagram):
             None: the task set's ``<priority>`` entries, if any.
         priority_transition_time: GHC only: how long a change of α takes to
             complete, s (a smooth step; 0: at once).
+        strategy_settings: The strategy's own keyword settings (e.g.
+            ``{"relaxation": 1e-8}`` for "hocra", or a custom strategy's).
         name: The Diagram's name; by default "WholeBodyController", then
             "WholeBodyController_1", ... for the next ones, so that several
             controllers fit in one Diagram (Drake requires unique names).
@@ -190,6 +196,7 @@ class WholeBodyController(Diagram):
         solver_options: dict | None = None,
         solver_time_limit: float | None = None,
         command_delay_periods: int = 0,
+        kernel: str = DEFAULT_KERNEL,
         torque_limit_scale: float = 1.0,
         friction_cone: str | None = None,
         joint_limits: bool = True,
@@ -199,6 +206,7 @@ class WholeBodyController(Diagram):
         strategy: str | None = None,
         priorities: dict | None = None,
         priority_transition_time: float = DEFAULT_TRANSITION_TIME,
+        strategy_settings: dict | None = None,
         name: str | None = None,
     ):
         super().__init__()
@@ -206,11 +214,8 @@ class WholeBodyController(Diagram):
             taskset = TaskSet.from_configs(list(taskset))
         if strategy is None:
             strategy = taskset.strategy or DEFAULT_STRATEGY
-        if strategy not in STRATEGIES:
-            raise InvalidInputError(f"strategy={strategy!r}: valid choices are {STRATEGIES}")
-        if solver is None:
-            solver = DEFAULT_SOLVER if strategy == "wocra" else DEFAULT_HIERARCHY_SOLVER
-        if priorities is not None and strategy != "ghc":
+        strategy_class(strategy)  # an unknown name fails here, with the valid ones
+        if priorities is not None and strategy != Ghc.name:
             raise InvalidInputError(
                 f"priorities={priorities!r} is for strategy='ghc' (strategy={strategy!r})"
             )
@@ -250,6 +255,7 @@ class WholeBodyController(Diagram):
             friction_cone=friction_cone,
             contacts=dict(self.contacts),
             velocity_limit_scale=min(velocity_scales, default=1.0),
+            command_delay_periods=command_delay_periods,
         )
         self.tasks: dict[str, TaskSystem] = {}
         for config in by_kind[Kind.TASK]:
@@ -270,28 +276,24 @@ class WholeBodyController(Diagram):
             solver_options=solver_options,
             solver_time_limit=solver_time_limit,
             command_delay_periods=command_delay_periods,
+            kernel=kernel,
             regularization=regularization,
             fallback=fallback,
             torque_limit_scale=torque_limit_scale,
             formulation=formulation,
         )
-        if strategy == "wocra":
-            controller = WeightedController(task_names=list(self.tasks), **common)
-        elif strategy == "hocra":
-            controller = HierarchicalController(
-                task_levels={n: t.level for n, t in self.tasks.items()},
-                task_rows={n: t.num_rows for n, t in self.tasks.items()},
-                **common,
-            )
-        else:
-            controller = GhcController(
-                task_names=list(self.tasks),
-                priorities=self._priority_matrix(
+        settings = dict(strategy_settings or {})
+        if strategy == Ghc.name:
+            settings.setdefault(
+                "priorities",
+                self._priority_matrix(
                     taskset.priorities if priorities is None else priorities, file
                 ),
-                transition_time=priority_transition_time,
-                **common,
             )
+            settings.setdefault("priority_transition_time", priority_transition_time)
+        controller = QpController(
+            tasks=list(self.tasks.values()), strategy=strategy, strategy_settings=settings, **common
+        )
         self.strategy = strategy
         terms = [s.term for s in (*self.tasks.values(), *constraint_systems)]
         requirements = Requirements.union(
@@ -310,8 +312,8 @@ class WholeBodyController(Diagram):
         self.controller = builder.AddSystem(controller)
         builder.ExportInput(model_system.state_input, "state")
         builder.ExportInput(controller.qp_enabled_input, "qp_enabled")
-        if strategy == "ghc":
-            builder.ExportInput(controller.priorities_input, "priorities")
+        for port in controller.parameters.ports.values():  # the strategy's (GHC: priorities)
+            builder.ExportInput(port, port.get_name())
         robot_state = model_system.robot_state_output
         builder.Connect(robot_state, controller.robot_state_input)
         if controller.command_delay_periods:
@@ -323,17 +325,12 @@ class WholeBodyController(Diagram):
         for name, task in self.tasks.items():
             builder.AddSystem(task)
             builder.Connect(robot_state, task.robot_state_input)
-            builder.Connect(task.objective_output, controller.objective_inputs[name])
+            builder.Connect(task.command_output, controller.command_inputs[name])
             builder.ExportInput(task.reference_input, f"reference_{name}")
         for system in constraint_systems:
             builder.AddSystem(system)
             builder.Connect(robot_state, system.robot_state_input)
-            builder.Connect(
-                system.constraints_output, controller.constraint_inputs[system.get_name()]
-            )
-        for system in self.constraints.values():
-            for contact_name, port in getattr(system, "jacobian_inputs", {}).items():
-                builder.Connect(self.contacts[contact_name].jacobian_output, port)
+            builder.Connect(system.command_output, controller.command_inputs[system.get_name()])
         for port in ("torques", "accelerations", "contact_forces", "status", "solve_time"):
             builder.ExportOutput(controller.GetOutputPort(port), port)
         for name, task in self.tasks.items():
@@ -393,18 +390,24 @@ class WholeBodyController(Diagram):
 
     # ----- GHC priorities ---------------------------------------------------------------------
     def _ghc(self):
-        if self.strategy != "ghc":
+        if self.strategy != Ghc.name:
             raise InvalidInputError(
-                f"priorities are GHC's (strategy='ghc'); this controller's strategy is "
+                f"priorities are GHC's (strategy={Ghc.name!r}); this controller's strategy is "
                 f"{self.strategy!r}"
             )
         return self.controller
 
+    def _priority_matrix_in_effect(self, context) -> np.ndarray:
+        ghc = self._ghc()
+        n = len(ghc.task_names)
+        return ghc.parameters.get(self.GetSubsystemContext(ghc, context), "priorities").reshape(
+            n, n
+        )
+
     def priorities(self, context) -> dict[tuple[str, str], float]:
         """GHC: the priority matrix in effect, {(task, under): α} (α > 0 entries only)."""
-        ghc = self._ghc()
-        alpha = ghc.priorities(self.GetSubsystemContext(ghc, context))
-        names = ghc.task_names
+        alpha = self._priority_matrix_in_effect(context)
+        names = self.controller.task_names
         return {
             (names[i], names[j]): float(alpha[i, j])
             for i in range(len(names))
@@ -433,7 +436,7 @@ class WholeBodyController(Diagram):
         n = len(names)
         matrix = ghc.parameters.get_stored(sub, "priorities").reshape(n, n)
         matrix[names.index(task), names.index(under)] = alpha
-        ghc.set_priorities(sub, matrix)
+        ghc.parameters.set(sub, "priorities", matrix.reshape(-1))
 
     def swap_priorities(self, context, a: str, b: str) -> None:
         """GHC: exchanges α(a, b) and α(b, a) (e.g. puts ``a`` above ``b`` when it was
@@ -448,6 +451,46 @@ class WholeBodyController(Diagram):
         i, j = ghc.task_names.index(a), ghc.task_names.index(b)
         self.set_priority(context, a, b, float(matrix[j, i]))
         self.set_priority(context, b, a, float(matrix[i, j]))
+
+    # ----- one tick, without a Simulator --------------------------------------------------------
+    def tick(self, context, *, advance_time: bool = True) -> ControllerStatus:
+        """Runs one control tick in ``context`` and returns the controller's status; the
+        command is then on the ``torques`` output (and ``accelerations``,
+        ``contact_forces``).
+
+        For unit tests and for programs that call the controller from their own
+        loop: fix the ``state`` input (and any reference or parameter port), call
+        ``tick``, read ``torques``. It does what a Simulator does at a tick time:
+        when the Context was not initialized yet, the initialization events run
+        first (the tasks latch their references at the current state), then every
+        periodic update of the
+        Diagram at the Context's time (the controller's QP, the ramps, a
+        contact-wrench task's integral) is applied; with ``advance_time`` the
+        Context's time then moves on by one control period, as a Simulator's
+        would before the next tick (activation ramps follow the time). The torques
+        are those the first tick of a Simulator started from the same Context
+        computes.
+
+        Args:
+            context: A Context of this Diagram (its ``state`` input fixed).
+            advance_time: Whether to advance the Context's time by one period.
+
+        Raises:
+            InvalidInputError: when the ``state`` input is not connected or fixed.
+        """
+        if not self.GetInputPort("state").HasValue(context):
+            raise InvalidInputError(
+                f"{self.get_name()}.tick: the 'state' input port has no value (FixValue it to "
+                "the plant state [q; v])"
+            )
+        controller = self.controller
+        sub = self.GetSubsystemContext(controller, context)
+        if not controller.is_initialized(sub):
+            self.ExecuteInitializationEvents(context)
+        context.SetDiscreteState(self.EvalUniquePeriodicDiscreteUpdate(context))
+        if advance_time:
+            context.SetTime(context.get_time() + controller.period)
+        return controller.status_output.Eval(sub)
 
     # ----- run-time parameters ---------------------------------------------------------------
     def _system(self, name: str):

@@ -19,7 +19,7 @@ shapes.
 
 from __future__ import annotations
 
-from collections.abc import Hashable
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -190,6 +190,23 @@ class ConstraintSet:
 
 
 @dataclass(frozen=True)
+class TaskCommand:
+    """What a task system hands its controller at a tick (its ``command`` output).
+
+    Attributes:
+        reference: [value; rate; acceleration] in effect (the port's, or the
+            held one).
+        params: Each run-time parameter's value in effect (name → read-only array).
+        extras: Further keyword inputs of the task's term (e.g. a measured wrench),
+            passed to :meth:`~ocra_drake.tasks.base.TaskTerm.objective`.
+    """
+
+    reference: np.ndarray
+    params: dict
+    extras: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
 class ContactJacobian:
     """How a contact's force variables enter the equation of motion.
 
@@ -203,3 +220,43 @@ class ContactJacobian:
 
     block: Block
     J: np.ndarray
+
+
+# ----- the compiled assembly's view of a term ----------------------------------------------------
+@dataclass
+class KernelEntry:
+    """A term's part of the compiled assembly (what ``term.kernel_entry()`` returns).
+
+    Attributes:
+        kind: The C++ term it is (e.g. "point_task", "point_contact").
+        inputs: Each per-tick input's name and shape (an int or a (rows, cols) pair).
+        fields: Build-time fields of the C++ term (ints, lists, small arrays).
+        pack: ``pack(state, command, views)`` copies this tick's inputs into
+            ``views`` (name → a view of the input buffer of the declared shape);
+            ``command`` is a task's :class:`~ocra_drake.terms.TaskCommand` or a
+            constraint's parameter values.
+        roles: For a constraint: the name of each of its linear constraints in
+            the order of its declared shape (the kernel places each by name).
+    """
+
+    kind: str
+    inputs: dict
+    fields: dict = field(default_factory=dict)
+    pack: Callable = None
+    roles: tuple[str, ...] = ()
+
+
+def servo_inputs(term) -> dict:
+    """The inputs every acceleration task packs: its reference and parameters."""
+    m = term.num_rows
+    return {"ref": term.reference_size, "kp": m, "kd": m, "weight": m, "active": 1}
+
+
+def pack_servo(command, views) -> None:
+    """Copies a task command's reference, gains, weight and activation."""
+    params = command.params
+    views["ref"][:] = command.reference
+    views["kp"][:] = params["kp"]
+    views["kd"][:] = params["kd"]
+    views["weight"][:] = params["weight"]
+    views["active"][0] = params["active"][0]

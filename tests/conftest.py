@@ -2,13 +2,8 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-
-REPO = Path(__file__).resolve().parents[1]
-TASKSETS = REPO / "tasksets"
 
 
 @pytest.fixture(scope="session")

@@ -21,9 +21,9 @@ import copy
 
 import numpy as np
 import pytest
-from conftest import TASKSETS
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
+from utils import TASKSETS
 
 from ocra_drake.controllers import fallback
 from ocra_drake.controllers.fallback import (
@@ -65,9 +65,9 @@ def balance_tick(wbc, x, monkeypatch):
     seen = {}
     original = wbc.controller.balance_forces
 
-    def spy(robot_state, dynamics, qp, z_slices):
-        result = original(robot_state, dynamics, qp, z_slices)
-        seen.update(result=result, qp=copy.deepcopy(qp), z_slices=dict(z_slices))
+    def spy(robot_state, problem, z_slices):
+        result = original(robot_state, problem, z_slices)
+        seen.update(result=result, qp=copy.deepcopy(problem.qp), z_slices=dict(z_slices))
         return result
 
     monkeypatch.setattr(wbc.controller, "balance_forces", spy)

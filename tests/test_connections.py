@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import TASKSETS
 from pydrake.systems.analysis import Simulator
+from utils import TASKSETS
 
 from ocra_drake.connections import TaskConnection
 from ocra_drake.exceptions import InvalidInputError

@@ -5,15 +5,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import TASKSETS
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
+from utils import TASKSETS
 
 from ocra_drake.constraints.equation_of_motion import EquationOfMotionTerm
 from ocra_drake.constraints.friction_cone import cone_rows as friction_cone_rows
+from ocra_drake.controllers.fallback import ControlMode
 from ocra_drake.controllers.qp import QpMatrices
 from ocra_drake.controllers.solvers import DrakeProgramBackend
-from ocra_drake.controllers.weighted import ControlMode
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.server import WholeBodyController
 from ocra_drake.taskset import read_taskset
@@ -360,9 +360,12 @@ def test_assembler_names_a_term_with_nan():
         "limits", [LinearConstraint("limits", {TAU: np.eye(1)}, -np.ones(1), np.ones(1))]
     )
     ok = Objective("fine", {DV: np.eye(2)}, np.ones(2), np.ones(2))
-    qp = assembler.assemble([ok], [good])
-    np.testing.assert_allclose(qp.g[:2], -np.ones(2))
+    problem = assembler.assemble([ok], [good])
+    H, g = np.zeros((3, 3)), np.zeros(3)
+    problem.weighted_cost(H, g)
+    np.testing.assert_allclose(g[:2], -np.ones(2))
     bad = Objective("broken", {DV: np.eye(2)}, np.array([1.0, np.nan]), np.ones(2))
+    assembler = QpAssembler(layout, [(RowBlock("limits", 1, (TAU,)),)])
     with pytest.raises(InvalidInputError, match=r"task 'broken'.*'b'"):
         assembler.assemble([ok, bad], [good])
 

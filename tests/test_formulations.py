@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import TASKSETS
+from utils import TASKSETS
 
 from ocra_drake.constraints.equation_of_motion import EquationOfMotionTerm
 from ocra_drake.controllers.formulations import FORMULATIONS
@@ -105,15 +105,11 @@ def test_each_formulation_keeps_its_rows_of_the_dynamics(icub_plant):
     expected = {"full": (nv, nv + na), "acc-force": (6, nv), "reduced": (0, na)}
     for formulation, (dynamics_rows, without_forces) in expected.items():
         wbc = WholeBodyController(plant=icub_plant, taskset=taskset, formulation=formulation)
-        context = wbc.CreateDefaultContext()
-        qp = wbc.controller._ws(wbc.GetSubsystemContext(wbc.controller, context)).assembler.qp
-        rows = {
-            name: sl.stop - sl.start
-            for name, sl in zip(qp.constraint_names, qp.constraint_rows, strict=True)
-        }
+        ctrl = wbc.controller
+        rows = {name: sl.stop - sl.start for name, sl in ctrl.constraint_rows.items()}
         assert rows.get("EquationOfMotion", 0) == dynamics_rows, formulation
-        forces = sum(wbc.controller.layout.sizes[force_block(n)] for n in wbc.contacts)
-        assert qp.H.shape[0] == without_forces + forces, formulation
+        forces = sum(ctrl.layout.sizes[force_block(n)] for n in wbc.contacts)
+        assert ctrl.strategy_setup.num_z == without_forces + forces, formulation
 
 
 @pytest.mark.parametrize("columns, rank", [(24, 6), (3, 3), (12, 4)])
@@ -151,8 +147,7 @@ def test_single_support_regularization_leaves_the_net_wrench_unpenalized(icub_pl
     wbc.ExecuteInitializationEvents(context)
     context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
     ctrl = wbc.controller
-    ws = ctrl._ws(wbc.GetSubsystemContext(ctrl, context))
-    qp, z_slices = ws.assembler.qp, ws.formulation.z_slices
+    qp, z_slices = ctrl.last_problem(wbc.GetSubsystemContext(ctrl, context)).qp, ctrl.z_slices
     right = [n for n in wbc.contacts if n not in left]
     index = np.concatenate(
         [np.arange(z_slices[force_block(n)].start, z_slices[force_block(n)].stop) for n in right]
@@ -178,9 +173,7 @@ def test_single_support_regularization_leaves_the_net_wrench_unpenalized(icub_pl
     _, sigma, Vt = np.linalg.svd(C)
     assert np.sum(sigma > 1e-9 * sigma[0]) == 6
     net, internal = Vt[:6].T, Vt[6:].T
-    reg = ws.assembler  # the weights the controller was built with
-    total, weight = 1e-9, 1e-5
-    assert reg._force_weight == weight
+    total, weight = 1e-9, 1e-5  # the default Regularization's force_total and force
     on_net = np.linalg.eigvalsh(net.T @ H_ff @ net)
     on_internal = np.linalg.eigvalsh(internal.T @ H_ff @ internal)
     assert np.all(on_net <= total * (1 + 1e-6) + 1e-15), on_net

@@ -11,7 +11,7 @@ so that the outcome does not depend on how busy the machine is.
 from __future__ import annotations
 
 import pytest
-from conftest import TASKSETS
+from utils import TASKSETS
 
 from ocra_drake.sim import SimScenario, run_simulation
 

@@ -27,21 +27,59 @@ import time
 
 import numpy as np
 import pytest
-from conftest import TASKSETS
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
+from utils import TASKSETS
 
-from ocra_drake.controllers.ghc import GeneralizedHierarchy, priorities_from_levels
-from ocra_drake.controllers.hierarchy import (
-    DaqpNativeHierarchy,
-    HierarchicalSolver,
-    HierarchyWarmStart,
-    level_rows,
-    weighted_solution,
-)
 from ocra_drake.controllers.qp import QpAssembler, Regularization, VariableLayout
 from ocra_drake.controllers.solvers import SOLVERS, make_backend
-from ocra_drake.exceptions import InvalidInputError
+from ocra_drake.controllers.strategies.ghc import GeneralizedHierarchy, priorities_from_levels
+from ocra_drake.controllers.strategies.hierarchy import HierarchicalSolver, level_rows
+from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 from ocra_drake.terms import DV, TAU, ConstraintSet, LinearConstraint, Objective, RowBlock
+
+# ----- the strategies' inputs, and the two comparisons only the tests use -----------------------
+
+
+def assembled(assembler, objectives, csets):
+    """This tick's problem (the assembler's arrays: use it before the next assembly)."""
+    return assembler.assemble(objectives, csets)
+
+
+def weighted_solution(problem, backend, x_guess=None):
+    """The weighted sum (WOCRA) of the same tasks, every level summed (for comparisons)."""
+    n = problem.qp.H.shape[0]
+    H, g = np.zeros((n, n)), np.zeros(n)
+    problem.weighted_cost(H, g)
+    solution = backend.solve(problem.qp.with_cost(H, g), x_guess)
+    if not solution.success:
+        raise OcraDrakeError(f"the weighted QP failed: {solution.status}")
+    return solution
+
+
+def daqp_native_hierarchy(problem):
+    """The same hierarchy by DAQP's own hierarchical mode (``break_points``): the
+    constraints as its first level, each task level's weighted rows as soft equalities of
+    the next ones, the Hessian given the regularization. Returns each level's value."""
+    import daqp
+
+    base = problem.qp
+    levels = level_rows(problem)
+    n = base.H.shape[0]
+    A = np.vstack([base.A, *[lv.A for lv in levels]])
+    lower = np.concatenate([base.var_lower, base.lower, *[lv.b for lv in levels]])
+    upper = np.concatenate([base.var_upper, base.upper, *[lv.b for lv in levels]])
+    lower = np.where(np.isfinite(lower), lower, -1e30)
+    upper = np.where(np.isfinite(upper), upper, 1e30)
+    sense = np.where(lower == upper, 5, 0).astype(np.int32)
+    breaks = np.cumsum([n + base.A.shape[0]] + [lv.A.shape[0] for lv in levels])
+    model = daqp.Model()
+    model.settings = {"iter_limit": 10000}
+    model.setup(base.H, base.g, A, upper, lower, sense, break_points=breaks.astype(np.int32))
+    x, _, flag, _ = model.solve()
+    assert int(flag) >= 1, flag
+    x = np.asarray(x)
+    return [lv.value(x) for lv in levels]
+
 
 # ----- independent oracles ---------------------------------------------------------------------
 
@@ -272,7 +310,7 @@ def active_inequalities(qp, z, tol=1e-7) -> int:
 def test_each_level_keeps_the_lexicographic_optimum(seed, solver):
     layout, shapes, objectives, csets = synthetic(seed)
     assembler = QpAssembler(layout, shapes, SYNTHETIC_REG)
-    solution = HierarchicalSolver(assembler, solver).solve(objectives, csets)
+    solution = HierarchicalSolver(solver).solve(assembled(assembler, objectives, csets))
     assert solution.complete, solution.status
     assert solution.levels == [0, 1, 2]
     levels, A, lower, upper = x_space(layout, objectives, csets)
@@ -289,17 +327,17 @@ def test_each_level_keeps_the_lexicographic_optimum(seed, solver):
 def test_a_lower_level_uses_the_freedom_left_and_weights_degrade_the_top(seed):
     layout, shapes, objectives, csets = synthetic(seed)
     assembler = QpAssembler(layout, shapes, SYNTHETIC_REG)
-    solution = HierarchicalSolver(assembler).solve(objectives, csets)
-    rows = level_rows(assembler, objectives)
+    solution = HierarchicalSolver().solve(assembled(assembler, objectives, csets))
+    rows = level_rows(assembled(assembler, objectives, csets))
     for z in solution.level_z:  # inequalities bind at every level
-        assert active_inequalities(assembler.qp, z) >= 1
+        assert active_inequalities(assembled(assembler, objectives, csets).qp, z) >= 1
     # Blocked (what OCRA's full-Hessian constraint left): the level above's solution.
     for k in (1, 2):
         blocked = rows[k].value(solution.level_z[k - 1])
         assert solution.values[k] < blocked - 1e-3 * (1 + blocked), (k, blocked)
     # Each level keeps its own optimum down to the last level.
     np.testing.assert_allclose(solution.values, solution.own_values, rtol=0, atol=1e-7)
-    weighted = weighted_solution(assembler, make_backend("daqp"), objectives, csets)
+    weighted = weighted_solution(assembled(assembler, objectives, csets), make_backend("daqp"))
     assert rows[0].value(weighted.x) > solution.values[0] + 1e-3
 
 
@@ -308,7 +346,7 @@ def test_a_lower_level_uses_the_freedom_left_and_weights_degrade_the_top(seed):
 def test_equality_only_matches_the_null_space_projection(seed, solver):
     layout, shapes, objectives, csets = synthetic(seed, inequalities=False)
     assembler = QpAssembler(layout, shapes, SYNTHETIC_REG)
-    solution = HierarchicalSolver(assembler, solver).solve(objectives, csets)
+    solution = HierarchicalSolver(solver).solve(assembled(assembler, objectives, csets))
     levels, A, lower, _ = x_space(layout, objectives, csets)
     reference = nullspace_reference(levels, A, lower)
     for (_, _, b), value, ref in zip(levels, solution.values, reference, strict=True):
@@ -321,11 +359,11 @@ def test_warm_start_and_rank_deficient_levels():
     warm-started second tick gives the same levels; programs are not rebuilt."""
     layout, shapes, objectives, csets = synthetic(SEEDS[0])
     assembler = QpAssembler(layout, shapes, SYNTHETIC_REG)
-    solver = HierarchicalSolver(assembler)
-    first = solver.solve(objectives, csets)
-    second = solver.solve(objectives, csets, HierarchyWarmStart.of(first))
+    solver = HierarchicalSolver()
+    first = solver.solve(assembled(assembler, objectives, csets))
+    second = solver.solve(assembled(assembler, objectives, csets), first.level_z, first.active)
     np.testing.assert_allclose(second.values, first.values, atol=1e-9)
-    rows = level_rows(assembler, objectives)
+    rows = level_rows(assembled(assembler, objectives, csets))
     F, _ = solver._kept_rows(rows[0].A, np.zeros((0, rows[0].A.shape[1])))
     assert rows[0].A.shape[0] == 3 and F.shape[0] == 2
     assert solver.rebuilds == 0
@@ -338,28 +376,27 @@ def test_daqp_native_hierarchy_is_not_exact():
     for seed in SEEDS:
         layout, shapes, objectives, csets = synthetic(seed)
         assembler = QpAssembler(layout, shapes, SYNTHETIC_REG)
-        native = DaqpNativeHierarchy(assembler).solve(objectives, csets)
-        exact = HierarchicalSolver(assembler).solve(objectives, csets)
-        assert native.success
-        assert native.values[0] > exact.values[0] + 1e-2
+        native = daqp_native_hierarchy(assembled(assembler, objectives, csets))
+        exact = HierarchicalSolver().solve(assembled(assembler, objectives, csets))
+        assert native[0] > exact.values[0] + 1e-2
 
 
 def test_bad_arguments_are_refused():
     layout, shapes, objectives, csets = synthetic(SEEDS[0])
     assembler = QpAssembler(layout, shapes, SYNTHETIC_REG)
     with pytest.raises(InvalidInputError, match="'gurobi'"):
-        HierarchicalSolver(assembler, "gurobi")
+        HierarchicalSolver("gurobi")
     with pytest.raises(InvalidInputError, match="relaxation=-1"):
-        HierarchicalSolver(assembler, relaxation=-1.0)
+        HierarchicalSolver(relaxation=-1.0)
     bad = copy.deepcopy(objectives)
     bad[0].level = -2
     with pytest.raises(InvalidInputError, match="level=-2"):
-        HierarchicalSolver(assembler).solve(bad, csets)
-    ghc = GeneralizedHierarchy(assembler, [o.name for o in objectives])
+        HierarchicalSolver().solve(assembled(assembler, bad, csets))
+    ghc = GeneralizedHierarchy([o.name for o in objectives])
     with pytest.raises(InvalidInputError, match=r"1\.5"):
-        ghc.solve(objectives, csets, np.full((4, 4), 1.5))
+        ghc.solve(assembled(assembler, objectives, csets), np.full((4, 4), 1.5))
     with pytest.raises(InvalidInputError, match=r"\(3, 3\)"):
-        ghc.solve(objectives, csets, np.zeros((3, 3)))
+        ghc.solve(assembled(assembler, objectives, csets), np.zeros((3, 3)))
 
 
 # ----- GHC on the synthetic problems --------------------------------------------------------------
@@ -375,8 +412,10 @@ def test_ghc_without_priorities_is_the_weighted_sum(seed):
     layout, shapes, objectives, csets = synthetic(seed)
     assembler = QpAssembler(layout, shapes, SYNTHETIC_REG)
     names, _ = _names_levels(objectives)
-    ghc = GeneralizedHierarchy(assembler, names).solve(objectives, csets, np.zeros((4, 4)))
-    weighted = weighted_solution(assembler, make_backend("daqp"), objectives, csets)
+    ghc = GeneralizedHierarchy(names).solve(
+        assembled(assembler, objectives, csets), np.zeros((4, 4))
+    )
+    weighted = weighted_solution(assembled(assembler, objectives, csets), make_backend("daqp"))
     assert ghc.metric_deviation <= 1e-9
     np.testing.assert_allclose(
         ghc.z, weighted.x, rtol=0, atol=1e-8 * (1 + np.abs(weighted.x).max())
@@ -392,11 +431,11 @@ def test_ghc_with_strict_priorities_is_the_hierarchy_for_equalities(seed, solver
     assembler = QpAssembler(layout, shapes, SYNTHETIC_REG)
     names, levels_of = _names_levels(objectives)
     alpha = priorities_from_levels(names, levels_of)
-    ghc = GeneralizedHierarchy(assembler, names, solver).solve(objectives, csets, alpha)
+    ghc = GeneralizedHierarchy(names, solver).solve(assembled(assembler, objectives, csets), alpha)
     assert ghc.success
     levels, A, lower, _ = x_space(layout, objectives, csets)
     reference = nullspace_reference(levels, A, lower)
-    rows = level_rows(assembler, objectives)
+    rows = level_rows(assembled(assembler, objectives, csets))
     for lv, (_, _, b), ref in zip(rows, levels, reference, strict=True):
         assert abs(lv.value(ghc.z) - ref) <= tolerance(
             b, SOLVER_TOL[solver] * (1 + np.linalg.norm(b))
@@ -409,14 +448,14 @@ def test_ghc_generalized_projectors():
     priorities cross."""
     layout, shapes, objectives, csets = synthetic(SEEDS[0])
     assembler = QpAssembler(layout, shapes, SYNTHETIC_REG)
-    assembler.assemble([], csets)
+    problem = assembled(assembler, objectives, csets)
     names, levels_of = _names_levels(objectives)
-    ghc = GeneralizedHierarchy(assembler, names)
+    ghc = GeneralizedHierarchy(names)
     alpha = priorities_from_levels(names, levels_of)
-    V = ghc.equality_basis()
-    rows = {o.name: ghc._rows([o])[names.index(o.name)][0] for o in objectives}
+    V = ghc.equality_basis(problem.qp)
+    rows = {name: problem.tasks.rows(i)[0] for i, name in enumerate(names)}
     on_null = {k: a - (a @ V.T) @ V for k, a in rows.items()}
-    P = ghc.projector(objectives, alpha, "T1")
+    P = ghc.projector(problem, alpha, "T1")
     assert np.abs(P @ on_null["T0a"].T).max() < 1e-9
     assert np.abs(P @ on_null["T0b"].T).max() < 1e-9
     assert np.abs(P @ on_null["T2"].T - on_null["T2"].T).max() > 0.1  # T2 is not above T1
@@ -429,31 +468,31 @@ def test_ghc_generalized_projectors():
     for a in (0.5 - 1e-7, 0.5, 0.5 + 1e-7):
         alpha_a = np.zeros((4, 4))
         alpha_a[i, j], alpha_a[i, k] = a, 1 - a
-        projectors.append(ghc.projector(objectives, alpha_a, "T2"))
+        projectors.append(ghc.projector(problem, alpha_a, "T2"))
     assert np.abs(projectors[0] - projectors[2]).max() < 1e-5
 
 
-def _ramp_steps(ghc, objectives, csets, alphas):
+def _ramp_steps(ghc, problem, alphas):
     zs = []
     guess = None
     for alpha in alphas:
-        solution = ghc.solve(objectives, csets, alpha, active_guess=guess)
+        solution = ghc.solve(problem, alpha, active_guess=guess)
         assert solution.success
         guess = solution.active
         zs.append(solution.z)
     return np.array(zs)
 
 
-def _assert_continuous(ghc, objectives, csets, alpha_of, label):
+def _assert_continuous(ghc, problem, alpha_of, label):
     """Finite differences of z w.r.t. s with steps h and h/10 over s ∈ [0, 1]: a jump would
     make the small-step quotient ~10× the large-step one; both stay bounded."""
     coarse = np.linspace(0.0, 1.0, 21)
-    z = _ramp_steps(ghc, objectives, csets, [alpha_of(s) for s in coarse])
+    z = _ramp_steps(ghc, problem, [alpha_of(s) for s in coarse])
     span = np.linalg.norm(z[-1] - z[0]) + np.abs(z).max() * 1e-3
     slope_h = np.linalg.norm(np.diff(z, axis=0), axis=1) / 0.05
     worst = int(np.argmax(slope_h))
     fine = np.linspace(coarse[worst], coarse[worst + 1], 11)
-    zf = _ramp_steps(ghc, objectives, csets, [alpha_of(s) for s in fine])
+    zf = _ramp_steps(ghc, problem, [alpha_of(s) for s in fine])
     slope_fine = np.linalg.norm(np.diff(zf, axis=0), axis=1) / 0.005
     assert slope_fine.max() <= 3.0 * slope_h[worst] + 1e-9, (label, slope_fine.max())
     assert slope_h.max() <= 50.0 * span, (label, slope_h.max(), span)
@@ -465,8 +504,8 @@ def test_ghc_varies_continuously_with_the_priorities(seed):
     assembler = QpAssembler(layout, shapes, SYNTHETIC_REG)
     names, levels_of = _names_levels(objectives)
     strict = priorities_from_levels(names, levels_of)
-    ghc = GeneralizedHierarchy(assembler, names)
-    _assert_continuous(ghc, objectives, csets, lambda s: s * strict, "ramp")
+    ghc = GeneralizedHierarchy(names)
+    _assert_continuous(ghc, assembled(assembler, objectives, csets), lambda s: s * strict, "ramp")
     i, j = names.index("T1"), names.index("T0a")
 
     def swap(s):  # T1 and T0a exchange their priorities
@@ -474,7 +513,7 @@ def test_ghc_varies_continuously_with_the_priorities(seed):
         alpha[i, j], alpha[j, i] = 1.0 - s, s
         return alpha
 
-    _assert_continuous(ghc, objectives, csets, swap, "swap")
+    _assert_continuous(ghc, assembled(assembler, objectives, csets), swap, "swap")
 
 
 # ----- iCub: balance above a 45 cm reach ---------------------------------------------------------
@@ -509,10 +548,17 @@ def icub_problem(plant, standing_q, taskset="reach_far.xml", ticks=0, formulatio
         context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
     controller = wbc.controller
     cc = wbc.GetSubsystemContext(controller, context)
-    objectives = [copy.deepcopy(p.Eval(cc)) for p in controller.objective_inputs.values()]
+    objectives = [
+        copy.deepcopy(task.objective_output.Eval(wbc.GetSubsystemContext(task, context)))
+        for task in wbc.tasks.values()
+    ]
     for obj in objectives:
         obj.level = ICUB_LEVELS[obj.name]
-    csets = [copy.deepcopy(p.Eval(cc)) for p in controller.constraint_inputs.values()]
+    systems = [*wbc.constraints.values(), *wbc.contacts.values()]
+    csets = [
+        copy.deepcopy(system.constraints_output.Eval(wbc.GetSubsystemContext(system, context)))
+        for system in systems
+    ]
     assembler = controller._ws(cc).assembler
     return controller.layout, assembler, objectives, csets
 
@@ -531,7 +577,7 @@ def icub_shift(icub_plant, standing_q):
 
 def test_icub_balance_is_kept_while_the_hand_reaches(icub_reach):
     layout, assembler, objectives, csets = icub_reach
-    solution = HierarchicalSolver(assembler).solve(objectives, csets)
+    solution = HierarchicalSolver().solve(assembled(assembler, objectives, csets))
     assert solution.complete, solution.status
     levels, A, lower, upper = x_space(layout, objectives, csets)
     reference = lexicographic_reference(
@@ -539,7 +585,7 @@ def test_icub_balance_is_kept_while_the_hand_reaches(icub_reach):
     )
     for (_, _, b), value, ref in zip(levels, solution.values, reference, strict=True):
         assert abs(value - ref) <= tolerance(b, SOLVER_TOL["daqp"] * (1 + np.linalg.norm(b)))
-    rows = level_rows(assembler, objectives)
+    rows = level_rows(assembled(assembler, objectives, csets))
     com, hand = rows[0], rows[1]
     # The CoM keeps its level-0 optimum (≈ 0: balance is feasible) ...
     assert abs(solution.values[0] - solution.own_values[0]) <= 1e-8
@@ -547,10 +593,10 @@ def test_icub_balance_is_kept_while_the_hand_reaches(icub_reach):
     # ... while the hand gets what is left: far better than at the balance-only solution.
     assert solution.values[1] < 0.01 * hand.value(solution.level_z[0])
     # Weighted, the reach pulls the CoM off its optimum.
-    weighted = weighted_solution(assembler, make_backend("daqp"), objectives, csets)
+    weighted = weighted_solution(assembled(assembler, objectives, csets), make_backend("daqp"))
     assert com.value(weighted.x) > 0.1 and com.value(weighted.x) > 1e3 * solution.values[0]
     # Inequalities bind below level 0 (the problem is not an equality-only one).
-    assert active_inequalities(assembler.qp, solution.level_z[1]) >= 1
+    assert active_inequalities(assembled(assembler, objectives, csets).qp, solution.level_z[1]) >= 1
 
 
 #: Agreement of each backend's level values with DAQP's on iCub, relative to
@@ -561,10 +607,10 @@ ICUB_BACKEND_TOL = {"clarabel": 5e-6, "osqp": 5e-5}
 def _assert_backends_agree(problem, solver, tol=None, reference=None):
     _, assembler, objectives, csets = problem
     if reference is None:
-        reference = HierarchicalSolver(assembler, "daqp").solve(objectives, csets).values
-    solution = HierarchicalSolver(assembler, solver).solve(objectives, csets)
+        reference = HierarchicalSolver("daqp").solve(assembled(assembler, objectives, csets)).values
+    solution = HierarchicalSolver(solver).solve(assembled(assembler, objectives, csets))
     assert solution.complete, solution.status
-    rows = level_rows(assembler, objectives)
+    rows = level_rows(assembled(assembler, objectives, csets))
     tol = ICUB_BACKEND_TOL[solver] if tol is None else tol
     for lv, value, ref in zip(rows, solution.values, reference, strict=True):
         scale = 1 + np.linalg.norm(lv.b) + ref
@@ -575,7 +621,7 @@ def _assert_backends_agree(problem, solver, tol=None, reference=None):
 def test_icub_formulations_give_the_same_levels(icub_plant, standing_q, icub_shift, formulation):
     """The levels are those of the (same) problem in other variables (DAQP, to 1e-7)."""
     _, assembler, objectives, csets = icub_shift
-    full = HierarchicalSolver(assembler).solve(objectives, csets).values
+    full = HierarchicalSolver().solve(assembled(assembler, objectives, csets)).values
     other = icub_problem(icub_plant, standing_q, "shift_and_reach.xml", 100, formulation)
     assert other[1].formulation.name == formulation
     _assert_backends_agree(other, "daqp", tol=1e-7, reference=full)
@@ -596,11 +642,11 @@ def test_icub_ghc_limits_and_continuity(icub_reach):
     _, assembler, objectives, csets = icub_reach
     names = [o.name for o in objectives]
     strict = priorities_from_levels(names, ICUB_LEVELS)
-    ghc = GeneralizedHierarchy(assembler, names)
+    ghc = GeneralizedHierarchy(names)
     # α = 0: the weighted solution.
-    free = ghc.solve(objectives, csets, np.zeros_like(strict))
+    free = ghc.solve(assembled(assembler, objectives, csets), np.zeros_like(strict))
     assert free.metric_deviation <= 1e-9
-    weighted = weighted_solution(assembler, make_backend("daqp"), objectives, csets)
+    weighted = weighted_solution(assembled(assembler, objectives, csets), make_backend("daqp"))
     np.testing.assert_allclose(free.z, weighted.x, atol=1e-8 * (1 + np.abs(weighted.x).max()))
     # Strict α without the inequalities: HOCRA's levels, to the regularization's bias (the
     # two bias the levels differently, by up to ~2e-5 here: the internal forces' 1e-5).
@@ -610,15 +656,15 @@ def test_icub_ghc_limits_and_continuity(icub_reach):
             free_rows = c.lower != c.upper
             c.lower = np.where(free_rows, -np.inf, c.lower)
             c.upper = np.where(free_rows, np.inf, c.upper)
-    hocra = HierarchicalSolver(assembler).solve(objectives, equalities)
-    ghc_strict = ghc.solve(objectives, equalities, strict)
-    rows = level_rows(assembler, objectives)
+    hocra = HierarchicalSolver().solve(assembled(assembler, objectives, equalities))
+    ghc_strict = ghc.solve(assembled(assembler, objectives, equalities), strict)
+    rows = level_rows(assembled(assembler, objectives, csets))
     for lv, ref in zip(rows, hocra.values, strict=True):
         assert abs(lv.value(ghc_strict.z) - ref) <= 5e-5 * (1 + np.linalg.norm(lv.b) + ref)
     # With the inequalities, strict α favours the CoM over the weighted sum, continuously.
-    ghc_full = ghc.solve(objectives, csets, strict)
+    ghc_full = ghc.solve(assembled(assembler, objectives, csets), strict)
     assert rows[0].value(ghc_full.z) < 0.5 * rows[0].value(weighted.x)
-    _assert_continuous(ghc, objectives, csets, lambda s: s * strict, "ramp")
+    _assert_continuous(ghc, assembled(assembler, objectives, csets), lambda s: s * strict, "ramp")
 
 
 # ----- timings (reported, not asserted) ---------------------------------------------------------
@@ -637,22 +683,24 @@ def _timings(repeats: int = 30) -> None:  # pragma: no cover - run by hand
         strict = priorities_from_levels(names, ICUB_LEVELS)
         for solver in SOLVERS:
             backend = make_backend(solver)
-            hierarchy = HierarchicalSolver(assembler, solver)
-            ghc = GeneralizedHierarchy(assembler, names, solver)
+            hierarchy = HierarchicalSolver(solver)
+            ghc = GeneralizedHierarchy(names, solver)
             times = {"weighted": [], "hocra": [], "ghc": []}
             x = x_active = warm = guess = active = None
             for _ in range(repeats):
                 t = time.perf_counter()
-                qp = assembler.assemble(objectives, csets)
-                s = backend.solve(qp, x, x_active)
+                problem = assembled(assembler, objectives, csets)
+                H, g = np.zeros_like(problem.qp.H), np.zeros_like(problem.qp.g)
+                problem.weighted_cost(H, g)
+                s = backend.solve(problem.qp.with_cost(H, g), x, x_active)
                 times["weighted"].append(time.perf_counter() - t)
                 x, x_active = (s.x, s.active) if s.success else (None, None)
                 t = time.perf_counter()
-                h = hierarchy.solve(objectives, csets, warm)
+                h = hierarchy.solve(problem, *warm) if warm else hierarchy.solve(problem)
                 times["hocra"].append(time.perf_counter() - t)
-                warm = HierarchyWarmStart.of(h)
+                warm = (h.level_z, h.active)
                 t = time.perf_counter()
-                g = ghc.solve(objectives, csets, strict, guess, active)
+                g = ghc.solve(problem, strict, guess, active)
                 times["ghc"].append(time.perf_counter() - t)
                 guess, active = g.z, g.active
             medians = {k: f"{1e3 * np.median(v):.2f} ms" for k, v in times.items()}

@@ -12,10 +12,10 @@ import math
 
 import numpy as np
 import pytest
-from conftest import TASKSETS
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import DiscreteTimeDelay, LogVectorOutput
+from utils import TASKSETS
 
 from ocra_drake import registry
 from ocra_drake.config import ConfigError
@@ -456,7 +456,7 @@ def test_the_qp_keeps_one_copy_of_both_limits_rows_with_both_bounds(icub_plant, 
     wbc.GetInputPort("state").FixValue(context, np.concatenate([q, v]))
     wbc.ExecuteInitializationEvents(context)
     wbc.EvalUniquePeriodicDiscreteUpdate(context)
-    qp = wbc.controller._ws(wbc.GetSubsystemContext(wbc.controller, context)).assembler.qp
+    qp = wbc.controller.last_problem(wbc.GetSubsystemContext(wbc.controller, context)).qp
     rows = dict(zip(qp.constraint_names, qp.constraint_rows, strict=True))
     assert rows[POSITION] == rows[VELOCITY]
     state = _state(model, q, v)
@@ -498,7 +498,7 @@ def test_a_scaled_velocity_limit_with_a_joint_past_its_position_limit_is_feasibl
     wbc.GetInputPort("state").FixValue(context, np.concatenate([q, v]))
     wbc.ExecuteInitializationEvents(context)
     context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
-    qp = wbc.controller._ws(wbc.GetSubsystemContext(wbc.controller, context)).assembler.qp
+    qp = wbc.controller.last_problem(wbc.GetSubsystemContext(wbc.controller, context)).qp
     rows = dict(zip(qp.constraint_names, qp.constraint_rows, strict=True))[POSITION]
     assert np.all(qp.lower[rows] <= qp.upper[rows])
     status = wbc.GetOutputPort("status").Eval(context)

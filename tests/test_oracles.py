@@ -29,7 +29,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import TASKSETS
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.multibody.tree import JacobianWrtVariable
@@ -37,11 +36,12 @@ from pydrake.solvers import SolutionResult
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
+from utils import TASKSETS
 
-from ocra_drake.controllers import weighted
 from ocra_drake.controllers.fallback import ControlMode, FallbackPolicy
 from ocra_drake.controllers.qp import QpMatrices
 from ocra_drake.controllers.solvers import QpSolution, make_backend
+from ocra_drake.controllers.strategies import weighted
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.server import WholeBodyController
 from ocra_drake.taskset import read_taskset
@@ -212,7 +212,7 @@ def overshooting_solver(monkeypatch):
     """Makes every controller built afterwards get a solver that reports its solution
     with the torques replaced by ``lie`` (far beyond the limits): the output clip is
     then the only thing between the QP and the actuators."""
-    real = weighted.make_backend
+    real = weighted.make_backend  # the weighted strategy's backend factory
     state = {}
 
     class Overshooting:
@@ -909,7 +909,7 @@ def test_a_failed_solve_that_is_not_infeasible_goes_to_the_fallback_not_a_relaxa
     context = started(wbc, rest)
     assert tick(wbc, context, rest).mode == ControlMode.QP
     ws = wbc.controller._ws(wbc.GetSubsystemContext(wbc.controller, context))
-    real = ws.backend.solve
+    real = ws.strategy.backend.solve
     failing = _failing_solve(timed_out)
     calls = []
 
@@ -917,7 +917,7 @@ def test_a_failed_solve_that_is_not_infeasible_goes_to_the_fallback_not_a_relaxa
         calls.append(1)
         return failing(qp, x_guess, active_guess) if len(calls) == 1 else real(qp, x_guess, None)
 
-    ws.backend.solve = first_call_fails
+    ws.strategy.backend.solve = first_call_fails
     status = tick(wbc, context, rest)
     assert len(calls) == 1  # no second solve without the limits
     assert not status.success and status.mode == ControlMode.HOLD

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import TASKSETS
 from pydrake.systems.analysis import Simulator
+from utils import TASKSETS
 
 from ocra_drake.model import RobotModel, calc_robot_state
 from ocra_drake.registry import BuildContext
@@ -106,7 +106,6 @@ def test_a_controller_in_a_bare_context_sees_a_deactivated_task_at_weight_zero(
     wbc = WholeBodyController(
         plant=icub_plant,
         taskset=read_taskset(TASKSETS / "standing.xml"),
-        solver_options={"time_limit": 1.0},
     )
     context = wbc.CreateDefaultContext()
     wbc.GetInputPort("state").FixValue(
@@ -114,15 +113,22 @@ def test_a_controller_in_a_bare_context_sees_a_deactivated_task_at_weight_zero(
     )
     com = wbc.tasks["ComTask"]
     controller_context = wbc.GetSubsystemContext(wbc.controller, context)
-    objective = wbc.controller.objective_inputs["ComTask"]
-    full = objective.Eval(controller_context).weight.copy()
+    command = wbc.controller.command_inputs["ComTask"]
+    robot_state = wbc.controller.robot_state_input
+
+    def weight_read():  # what the controller's tick evaluates: the term on the command
+        cmd = command.Eval(controller_context)
+        state = robot_state.Eval(controller_context)
+        return com.term.objective(state, cmd.reference, cmd.params, **cmd.extras).weight
+
+    full = weight_read().copy()
     assert np.all(full > 0)
     context.SetTime(0.2)
     com.set_active(wbc.GetMutableSubsystemContext(com, context), False)
     context.SetTime(0.2 + T / 2)
-    np.testing.assert_allclose(objective.Eval(controller_context).weight, 0.5 * full)
+    np.testing.assert_allclose(weight_read(), 0.5 * full)
     context.SetTime(0.2 + T)
-    np.testing.assert_array_equal(objective.Eval(controller_context).weight, 0.0)
+    np.testing.assert_array_equal(weight_read(), 0.0)
     assert not com.is_active(wbc.GetSubsystemContext(com, context))
 
 
@@ -136,7 +142,6 @@ def test_ghc_priorities_in_a_bare_context_ramp_with_the_time():
         plant=plant,
         taskset=read_taskset(TASKSETS / "arm_reach.xml"),
         strategy="ghc",
-        solver_options={"time_limit": 1.0},
     )
     context = wbc.CreateDefaultContext()
     assert wbc.priorities(context) == {}

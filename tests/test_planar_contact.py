@@ -8,11 +8,11 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import TASKSETS
 from pydrake.common.eigen_geometry import AngleAxis, Quaternion
 from pydrake.math import RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import Simulator
+from utils import TASKSETS
 
 from ocra_drake.constraints.equation_of_motion import EquationOfMotionTerm
 from ocra_drake.constraints.friction_cone import cone_rows, friction_margin
@@ -22,7 +22,7 @@ from ocra_drake.constraints.planar_contact import (
     PlanarContactTerm,
 )
 from ocra_drake.constraints.point_contact import PointContact, PointContactConfig
-from ocra_drake.controllers.weighted import ControlMode
+from ocra_drake.controllers.fallback import ControlMode
 from ocra_drake.exceptions import ConfigError, InvalidInputError, TaskSetError
 from ocra_drake.model import Requirements, RobotModel, calc_robot_state
 from ocra_drake.robots.icub import icub_standing_positions

@@ -18,8 +18,8 @@ from __future__ import annotations
 import json
 
 import pytest
-from conftest import TASKSETS
 from lxml import etree
+from utils import TASKSETS
 
 from ocra_drake import robustness
 from ocra_drake.taskset import read_taskset

@@ -7,7 +7,7 @@ import re
 
 import numpy as np
 import pytest
-from conftest import TASKSETS
+from utils import TASKSETS
 
 from ocra_drake.sim import SimScenario, load_scenario, main, run_simulation
 
@@ -481,8 +481,8 @@ def test_the_cli_takes_every_disturbance_and_reports_gains_near_the_edge(tmp_pat
 def test_the_monitor_books_each_tick(sim_plant):
     import numpy as np
 
+    from ocra_drake.controllers.controller import ControllerStatus
     from ocra_drake.controllers.fallback import ControlMode
-    from ocra_drake.controllers.weighted import ControllerStatus
     from ocra_drake.sim import RunMonitor
     from ocra_drake.sim.run import build_simulation
 

@@ -18,9 +18,9 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import TASKSETS
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import InitializeParams, Simulator
+from utils import TASKSETS
 
 from ocra_drake.constraints.point_contact import PointContact
 from ocra_drake.controllers.solvers import SOLVERS

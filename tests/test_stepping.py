@@ -8,9 +8,9 @@ from collections import deque
 
 import numpy as np
 import pytest
-from conftest import REPO
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
+from utils import REPO
 
 import ocra_drake.sim.run as run_module
 from ocra_drake.clients.stepping import Foot, StepPhase, SteppingClient, SteppingConfig

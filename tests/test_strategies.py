@@ -9,10 +9,12 @@ import re
 
 import numpy as np
 import pytest
-from conftest import TASKSETS
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
+from utils import TASKSETS, last_problem, make_controller, started, tick
 
+from ocra_drake.controllers.solvers import make_backend
+from ocra_drake.controllers.strategies import Strategy, StrategySolution, register_strategy
 from ocra_drake.exceptions import InvalidInputError, TaskSetError
 from ocra_drake.robots.arm import add_arm_simulation, arm_home_positions, make_arm_control_plant
 from ocra_drake.server import WholeBodyController
@@ -71,10 +73,10 @@ def test_hocra_keeps_the_balance_level_and_reports_each_level(icub_plant, standi
         plant=icub_plant, taskset=taskset, strategy="wocra", solver="daqp"
     )
     _, status, context = tick_once(hocra, x)
-    assert status.success and status.failed_level is None
-    assert hocra.controller.levels == [0, 1]
-    assert len(status.level_residuals) == 2
-    com = status.level_residuals[0]
+    assert status.success and status.strategy.failed_level is None
+    assert sorted(set(hocra.controller.strategy_setup.task_levels)) == [0, 1]
+    assert len(status.strategy.level_residuals) == 2
+    com = status.strategy.level_residuals[0]
     assert com < 1e-4
     # The weighted controller trades the CoM away for the hand.
     w_context = tick_once(weighted, x)[2]
@@ -297,3 +299,76 @@ def test_bad_strategy_and_priority_elements_name_their_line(
     with pytest.raises(TaskSetError, match=re.escape(fragment)) as error:
         read(icub_plant, path)
     assert f"bad.xml:{line}" in str(error.value)
+
+
+# ----- a strategy written outside the library, selected by its name -----------------------------
+
+
+@register_strategy
+class DampedLeastSquares(Strategy):
+    """Damped least squares: the weighted sum of the tasks plus λ‖z‖² (a strategy of one
+    module's worth, here in a test)."""
+
+    name = "test-damped-least-squares"
+    settings = ("damping",)
+
+    def __init__(self, setup, damping: float = 1e-2):
+        super().__init__(setup)
+        self.damping = float(damping)
+        self.backend = make_backend(setup.solver, setup.solver_options, cones=setup.cones)
+
+    def solve(self, problem, guess, state, params):
+        n = self.setup.num_z
+        H, g = np.zeros((n, n)), np.zeros(n)
+        problem.weighted_cost(H, g)
+        H[np.diag_indices(n)] += self.damping
+        solution = self.backend.solve(problem.qp.with_cost(H, g), guess)
+        return StrategySolution(
+            z=solution.x,
+            success=solution.success,
+            status=solution.status,
+            status_code=solution.status_code,
+            solve_time=solution.solve_time,
+        )
+
+
+def test_a_strategy_of_one_module_is_selected_by_its_name(icub_plant, standing_q):
+    """The damped-least-squares strategy above, selected by name with its setting: its
+    command is the solution of its QP, written here from the controller's problem (the
+    tasks' rows, λ I and every constraint) and solved by Clarabel, an independent solver;
+    and it differs from the weighted strategy's (the damping does something)."""
+    x = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+    x[icub_plant.num_positions() + 6 :] = 0.2  # every joint moving: the tasks pull
+    wbc = make_controller(
+        icub_plant,
+        strategy="test-damped-least-squares",
+        strategy_settings={"damping": 10.0},
+        solver="daqp",
+    )
+    context = started(wbc, x)
+    status = tick(wbc, context, x)
+    assert status.success and wbc.controller.strategy == "test-damped-least-squares"
+    problem = last_problem(wbc, context)
+    n = problem.qp.H.shape[0]
+    H, g = np.zeros((n, n)), np.zeros(n)
+    problem.weighted_cost(H, g)
+    H[np.diag_indices(n)] += 10.0
+    reference = make_backend("clarabel").solve(problem.qp.with_cost(H, g), None)
+    assert reference.success
+    ctrl = wbc.controller
+    z = ctrl._ws(wbc.GetSubsystemContext(ctrl, context)).formulation.guess(
+        wbc.GetSubsystemContext(ctrl, context).get_discrete_state(ctrl._x_index).get_value()
+    )
+    np.testing.assert_allclose(z, reference.x, atol=1e-5 * (1 + np.abs(reference.x).max()))
+    weighted = make_controller(icub_plant, solver="daqp")
+    w_context = started(weighted, x)
+    tick(weighted, w_context, x)
+    tau_w = weighted.GetOutputPort("torques").Eval(w_context)
+    tau = wbc.GetOutputPort("torques").Eval(context)
+    assert np.abs(tau - tau_w).max() > 1e-2
+    with pytest.raises(InvalidInputError, match=r"unknown settings.*'dampening'"):
+        make_controller(
+            icub_plant,
+            strategy="test-damped-least-squares",
+            strategy_settings={"dampening": 1.0},
+        )

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from conftest import TASKSETS
+from utils import TASKSETS
 
 from ocra_drake.support import distance_to_convex_hull
 from ocra_drake.taskset import parse_taskset_string

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import TASKSETS
 from pydrake.systems.analysis import Simulator
 from test_task_jacobians import integrate_constant_velocity, random_state
+from utils import TASKSETS
 
 from ocra_drake.exceptions import ConfigError
 from ocra_drake.model import Requirements, RobotModel, calc_centroidal_by_bodies, calc_robot_state

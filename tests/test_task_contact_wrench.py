@@ -7,13 +7,13 @@ import re
 
 import numpy as np
 import pytest
-from conftest import TASKSETS
 from pydrake.geometry import AddContactMaterial, HalfSpace, ProximityProperties, Sphere
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ContactModel, CoulombFriction
 from pydrake.multibody.tree import FixedOffsetFrame, SpatialInertia, UnitInertia
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
+from utils import TASKSETS
 
 from ocra_drake import registry
 from ocra_drake.exceptions import ConfigError, TaskSetError

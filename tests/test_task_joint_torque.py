@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import TASKSETS
+from utils import TASKSETS
 
 from ocra_drake.config import JointSetting
 from ocra_drake.exceptions import ConfigError, TaskSetError

@@ -23,8 +23,8 @@ import warnings
 
 import numpy as np
 import pytest
-from conftest import TASKSETS
 from lxml import etree
+from utils import TASKSETS
 
 from ocra_drake.exceptions import TaskSetError
 from ocra_drake.taskset.__main__ import check_files, main

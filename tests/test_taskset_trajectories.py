@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import TASKSETS
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
+from utils import TASKSETS
 
 from ocra_drake.connections import TaskConnection
 from ocra_drake.exceptions import InvalidInputError, TaskSetError

@@ -88,6 +88,11 @@ class ConstraintTerm:
         """This tick's constraints, in the order and sizes of :attr:`shape`."""
         raise NotImplementedError
 
+    def kernel_entry(self):
+        """This term's part of the compiled assembly (:class:`~ocra_drake.terms.KernelEntry`),
+        or None: the whole problem is then assembled by the Python terms."""
+        return None
+
 
 class ConstraintSystem(LeafSystem):
     """The Drake system of a constraint: robot state in, constraints out.
@@ -98,8 +103,12 @@ class ConstraintSystem(LeafSystem):
         input_ports:
         - robot_state
         output_ports:
+        - command
         - constraints
 
+    ``command`` is the run-time parameters in effect (name → read-only array):
+    what the controller reads each tick, evaluating the term itself;
+    ``constraints`` is the term at this Context (for tests and inspection).
     Subclasses (one per type) set :attr:`Config` and :attr:`Term`.
 
     Args:
@@ -139,6 +148,9 @@ class ConstraintSystem(LeafSystem):
             period=DEFAULT_PERIOD if build is None else build.period,
         )
         self._param_names = self.parameters.names
+        self.command_output = self.DeclareAbstractOutputPort(
+            "command", alloc=lambda: AbstractValue.Make(dict()), calc=self._calc_command
+        )
         self.constraints_output = self.DeclareAbstractOutputPort(
             "constraints",
             alloc=lambda: AbstractValue.Make(ConstraintSet(config.name)),
@@ -162,6 +174,9 @@ class ConstraintSystem(LeafSystem):
     def _params(self, context) -> dict:
         return self.parameters.values(context)
 
+    def _calc_command(self, context, output) -> None:
+        output.set_value(self._params(context))
+
     def _calc_constraints(self, context, output) -> None:
         state = self.robot_state_input.Eval(context)
-        output.set_value(self.term.constraints(state, self._params(context)))
+        output.set_value(self.term.constraints(state, self.command_output.Eval(context)))

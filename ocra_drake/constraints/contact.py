@@ -39,7 +39,7 @@ from ocra_drake.parameters import (
 )
 from ocra_drake.registry import ParamKind, XmlParam
 from ocra_drake.rotations import quaternion_to_matrix
-from ocra_drake.terms import ContactJacobian, force_block
+from ocra_drake.terms import ContactJacobian, KernelEntry, force_block
 
 #: The cap row's lower bound (shared, read-only).
 _NO_LOWER = np.array([-np.inf])
@@ -221,6 +221,35 @@ class ContactTerm(ConstraintTerm):
             {self.force_block: row},
             _NO_LOWER,
             np.array([upper]),
+        )
+
+    def kernel_contact(self, kind: str, inputs: dict, fields: dict, pack) -> KernelEntry | None:
+        """A contact's entry in the compiled assembly: its own inputs and fields plus the
+        ones every contact has (activation, friction, cone, cap); None for an exact
+        cone (a second-order cone: the Python assembly, for Clarabel)."""
+        if self.exact_cone:
+            return None
+
+        def pack_all(state, params, views):
+            views["active"][0] = params["active"][0]
+            views["mu"][0] = params["mu"][0]
+            views["margin"][0] = params["margin"][0]
+            pack(state, views)
+
+        roles = ["cone", "zero", "no_motion"] + (["cap"] if self.ramped else [])
+        return KernelEntry(
+            kind,
+            {**inputs, "active": 1, "mu": 1, "margin": 1},
+            {
+                **fields,
+                "facets": int(self.config.num_facets),
+                "kd": float(self._kd),
+                "ramped": bool(self.ramped),
+                "max_normal": float(self.max_normal_force),
+                "R_FC": self.R_FC.ravel().tolist(),
+            },
+            pack_all,
+            tuple(roles),
         )
 
     def support_points(self) -> np.ndarray:

@@ -5,13 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 
 from ocra_drake import registry
 from ocra_drake.constraints.base import ConstraintConfig, ConstraintSystem, ConstraintTerm
 from ocra_drake.model import Requirements
 from ocra_drake.registry import Kind, XmlRules
-from ocra_drake.terms import DV, TAU, ConstraintSet, LinearConstraint, RowBlock
+from ocra_drake.terms import DV, TAU, ConstraintSet, KernelEntry, LinearConstraint, RowBlock
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -28,7 +27,8 @@ class EquationOfMotionTerm(ConstraintTerm):
     """M(q) ν̇ − B τ − Σ_k J_kᵀ f_k = −n(q, ν)   (full problem, x = [ν̇; τ; f]).
 
     n = C(q, ν)ν − τ_g(q) + D ν (D: joint damping); f_k are the force
-    variables of contact k and J_k the Jacobian that contact publishes.
+    variables of contact k and J_k its Jacobian (the contacts' terms, read at
+    the same robot state).
     """
 
     requirements = Requirements(dynamics=True)
@@ -36,20 +36,27 @@ class EquationOfMotionTerm(ConstraintTerm):
     def __init__(self, config, model, build=None):
         super().__init__(config, model, build)
         contacts = {} if build is None else build.contacts
-        self.contact_blocks = tuple(c.force_block for c in contacts.values())
+        #: The contacts' terms, whose Jacobians the equation of motion reads.
+        self.contact_terms = tuple(c.term for c in contacts.values())
+        self.contact_blocks = tuple(t.force_block for t in self.contact_terms)
         self.shape = (
             RowBlock(config.name, model.nv, (DV, TAU, *self.contact_blocks), dynamics=True),
         )
         self._minus_B = -model.B
 
-    def constraints(self, state, params, jacobians=()) -> ConstraintSet:
+    def constraints(self, state, params) -> ConstraintSet:
         A = {DV: state.mass_matrix, TAU: self._minus_B}
-        for jacobian in jacobians:
+        for contact in self.contact_terms:
+            jacobian = contact.jacobian(state)
             A[jacobian.block] = -jacobian.J.T
         minus_n = -state.nonlinear_terms
         return ConstraintSet(
             self.config.name, [LinearConstraint(self.config.name, A, minus_n, minus_n)]
         )
+
+    def kernel_entry(self):
+        """The kernel's "dynamics": it reads M, n (every tick) and the contacts' Jacobians."""
+        return KernelEntry("dynamics", {}, {}, lambda state, params, views: None, ("rows",))
 
     @staticmethod
     def residual(state, dv, tau, forces: dict, jacobians) -> np.ndarray:
@@ -66,34 +73,20 @@ class EquationOfMotionTerm(ConstraintTerm):
 
 
 class EquationOfMotion(ConstraintSystem):
-    """The equation of motion of the full problem, reading each contact's Jacobian port.
+    """The equation of motion of the full problem, with every contact's forces.
 
     .. pydrake_system::
 
         name: EquationOfMotion
         input_ports:
         - robot_state
-        - jacobian_<contact> (one per contact)
         output_ports:
+        - command
         - constraints
     """
 
     Config = EquationOfMotionConfig
     Term = EquationOfMotionTerm
-
-    def __init__(self, *, model, config=None, build=None, **fields):
-        super().__init__(model=model, config=config, build=build, **fields)
-        contacts = {} if build is None else build.contacts
-        self.jacobian_inputs = {
-            name: self.DeclareAbstractInputPort(f"jacobian_{name}", AbstractValue.Make(object()))
-            for name in contacts
-        }
-        self._jacobian_ports = tuple(self.jacobian_inputs.values())
-
-    def _calc_constraints(self, context, output) -> None:
-        state = self.robot_state_input.Eval(context)
-        jacobians = [port.Eval(context) for port in self._jacobian_ports]
-        output.set_value(self.term.constraints(state, {}, jacobians))
 
 
 INFO = registry.register(

@@ -172,7 +172,7 @@ from ocra_drake import registry
 from ocra_drake.constraints.base import ConstraintConfig, ConstraintSystem, ConstraintTerm
 from ocra_drake.model import Requirements
 from ocra_drake.registry import Kind, ParamKind, XmlParam, XmlRules
-from ocra_drake.terms import DV, ConstraintSet, LinearConstraint, RowBlock
+from ocra_drake.terms import DV, ConstraintSet, KernelEntry, LinearConstraint, RowBlock
 
 #: The methods of :class:`JointPositionLimitsConfig`.
 POSITION_LIMIT_METHODS = ("viability", "ocra")
@@ -453,6 +453,52 @@ def inertia_scaled_rows(state, velocity_indices, lower, upper):
     return A, inertia * lower, inertia * upper
 
 
+def joint_limits_entry(term, kind: str, fields: dict) -> KernelEntry:
+    """The compiled assembly's entry of a joint-limit term: the joints' q, ν and the
+    commands in flight packed each tick; the kernel computes the bounds as
+    :meth:`JointPositionLimitsTerm.bounds` (or the velocity limits') does, with the
+    braking decelerations of :func:`braking_decelerations`, and writes the rows
+    M_jj ν̇_j ∈ M_jj [lower, upper] (:func:`inertia_scaled_rows`)."""
+    m = len(term.v_index)
+    delay = term.command_delay_periods
+    q_index, v_index = term.q_index, term.v_index
+    chains = term.chains
+    k, vk, vi, starts = chains.pairs
+
+    def pack(state, params, views):
+        views["q"][:] = state.q[q_index]
+        views["v"][:] = state.v[v_index]
+        if delay:
+            flight = state.accelerations_in_flight
+            views["flight"][...] = flight[:, v_index] if flight.shape[0] == delay else np.nan
+
+    c = term.config
+    return KernelEntry(
+        kind,
+        {"q": m, "v": m, "flight": (delay, m)},
+        {
+            "vidx": [int(i) for i in v_index],
+            "joints": [int(i) for i in term.joints],
+            "flight_rows": delay,
+            "dt": float(term.period),
+            "pair_k": [int(i) for i in k],
+            "pair_vk": [int(i) for i in vk],
+            "pair_vi": [int(i) for i in vi],
+            "pair_starts": [int(i) for i in starts],
+            "velocity_indices": [int(i) for i in chains.velocity_indices],
+            "tau_min": [float(x) for x in term.tau_min],
+            "tau_max": [float(x) for x in term.tau_max],
+            "fraction": float(c.braking_fraction),
+            "minimum": float(c.min_deceleration),
+            "v_lower": [float(x) for x in term.v_lower],
+            "v_upper": [float(x) for x in term.v_upper],
+            **fields,
+        },
+        pack,
+        ("where",),
+    )
+
+
 def stopping_deceleration(d, v) -> np.ndarray:
     """v² / (2d): the constant deceleration that stops a joint at its limit (rad/s²).
 
@@ -547,6 +593,8 @@ class JointPositionLimitsTerm(ConstraintTerm):
         super().__init__(config, model, build)
         build = registry.BuildContext() if build is None else build
         self.period = float(build.period)
+        #: The loop's command delay (the rows of the commands in flight it packs).
+        self.command_delay_periods = int(build.command_delay_periods)
         self.horizon = (
             DEFAULT_HORIZON_PERIODS * self.period if config.horizon is None else config.horizon
         )
@@ -643,6 +691,20 @@ class JointPositionLimitsTerm(ConstraintTerm):
                 np.where(crossed & ~upward, lower, upper),
             )
         return lower, upper
+
+    def kernel_entry(self):
+        """The kernel's "joint_position_limits" (the same bounds, computed in C++)."""
+        return joint_limits_entry(
+            self,
+            "joint_position_limits",
+            {
+                "q_upper": [float(x) for x in self.q_upper],
+                "q_lower": [float(x) for x in self.q_lower],
+                "integration": INTEGRATION_MODELS.index(self.config.integration),
+                "viability": self.config.method == "viability",
+                "horizon": float(self.horizon),
+            },
+        )
 
     def constraints(self, state, params) -> ConstraintSet:
         """The bounds as rows M_jj ν̇_j ∈ M_jj [lower, upper] (see :func:`inertia_scaled_rows`)."""

@@ -36,6 +36,7 @@ from ocra_drake.constraints.joint_position_limits import (
     inertia_scaled_rows,
     inertia_scaled_rows_key,
     joint_chains,
+    joint_limits_entry,
     predicted_joint_state,
 )
 from ocra_drake.model import Requirements
@@ -80,6 +81,8 @@ class JointVelocityLimitsTerm(ConstraintTerm):
         super().__init__(config, model, build)
         build = registry.BuildContext() if build is None else build
         self.period = float(build.period)
+        #: The loop's command delay (the rows of the commands in flight it packs).
+        self.command_delay_periods = int(build.command_delay_periods)
         v_index = model.actuated_velocity_indices
         lower = config.scale * model.velocity_lower[v_index]
         upper = config.scale * model.velocity_upper[v_index]
@@ -107,6 +110,10 @@ class JointVelocityLimitsTerm(ConstraintTerm):
         upper = np.maximum((self.v_upper - v) / self.period, -A.maximal_plus)
         lower = np.minimum((self.v_lower - v) / self.period, A.maximal_minus)
         return lower, upper
+
+    def kernel_entry(self):
+        """The kernel's "joint_velocity_limits" (the same bounds, computed in C++)."""
+        return joint_limits_entry(self, "joint_velocity_limits", {})
 
     def constraints(self, state, params) -> ConstraintSet:
         """The bounds as rows M_jj ν̇_j ∈ M_jj [lower, upper] (see :func:`inertia_scaled_rows`)."""

@@ -228,6 +228,23 @@ class PlanarContactTerm(ContactTerm):
         J -= stacked @ kin.J[:3]
         return ContactJacobian(self.force_block, J)
 
+    def kernel_entry(self):
+        """The kernel's "planar_contact": the frame's pose, velocity, J and bias."""
+        nv, frame_name = self.model.nv, self.config.frame
+
+        def pack(state, views):
+            frame = state.frame(frame_name)
+            views["R"][...] = frame.R_WF
+            views["p"][:] = frame.p_WF
+            views["w"][:] = frame.w_WF
+            views["v"][:] = frame.v_WF
+            views["J"][...] = frame.J
+            views["jd"][:] = frame.Jdot_v
+
+        inputs = {"R": (3, 3), "p": 3, "w": 3, "v": 3, "J": (6, nv), "jd": 6}
+        fields = {"p_FC": self.p_FC.tolist(), "corners_C": self.p_CoCi_C.ravel().tolist()}
+        return self.kernel_contact("planar_contact", inputs, fields, pack)
+
     def constraints(self, state, params) -> ConstraintSet:
         name, fb = self.config.name, self.force_block
         kin = self.contact_kinematics(state)

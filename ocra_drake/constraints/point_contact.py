@@ -81,6 +81,21 @@ class PointContactTerm(ContactTerm):
     def jacobian(self, state) -> ContactJacobian:
         return ContactJacobian(self.force_block, state.point(self.point_key).J_WP)
 
+    def kernel_entry(self):
+        """The kernel's "point_contact": the point's J, J̇ν, ω × v inputs."""
+        nv, key = self.model.nv, self.point_key
+
+        def pack(state, views):
+            point = state.point(key)
+            views["R"][...] = point.R_WF
+            views["J"][...] = point.J_WP
+            views["jd"][:] = point.Jdot_v
+            views["w"][:] = point.w_WF
+            views["v"][:] = point.v_WP
+
+        inputs = {"R": (3, 3), "J": (3, nv), "jd": 3, "w": 3, "v": 3}
+        return self.kernel_contact("point_contact", inputs, {}, pack)
+
     def constraints(self, state, params) -> ConstraintSet:
         name, fb = self.config.name, self.force_block
         zero_name, no_motion_name = self._names

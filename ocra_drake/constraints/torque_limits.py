@@ -9,7 +9,7 @@ import numpy as np
 from ocra_drake import registry
 from ocra_drake.constraints.base import ConstraintConfig, ConstraintSystem, ConstraintTerm
 from ocra_drake.registry import Kind, ParamKind, XmlParam, XmlRules
-from ocra_drake.terms import TAU, ConstraintSet, LinearConstraint, RowBlock
+from ocra_drake.terms import TAU, ConstraintSet, KernelEntry, LinearConstraint, RowBlock
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -51,6 +51,16 @@ class TorqueLimitsTerm(ConstraintTerm):
 
     def constraints(self, state, params) -> ConstraintSet:
         return self._set
+
+    def kernel_entry(self):
+        """The kernel's "fixed" constraint on τ (constant rows and bounds)."""
+        fields = {
+            "block": 1,
+            "A": np.eye(self.model.na),
+            "lower": self.lower.tolist(),
+            "upper": self.upper.tolist(),
+        }
+        return KernelEntry("fixed", {}, fields, lambda state, params, views: None, ("where",))
 
 
 class TorqueLimits(ConstraintSystem):

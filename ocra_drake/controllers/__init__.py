@@ -1,13 +1,10 @@
-"""Controllers: the QP assembly, the solver backends and the controller systems."""
+"""Controllers: the controller system, its strategies, the QP assembly and the solver backends."""
 
+from ocra_drake.controllers.controller import ControllerStatus, QpController
+from ocra_drake.controllers.fallback import ControlMode, FallbackPolicy
+from ocra_drake.controllers.problem import TaskRows, TickProblem
 from ocra_drake.controllers.qp import QpAssembler, QpMatrices, Regularization, VariableLayout
 from ocra_drake.controllers.solvers import SOLVERS, DrakeProgramBackend, QpBackend, QpSolution
-from ocra_drake.controllers.weighted import (
-    ControllerStatus,
-    ControlMode,
-    FallbackPolicy,
-    WeightedController,
-)
 
 __all__ = [
     "SOLVERS",
@@ -17,9 +14,11 @@ __all__ = [
     "FallbackPolicy",
     "QpAssembler",
     "QpBackend",
+    "QpController",
     "QpMatrices",
     "QpSolution",
     "Regularization",
+    "TaskRows",
+    "TickProblem",
     "VariableLayout",
-    "WeightedController",
 ]

@@ -9,17 +9,22 @@ The QP has the fixed form
 controller is built: the variable blocks (:class:`VariableLayout`) and every
 constraint's rows (:class:`~ocra_drake.terms.RowBlock`). :class:`QpAssembler`
 turns one tick's objectives and constraints into :class:`QpMatrices`,
-reusing preallocated arrays; solving is the business of a backend
-(:mod:`ocra_drake.controllers.solvers`), so that assembling and solving can
-be timed and swapped separately.
+reusing preallocated arrays, and the tasks' objectives into their weighted
+rows: together a :class:`~ocra_drake.controllers.problem.TickProblem`, which
+a strategy (:mod:`ocra_drake.controllers.strategies`) turns into one or
+several QPs for a backend (:mod:`ocra_drake.controllers.solvers`), so that
+assembling and solving can be timed and swapped separately.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ocra_drake.controllers.problem import TaskRows, TickProblem
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 from ocra_drake.terms import DV, TAU, Block, BlockKind, ConstraintSet, Objective, RowBlock
 
@@ -86,6 +91,10 @@ class QpMatrices:
     @property
     def has_cones(self) -> bool:
         return bool(self.cone_A)
+
+    def with_cost(self, H: np.ndarray, g: np.ndarray) -> QpMatrices:
+        """The same constraints (shared arrays) with the cost ½ zᵀHz + gᵀz."""
+        return dataclasses.replace(self, H=H, g=g)
 
 
 @dataclass(frozen=True)
@@ -174,6 +183,8 @@ class QpAssembler:
             self._force_diagonal = np.diag_indices(last.stop - first.start)
         #: Which force blocks are active → (those blocks, their index in H's force block).
         self._active_index: dict[tuple[bool, ...], tuple] = {}
+        #: The tasks' weighted rows, laid out at the first :meth:`task_rows`.
+        self._task_rows: TaskRows | None = None
         self._unactuated = getattr(formulation, "unactuated_rows", None)
         self._diag = np.diag_indices(n)
         names, rows, cone_names, cone_sizes = [], [], [], []
@@ -314,6 +325,121 @@ class QpAssembler:
         sw = np.sqrt(w[keep])
         return A_z[keep] * sw[:, None], b_z[keep] * sw
 
+    def task_rows(self, objectives: list[Objective]) -> TaskRows:
+        """Writes each objective's weighted rows W^½ A_z, W^½ b_z into this tick's
+        :class:`~ocra_drake.controllers.problem.TaskRows` (inactive ones and rows of
+        weight 0: zero rows). Call after the formulation was updated (:meth:`assemble`).
+
+        The rows are laid out at the first call (the objectives' names and sizes);
+        later ticks must bring the same objectives in the same order.
+
+        Raises:
+            InvalidInputError: for a negative weight or level, or other objectives than
+                at the first call.
+        """
+        rows = self._task_rows
+        names = tuple(o.name for o in objectives)
+        if rows is None:
+            rows = self.lay_out_tasks(names, [o.b.shape[0] for o in objectives])
+        elif rows.names != names:
+            raise InvalidInputError(
+                f"objectives {names!r}: this assembler's tasks are {rows.names!r}"
+            )
+        levels = []
+        for obj in objectives:
+            level = obj.level
+            if isinstance(level, bool) or not isinstance(level, (int, np.integer)) or level < 0:
+                raise InvalidInputError(
+                    f"task {obj.name!r}: level={level!r}: expected an integer >= 0"
+                )
+            levels.append(int(level))
+        rows.levels = tuple(levels)
+        for i, obj in enumerate(objectives):
+            self.write_task_rows(i, obj)
+        return rows
+
+    def write_task_rows(self, i: int, obj: Objective) -> None:
+        """Writes task i's weighted rows (see :meth:`task_rows`; the rows laid out)."""
+        rows = self._task_rows
+        sl = rows.slices[i]
+        A, b = rows.A[sl], rows.b[sl]
+        if obj.b.shape[0] != sl.stop - sl.start:
+            raise InvalidInputError(
+                f"task {obj.name!r}: {obj.b.shape[0]} objective rows, it declared "
+                f"{sl.stop - sl.start}"
+            )
+        w = np.asarray(obj.weight, dtype=float)
+        if np.any(w < 0):
+            raise InvalidInputError(f"task {obj.name!r}: negative weight in {w!r}")
+        counts = bool(obj.active) and bool(np.any(w > 0))
+        rows.active[i] = counts
+        if not counts:
+            A[:] = 0.0
+            b[:] = 0.0
+            return
+        shift = self._map(obj.A, A)
+        if shift is None:
+            b[:] = obj.b
+        else:
+            np.subtract(obj.b, shift, out=b)
+        sw = np.sqrt(w)
+        A *= sw[:, None]
+        b *= sw
+
+    # ----- the layout, for the compiled kernel ------------------------------------------------
+    def placement(self, s_index: int, c_index: int) -> dict:
+        """Where linear constraint ``c_index`` of constraint system ``s_index`` goes:
+        {"row", "count"} (its rows of A; row −1 when it is variable bounds),
+        "bounds" (the z indices it bounds, or []), "sharer" (it only intersects the
+        bounds of rows another constraint writes)."""
+        index, sl, _, _, sharer = self._plan[s_index][c_index]
+        if index is not None:
+            return {"row": -1, "count": len(index), "bounds": [int(i) for i in index]}
+        return {
+            "row": sl.start,
+            "count": sl.stop - sl.start,
+            "bounds": [],
+            "sharer": bool(sharer),
+        }
+
+    def kept_dynamics_rows(self) -> np.ndarray:
+        """The rows of the equation of motion that stay equalities in z."""
+        return np.asarray(self._kept, dtype=int)
+
+    def regularization_layout(self) -> dict:
+        """The regularization as the kernel computes it: the diagonal on the identity
+        blocks, the eliminated block's weight, and the internal-force term's weight and
+        force range in z (see :meth:`_add_internal_force_regularization`)."""
+        layout = {
+            "reg_diag": self._reg.copy(),
+            "elim_reg": float(self._reg_blocks[0]) if self._reg_blocks else 0.0,
+            "internal": bool(self._internal),
+            "force_weight": float(self._force_weight),
+            "f0": 0,
+            "f1": 0,
+        }
+        if self._internal:
+            layout["f0"], layout["f1"] = self._force_slice.start, self._force_slice.stop
+        return layout
+
+    def lay_out_tasks(self, names, sizes) -> TaskRows:
+        """Lays out the tasks' rows (each task's name and number of rows, in order) and
+        returns them, unwritten; :meth:`task_rows` then expects these tasks."""
+        names = tuple(names)
+        rows = self._task_rows
+        if rows is not None and rows.names == names:
+            return rows
+        starts = np.cumsum([0, *sizes])
+        rows = self._task_rows = TaskRows(
+            A=np.zeros((int(starts[-1]), self.formulation.num_z)),
+            b=np.zeros(int(starts[-1])),
+            names=names,
+            slices=tuple(slice(int(a), int(c)) for a, c in itertools.pairwise(starts)),
+            levels=(),
+            active=np.zeros(len(names), dtype=bool),
+        )
+        return rows
+
     def objective_terms(self, objectives: list[Objective]) -> tuple[np.ndarray, np.ndarray]:
         """H and g of Σ ‖A x − b‖²_W over the active objectives, plus regularization, in z."""
         qp, form = self.qp, self.formulation
@@ -352,8 +478,10 @@ class QpAssembler:
 
     def assemble(
         self, objectives: list[Objective], constraint_sets: list[ConstraintSet]
-    ) -> QpMatrices:
-        """Fills and returns this tick's QP matrices (in the formulation's variables).
+    ) -> TickProblem:
+        """Fills and returns this tick's problem (in the formulation's variables): the
+        constraints and the regularization (``qp``; its H and g hold the
+        regularization only) and the tasks' weighted rows.
 
         Raises:
             OcraDrakeError: when a constraint system returned other rows than it declared.
@@ -375,7 +503,7 @@ class QpAssembler:
             s_index, c_index = self._dynamics_at
             dynamics = constraint_sets[s_index].linear[c_index]
             form.update(dynamics)
-        self.objective_terms(objectives)
+        self.objective_terms([])
         A = qp.A
         var_lower, var_upper = qp.var_lower, qp.var_upper
         var_lower[:] = -np.inf
@@ -437,7 +565,10 @@ class QpAssembler:
             and not np.isnan(var_upper).any()
         ):
             raise InvalidInputError(_find_non_finite(objectives, constraint_sets))
-        return qp
+        tasks = self.task_rows(objectives)
+        if not np.isfinite(tasks.A.sum() + tasks.b.sum()):
+            raise InvalidInputError(_find_non_finite(objectives, constraint_sets))
+        return TickProblem(qp=qp, tasks=tasks)
 
     def dynamics_constraint(self, constraint_sets: list[ConstraintSet]):
         """The equation of motion among this tick's constraint sets, or None."""

@@ -327,6 +327,10 @@ _DAQP_RESULTS = {
 _DAQP_TIME_LIMIT = -7
 #: Bound DAQP reads as "no bound".
 _DAQP_INF = 1e30
+#: DAQP's constraint flags (its ``sense``): an equality is active and immutable; an
+#: immutable inactive constraint is never added to the working set.
+_DAQP_IMMUTABLE = 4
+_DAQP_EQUALITY = 5
 
 
 class DaqpBackend(QpBackend):
@@ -373,19 +377,31 @@ class DaqpBackend(QpBackend):
             )
         self._model = None
         self._cold = True
+        self._lower = self._upper = self._sense = None
 
     def solve(
         self, qp: QpMatrices, x_guess: np.ndarray | None, active_guess: np.ndarray | None = None
     ) -> QpSolution:
         start = time.perf_counter()
         # DAQP takes the variable bounds as the first n entries of its bounds.
-        all_lower = np.concatenate([qp.var_lower, qp.lower])
-        all_upper = np.concatenate([qp.var_upper, qp.upper])
-        lower = np.where(np.isfinite(all_lower), all_lower, -_DAQP_INF)
-        upper = np.where(np.isfinite(all_upper), all_upper, _DAQP_INF)
-        sense = np.where(all_lower == all_upper, 5, 0).astype(np.int32)
+        n = qp.H.shape[0]
+        size = n + qp.A.shape[0]
+        if self._lower is None or self._lower.size != size:
+            self._lower, self._upper = np.empty(size), np.empty(size)
+            self._sense = np.empty(size, dtype=np.int32)
+        lower, upper, sense = self._lower, self._upper, self._sense
+        lower[:n], lower[n:] = qp.var_lower, qp.lower
+        upper[:n], upper[n:] = qp.var_upper, qp.upper
+        # Equalities: active and immutable (5). A free row or variable (both bounds
+        # infinite: an inactive contact's no-motion rows, a full normal-force cap, every
+        # unbounded variable) is inactive and immutable (4): DAQP never considers it.
+        free = np.isinf(lower) & np.isinf(upper)
+        np.copyto(sense, _DAQP_IMMUTABLE * free)
+        sense[lower == upper] = _DAQP_EQUALITY
         if active_guess is not None:
             sense |= (active_guess > 0.5).astype(np.int32) & (sense == 0)
+        np.clip(lower, -_DAQP_INF, _DAQP_INF, out=lower)
+        np.clip(upper, -_DAQP_INF, _DAQP_INF, out=upper)
         cold = x_guess is None
         if self._model is None:
             self._model = self._daqp.Model()

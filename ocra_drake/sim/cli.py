@@ -37,7 +37,7 @@ from ocra_drake.constraints.friction_cone import FRICTION_CONES
 from ocra_drake.controllers.formulations import DEFAULT_FORMULATION, FORMULATIONS
 from ocra_drake.controllers.solvers import SOLVERS
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
-from ocra_drake.registry import STRATEGIES
+from ocra_drake.registry import strategy_names
 from ocra_drake.sim.plot import plot_series
 from ocra_drake.sim.report import format_summary
 from ocra_drake.sim.run import run_simulation
@@ -62,7 +62,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--controller",
-        choices=STRATEGIES,
+        choices=strategy_names(),
         help="how the tasks are combined: wocra (weighted), hocra (strict hierarchy by "
         "hierarchyLevel) or ghc (generalized hierarchy); default: the task set's "
         "<controller strategy=...>, else wocra",

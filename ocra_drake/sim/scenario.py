@@ -17,11 +17,11 @@ from pydrake.visualization import VisualizationConfig
 
 from ocra_drake.clients.stepping import SteppingConfig
 from ocra_drake.constraints.friction_cone import FRICTION_CONES
+from ocra_drake.controllers.controller import check_command_delay
 from ocra_drake.controllers.formulations import DEFAULT_FORMULATION, FORMULATIONS
 from ocra_drake.controllers.solvers import SOLVERS
-from ocra_drake.controllers.weighted import check_command_delay
 from ocra_drake.exceptions import InvalidInputError
-from ocra_drake.registry import STRATEGIES
+from ocra_drake.registry import strategy_names
 from ocra_drake.sim.disturbances import check_state_noise
 from ocra_drake.taskset import TASKSETS_DIR
 
@@ -167,9 +167,9 @@ class SimScenario:
             raise InvalidInputError(
                 f"solver={self.solver!r}: valid choices are {SOLVERS} (or '' for the default)"
             )
-        if self.controller not in ("", *STRATEGIES):
+        if self.controller not in ("", *strategy_names()):
             raise InvalidInputError(
-                f"controller={self.controller!r}: valid choices are {STRATEGIES} (or '' for "
+                f"controller={self.controller!r}: valid choices are {strategy_names()} (or '' for "
                 "the task set's choice)"
             )
         time_step = self.plant_config.time_step

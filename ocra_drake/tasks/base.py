@@ -45,7 +45,7 @@ from ocra_drake.parameters import (
     check_nonnegative_or_nan,
 )
 from ocra_drake.registry import DEFAULT_PERIOD
-from ocra_drake.terms import DV, Objective
+from ocra_drake.terms import DV, KernelEntry, Objective, TaskCommand, pack_servo, servo_inputs
 
 _AXES = "XYZ"
 
@@ -330,6 +330,12 @@ class TaskTerm:
         """The task error (m,) for logging and reports (m, rad, N or N·m)."""
         raise NotImplementedError
 
+    def kernel_entry(self):
+        """This term's part of the compiled assembly
+        (:class:`~ocra_drake.terms.KernelEntry`), or None: the task then
+        runs through :meth:`objective` (the kernel implements the same rows)."""
+        return None
+
     # ----- helpers ---------------------------------------------------------------------------
     def make_objective(self, A: dict, b: np.ndarray, params, selection=None) -> Objective:
         active = float(params["active"][0])
@@ -437,6 +443,26 @@ class AccelerationTerm(TaskTerm):
         e, _, _ = self.error_terms(self.kinematics(state), reference)
         return e
 
+    def kernel_entry(self):
+        """Joint-space terms (a :attr:`selection`): the kernel's "joints_task"."""
+        if self.selection is None:
+            return None
+        from_state = self.kinematics
+        m = self.num_rows
+
+        def pack(state, command, views):
+            kin = from_state(state)
+            views["q"][:] = kin.value
+            views["v"][:] = kin.velocity
+            pack_servo(command, views)
+
+        return KernelEntry(
+            "joints_task",
+            {"q": m, "v": m, **servo_inputs(self)},
+            {"vidx": [int(i) for i in self.selection]},
+            pack,
+        )
+
 
 class PositionTerm(AccelerationTerm):
     """Base of the 3-D position terms (world axes) on a subset of axes.
@@ -465,6 +491,26 @@ class PositionTerm(AccelerationTerm):
         if self._all_rows:
             return TaskKinematics(value=p, velocity=v, J=J, Jdot_v=Jdot_v)
         return TaskKinematics(value=p, velocity=v[rows], J=J[rows], Jdot_v=Jdot_v[rows])
+
+    def kernel_entry(self):
+        """The kernel's "point_task": p, v, J, J̇ν of the point, its axes."""
+        nv = self.model.nv
+        point = self.point_kinematics
+
+        def pack(state, command, views):
+            p, v, J, Jdot_v = point(state)
+            views["p"][:] = p
+            views["v"][:] = v
+            views["J"][...] = J
+            views["jd"][:] = Jdot_v
+            pack_servo(command, views)
+
+        return KernelEntry(
+            "point_task",
+            {"p": 3, "v": 3, "J": (3, nv), "jd": 3, **servo_inputs(self)},
+            {"axes": [int(i) for i in self.rows]},
+            pack,
+        )
 
     def error_terms(self, kinematics, reference):
         p_ref, v_ref, a_ref = reference[:3], reference[3:6], reference[6:9]
@@ -497,6 +543,7 @@ class TaskSystem(LeafSystem):
         - weight (optional)
         - active (optional)
         output_ports:
+        - command
         - objective
         - error
 
@@ -506,7 +553,11 @@ class TaskSystem(LeafSystem):
     - ``weight`` (one per row) and ``active`` (1: on, 0: off): when
       connected they override the parameters of the same name (see
       :mod:`ocra_drake.parameters`).
-    - ``objective``: the abstract :class:`~ocra_drake.terms.Objective`.
+    - ``command``: the abstract :class:`~ocra_drake.terms.TaskCommand` (the
+      reference and the parameters in effect): what the controller reads each
+      tick, evaluating the term itself (one pass over every term).
+    - ``objective``: the abstract :class:`~ocra_drake.terms.Objective` (the
+      term at this Context, for tests and inspection).
     - ``error``: the task error ε (m rows), for logging.
 
     Args:
@@ -554,6 +605,11 @@ class TaskSystem(LeafSystem):
         )
         self._param_names = self.parameters.names
         m = term.num_rows
+        self.command_output = self.DeclareAbstractOutputPort(
+            "command",
+            alloc=lambda: AbstractValue.Make(TaskCommand(np.zeros(term.reference_size), {})),
+            calc=self._calc_command,
+        )
         self.objective_output = self.DeclareAbstractOutputPort(
             "objective",
             alloc=lambda: AbstractValue.Make(
@@ -636,9 +692,23 @@ class TaskSystem(LeafSystem):
         return self.held_reference(context)
 
     # ----- outputs ---------------------------------------------------------------------------
+    def command_extras(self, context) -> dict:
+        """Further keyword inputs of the term's objective (none by default)."""
+        return {}
+
+    def _calc_command(self, context, output) -> None:
+        output.set_value(
+            TaskCommand(
+                self.reference(context), self._params(context), self.command_extras(context)
+            )
+        )
+
     def _calc_objective(self, context, output) -> None:
         state = self.robot_state_input.Eval(context)
-        output.set_value(self.term.objective(state, self.reference(context), self._params(context)))
+        command = self.command_output.Eval(context)
+        output.set_value(
+            self.term.objective(state, command.reference, command.params, **command.extras)
+        )
 
     def _calc_error(self, context, output) -> None:
         state = self.robot_state_input.Eval(context)

@@ -408,18 +408,12 @@ class ContactWrenchTask(TaskSystem):
         )
         return EventStatus.Succeeded()
 
-    def _calc_objective(self, context, output) -> None:
-        state = self.robot_state_input.Eval(context)
-        integral = context.get_discrete_state(self._integral_index).get_value()
-        output.set_value(
-            self.term.objective(
-                state,
-                self.reference(context),
-                self._params(context),
-                self.measured(context),
-                integral,
-            )
-        )
+    def command_extras(self, context) -> dict:
+        """The measured wrench (or None) and ∫ε, for the term's objective."""
+        return {
+            "measured": self.measured(context),
+            "integral": context.get_discrete_state(self._integral_index).get_value(),
+        }
 
     def _calc_error(self, context, output) -> None:
         measured = self.measured(context)

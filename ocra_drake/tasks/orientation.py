@@ -18,6 +18,7 @@ from ocra_drake.tasks.base import (
     TaskSystem,
     parse_axes,
 )
+from ocra_drake.terms import KernelEntry, pack_servo, servo_inputs
 
 
 def check_reference_quaternion(task_name: str, quat: np.ndarray) -> None:
@@ -101,6 +102,26 @@ class OrientationTerm(AccelerationTerm):
 
     def resolve_desired(self, current, desired, relative):
         return desired / np.linalg.norm(desired)
+
+    def kernel_entry(self):
+        """The kernel's "rotation_task": R_WF, ω, J_ω, J̇_ω ν of the frame."""
+        nv, frame_name, name = self.model.nv, self.config.frame, self.config.name
+
+        def pack(state, command, views):
+            frame = state.frame(frame_name)
+            check_reference_quaternion(name, command.reference[:4])
+            views["R"][...] = frame.R_WF
+            views["w"][:] = frame.w_WF
+            views["J"][...] = frame.J[:3]
+            views["jd"][:] = frame.Jdot_v[:3]
+            pack_servo(command, views)
+
+        return KernelEntry(
+            "rotation_task",
+            {"R": (3, 3), "w": 3, "J": (3, nv), "jd": 3, **servo_inputs(self)},
+            {"axes": [int(i) for i in self.rows], "R_FB": self.R_FB.ravel().tolist()},
+            pack,
+        )
 
     def error_terms(self, kinematics, reference):
         quat, w_ref, dw_ref = self.split_reference(reference)

@@ -18,6 +18,7 @@ from ocra_drake.tasks.base import (
     parse_axes,
 )
 from ocra_drake.tasks.orientation import check_reference_quaternion
+from ocra_drake.terms import KernelEntry, pack_servo, servo_inputs
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -114,6 +115,38 @@ class PoseTerm(AccelerationTerm):
         if not np.isnan(desired[3:]).any():
             out[3:] = desired[3:] / np.linalg.norm(desired[3:])
         return out
+
+    def kernel_entry(self):
+        """The kernel's "pose_task": the point's p, v, J, J̇ν and the frame's R_WF, ω,
+        J_ω, J̇_ω ν."""
+        nv, key, frame_name, name = (
+            self.model.nv,
+            self.point_key,
+            self.config.frame,
+            self.config.name,
+        )
+
+        def pack(state, command, views):
+            point, frame = state.point(key), state.frame(frame_name)
+            check_reference_quaternion(name, command.reference[3:7])
+            views["p"][:] = point.p_WP
+            views["v"][:] = point.v_WP
+            views["Jp"][...] = point.J_WP
+            views["jdp"][:] = point.Jdot_v
+            views["R"][...] = frame.R_WF
+            views["w"][:] = frame.w_WF
+            views["Jw"][...] = frame.J[:3]
+            views["jdw"][:] = frame.Jdot_v[:3]
+            pack_servo(command, views)
+
+        inputs = {"p": 3, "v": 3, "Jp": (3, nv), "jdp": 3, "R": (3, 3), "w": 3}
+        inputs.update({"Jw": (3, nv), "jdw": 3, **servo_inputs(self)})
+        return KernelEntry(
+            "pose_task",
+            inputs,
+            {"axes": [int(i) for i in self.axes], "R_FB": self.R_FB.ravel().tolist()},
+            pack,
+        )
 
     def error_terms(self, kinematics, reference):
         value, rate, acc = self.split_reference(reference)

@@ -320,10 +320,10 @@ class _SetState:
             )
         if tag == "controller":
             strategy = element.get("strategy").strip()
-            if strategy not in registry.STRATEGIES:
+            if strategy not in registry.strategy_names():
                 raise TaskSetError(
                     f"<controller strategy={strategy!r}>: valid strategies are "
-                    f"{', '.join(registry.STRATEGIES)}",
+                    f"{', '.join(registry.strategy_names())}",
                     file=file,
                     line=line,
                 )

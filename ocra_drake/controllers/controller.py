@@ -1,16 +1,20 @@
-"""The weighted whole-body controller (OCRA's WOCRA), as a Drake system.
+"""The whole-body QP controller: one Drake system, one pass over the terms per tick, and a
+strategy object that decides what is solved.
 
-One QP per tick: the weighted sum of every active task's squared error plus
-a small regularization, subject to every constraint (equation of motion,
-contacts, limits). See :mod:`ocra_drake.controllers.qp` for the assembly and
-:mod:`ocra_drake.controllers.solvers` for the solve.
+Each tick it reads the robot state once and each task's and constraint's
+``command`` (reference and run-time parameters), evaluates every term, assembles
+a :class:`~ocra_drake.controllers.problem.TickProblem` and hands it to its
+strategy (:mod:`ocra_drake.controllers.strategies`); a failed solve takes the
+fallback (:mod:`ocra_drake.controllers.fallback`). The manual is
+``docs/controller.md``.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -25,126 +29,25 @@ from ocra_drake.controllers.fallback import (
     contact_force_rows,
 )
 from ocra_drake.controllers.formulations import DEFAULT_FORMULATION, FORMULATIONS, Formulation
+from ocra_drake.controllers.kernel import (
+    DEFAULT_KERNEL,
+    KERNELS,
+    CompiledAssembly,
+    require_kernel,
+)
+from ocra_drake.controllers.problem import TickProblem
 from ocra_drake.controllers.qp import QpAssembler, Regularization, VariableLayout
-from ocra_drake.controllers.solvers import DEFAULT_SOLVER, QpSolution, make_backend
+from ocra_drake.controllers.solvers import make_backend
+from ocra_drake.controllers.strategies import (
+    DEFAULT_STRATEGY,
+    StrategySetup,
+    StrategySolution,
+    strategy_class,
+)
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.model import Requirements, RobotModel
+from ocra_drake.parameters import RuntimeParameters
 from ocra_drake.terms import DV, TAU
-
-
-@dataclass(frozen=True)
-class ControllerStatus:
-    """The controller's diagnostics at its last tick.
-
-    Attributes:
-        mode: The :class:`ControlMode` of the command being sent.
-        success: Whether the last QP solved.
-        consecutive_failures: Failed solves in a row.
-        total_failures: Failed solves since the start.
-        solve_time: Wall time of the last solve call, s (kept outside the
-            Context's state, so that identical Contexts stay identical).
-        tick_time: Wall time of the whole last tick (terms, assembly, solve), s
-            (also outside the state).
-        ticks: Number of ticks done.
-        solver_result: The solver's result at the last tick (Drake's
-            ``SolutionResult`` name, e.g. "kSolutionFound", "kIterationLimit").
-        level_residuals: Hierarchical controllers: each priority level's
-            weighted task residual ‖W^½(A x − b)‖ at the command, highest
-            level first (NaN for a level not solved); empty for the weighted one.
-        failed_level: Hierarchical controllers: the first priority level whose
-            QP failed at the last tick (the command then serves the levels
-            above it), or None.
-        level_failures: Ticks at which a lower level failed (the higher ones solved).
-        task_residuals: GHC: each task's weighted residual at the command, in
-            the controller's task order (NaN for an inactive task).
-        limit_relaxations: Ticks whose QP the solver proved infeasible with the
-            joint position and velocity limits and that was solved without them
-            (mode :attr:`ControlMode.RELAXED`: the command keeps every other
-            constraint; see :meth:`WeightedController._solve`).
-        timeouts: Failed solves that ran out of the wall-clock budget
-            (``solver_time_limit``; always 0 without one). Each is also a failure.
-    """
-
-    mode: ControlMode
-    success: bool
-    consecutive_failures: int
-    total_failures: int
-    solve_time: float
-    tick_time: float
-    ticks: int
-    solver_result: str = "kSolutionResultNotSet"
-    level_residuals: tuple[float, ...] = ()
-    failed_level: int | None = None
-    level_failures: int = 0
-    task_residuals: tuple[float, ...] = ()
-    limit_relaxations: int = 0
-    timeouts: int = 0
-
-    @property
-    def limits_relaxed(self) -> bool:
-        """Whether the command of the last tick comes from the QP without the joint limits."""
-        return self.mode == ControlMode.RELAXED
-
-
-#: What a tick with its QP disabled (``qp_enabled`` input at 0) reports.
-_DISABLED = QpSolution(
-    x=np.zeros(0),
-    success=False,
-    status="QP disabled (qp_enabled input)",
-    solve_time=0.0,
-    status_code=int(SolutionResult.kSolverSpecificError),
-)
-
-# Layout of the "info" discrete state group (no wall-clock times: those live in
-# the workspace, so that two Contexts that went through the same ticks are equal).
-(
-    _I_MODE,
-    _I_SUCCESS,
-    _I_CONSEC,
-    _I_TOTAL,
-    _I_TICKS,
-    _I_HOLD,
-    _I_RESULT,
-    _I_RELAXED,
-    _I_TIMEOUTS,
-) = range(9)
-_INFO_SIZE = 9
-_TIMING_KEYS = ("model", "tasks", "qp_update", "solve")
-
-
-class _Workspace:
-    """Per-Context solver state: the assembler, the backend and the last tick's
-    timings (a cache entry; a copy starts a fresh solver, whose result depends
-    only on the Context's state)."""
-
-    def __init__(self, *args):
-        self.args = args
-        (
-            layout,
-            shapes,
-            regularization,
-            solver,
-            options,
-            time_limit,
-            cones,
-            formulation,
-            model,
-            extend,
-        ) = args
-        self.formulation = Formulation(formulation, layout, model)
-        self.assembler = QpAssembler(layout, shapes, regularization, self.formulation)
-        self.backend = make_backend(solver, options, cones=cones, time_limit=time_limit)
-        self.last_split = dict.fromkeys(_TIMING_KEYS, 0.0)
-        self.last_status = ""
-        #: Whether this tick's command comes from the QP without the joint limits.
-        self.relaxed = False
-        self.solve_time = 0.0
-        self.tick_time = 0.0
-        extend(self)  # a subclass's solver objects (e.g. one backend per hierarchy level)
-
-    def __deepcopy__(self, memo):
-        return _Workspace(*self.args)
-
 
 #: The largest command delay accepted, control periods.
 MAX_COMMAND_DELAY = 10
@@ -164,16 +67,107 @@ def check_command_delay(command_delay_periods) -> None:
         )
 
 
-class WeightedController(LeafSystem):
-    """Weighted QP whole-body controller (WOCRA), periodic, output held between ticks.
+@dataclass(frozen=True)
+class ControllerStatus:
+    """The controller's diagnostics at its last tick.
+
+    Attributes:
+        mode: The :class:`ControlMode` of the command being sent.
+        success: Whether the last QP solved.
+        consecutive_failures: Failed solves in a row.
+        total_failures: Failed solves since the start.
+        solve_time: Wall time of the last solve calls, s (kept outside the
+            Context's state, so that identical Contexts stay identical).
+        tick_time: Wall time of the whole last tick (terms, assembly, solve), s
+            (also outside the state).
+        ticks: Number of ticks done.
+        solver_result: The solver's result at the last tick (Drake's
+            ``SolutionResult`` name, e.g. "kSolutionFound", "kIterationLimit").
+        limit_relaxations: Ticks whose QP the solver proved infeasible with the
+            joint position and velocity limits and that was solved without them
+            (mode :attr:`ControlMode.RELAXED`: every other constraint kept).
+        timeouts: Failed solves that ran out of the wall-clock budget
+            (``solver_time_limit``; always 0 without one). Each is also a failure.
+        strategy: The strategy's own record (e.g. the hierarchy's level
+            residuals), or None.
+    """
+
+    mode: ControlMode
+    success: bool
+    consecutive_failures: int
+    total_failures: int
+    solve_time: float
+    tick_time: float
+    ticks: int
+    solver_result: str = "kSolutionResultNotSet"
+    limit_relaxations: int = 0
+    timeouts: int = 0
+    strategy: Any = None
+
+    @property
+    def limits_relaxed(self) -> bool:
+        """Whether the command of the last tick comes from the QP without the joint limits."""
+        return self.mode == ControlMode.RELAXED
+
+
+#: What a tick with its QP disabled (``qp_enabled`` input at 0) reports.
+_DISABLED = StrategySolution(
+    z=np.zeros(0),
+    success=False,
+    status="QP disabled (qp_enabled input)",
+    status_code=int(SolutionResult.kSolverSpecificError),
+    solve_time=0.0,
+)
+
+# Layout of the "info" discrete state group (no wall-clock times: those live in
+# the workspace, so that two Contexts that went through the same ticks are equal).
+(
+    _I_MODE,
+    _I_SUCCESS,
+    _I_CONSEC,
+    _I_TOTAL,
+    _I_TICKS,
+    _I_HOLD,
+    _I_RESULT,
+    _I_RELAXED,
+    _I_TIMEOUTS,
+    _I_INITIALIZED,
+) = range(10)
+_INFO_SIZE = 10
+#: The phases of a tick, as :meth:`QpController.last_timing_split` reports them.
+TIMING_KEYS = ("model", "commands", "assembly", "update", "solve")
+
+
+class _Workspace:
+    """Per-Context assembly and solver objects (a cache entry; a copy starts fresh ones,
+    whose results depend only on the Context's state) and the last tick's timings."""
+
+    def __init__(self, make):
+        self._make = make
+        self.formulation, self.assembler, self.compiled, self.strategy = make()
+        self.last_split = dict.fromkeys(TIMING_KEYS, 0.0)
+        self.last_status = ""
+        self.problem: TickProblem | None = None
+        self.relaxed = False
+        self.solve_time = 0.0
+        self.tick_time = 0.0
+
+    def __deepcopy__(self, memo):
+        return _Workspace(self._make)
+
+
+class QpController(LeafSystem):
+    """Whole-body QP controller, periodic, its outputs held between ticks.
 
     .. pydrake_system::
 
-        name: WeightedController
+        name: QpController
         input_ports:
         - robot_state
-        - objective_<task> (one per task)
-        - constraints_<constraint> (one per constraint system)
+        - command_<task> (one per task)
+        - command_<constraint> (one per constraint system)
+        - qp_enabled (optional)
+        - <strategy parameter> (optional, e.g. priorities under GHC)
         output_ports:
         - torques
         - accelerations
@@ -185,48 +179,56 @@ class WeightedController(LeafSystem):
     - ``torques`` (na, N·m, actuator order): the command, always within the
       actuator limits;
     - ``accelerations`` (nv): the QP's ν̇ (NaN after a failed QP);
-    - ``contact_forces`` (each contact's force variables: 3 for a point contact,
-      3 per corner for a planar one; N, world axes, force on the robot),
-      in the order of :attr:`contact_names` (NaN after a failed QP);
+    - ``contact_forces`` (each contact's force variables: 3 for a point
+      contact, 3 per corner for a planar one; N, world axes, force on the
+      robot), in the order of :attr:`contact_names` (NaN after a failed QP);
     - ``status``: abstract :class:`ControllerStatus`;
     - ``solve_time`` (1, s): wall time of the last solve;
     - ``accelerations_in_flight`` (D·nv, rad/s²): the ν̇ of the last D
       commands, oldest first (NaN for a failed QP's), D =
-      ``command_delay_periods``: what acts before the next command does.
+      ``command_delay_periods``.
 
     All outputs come from the controller's discrete state: they change only
     at ticks (every ``period`` seconds, from t = 0).
 
     Args:
         model: Shared robot model.
-        task_names: Names of the tasks whose objectives it reads.
-        constraints: The constraint systems (their names, the variable
-            blocks they introduce, e.g. contact forces, and their declared rows).
+        tasks: The task systems (their ``command`` outputs feed
+            ``command_<task>``; their terms are evaluated here).
+        constraints: The constraint and contact systems (likewise).
+        strategy: How the tasks are combined: a registered strategy's name
+            (:func:`~ocra_drake.controllers.strategies.strategy_names`).
+        strategy_settings: The strategy's own settings (e.g. ``relaxation``
+            for "hocra", ``priorities`` for "ghc").
         period: Control period, s (default 1 ms = 1 kHz).
-        solver: "osqp" (default, warm-started) or "clarabel".
+        solver: The QP backend (:data:`~ocra_drake.controllers.solvers.SOLVERS`);
+            None: the strategy's default.
         solver_options: Extra solver options.
         regularization: Diagonal regularization of ν̇, τ, f.
         fallback: The safe command used when the QP fails.
-        torque_limit_scale: Fraction of the effort limits the command may
-            use (the output clip and the fallback use the same limits).
+        torque_limit_scale: Fraction of the effort limits the command may use
+            (the output clip and the fallback use the same limits).
         formulation: The solver's variables: "full" (x = [ν̇; τ; f]),
-            "acc-force" (τ eliminated) or "reduced" (ν̇ eliminated); see
-            :mod:`ocra_drake.controllers.formulations`.
+            "acc-force" (τ eliminated) or "reduced" (ν̇ eliminated).
         solver_time_limit: Wall-clock budget of each solve, s, for a real-time
-            deployment that wants one (a solve that runs out of it fails: the
-            fallback takes over and ``status.timeouts`` counts it). None (the
-            default): solvers stop on their iteration limits only, so that a
-            Context's result never depends on the machine's load.
+            deployment that wants one (a solve out of time fails: the fallback
+            takes over and ``status.timeouts`` counts it). None (the default):
+            iteration limits only, so a Context's result never depends on the
+            machine's load.
         command_delay_periods: D, how many control periods pass between the
-            state a command is computed from and the state it starts to act on,
-            ≥ 0. 0 (the default) in a Drake Diagram that connects the
-            controller to a discrete MultibodyPlant (measured: the plant's step
-            from the state the controller read uses the command computed from
-            it); a robot whose torques go out at the next tick has 1; each
-            ``DiscreteTimeDelay`` of N ticks in the torque path adds N + 1.
-            The joint limits take their bounds at the state the D commands in
-            flight lead to (see
-            :func:`~ocra_drake.constraints.joint_position_limits.predicted_joint_state`).
+            state a command is computed from and the state it starts to act on
+            (0 in a Drake Diagram with a discrete MultibodyPlant; a
+            ``DiscreteTimeDelay`` of N ticks makes it N + 1): the joint limits
+            predict the state the commands in flight lead to.
+        kernel: How the terms are assembled each tick: "compiled" (the default,
+            :mod:`~ocra_drake.controllers.kernel`: one C++ call; a task type the
+            kernel lacks runs through its Python term) or "python" (every term's
+            Python code: the readable reference, slower).
+
+    Raises:
+        InvalidInputError: for a bad argument.
+        OcraDrakeError: with ``kernel="compiled"`` when the kernel was not built
+            (it names what the build needs).
     """
 
     #: What the controller itself reads from the robot state (the fallback's gravity).
@@ -236,10 +238,12 @@ class WeightedController(LeafSystem):
         self,
         *,
         model: RobotModel,
-        task_names,
-        constraints,
+        tasks: Sequence,
+        constraints: Sequence,
+        strategy: str = DEFAULT_STRATEGY,
+        strategy_settings: Mapping | None = None,
         period: float = 1e-3,
-        solver: str = DEFAULT_SOLVER,
+        solver: str | None = None,
         solver_options: dict | None = None,
         regularization: Regularization = Regularization(),
         fallback: FallbackPolicy = FallbackPolicy(),
@@ -247,36 +251,49 @@ class WeightedController(LeafSystem):
         formulation: str = DEFAULT_FORMULATION,
         solver_time_limit: float | None = None,
         command_delay_periods: int = 0,
+        kernel: str = DEFAULT_KERNEL,
     ):
         super().__init__()
         single_threaded_blas()
         check_command_delay(command_delay_periods)
+        strategy_type = strategy_class(strategy)
+        unknown = sorted(set(strategy_settings or {}) - set(strategy_type.settings))
+        if unknown:
+            raise InvalidInputError(
+                f"strategy {strategy!r}: unknown settings {unknown!r}; it takes "
+                f"{list(strategy_type.settings) or 'none'}"
+            )
         if formulation not in FORMULATIONS:
             raise InvalidInputError(
                 f"formulation={formulation!r}: valid choices are {FORMULATIONS}"
             )
+        if kernel not in KERNELS:
+            raise InvalidInputError(f"kernel={kernel!r}: valid choices are {KERNELS}")
+        if kernel == "compiled":
+            require_kernel()
+        #: "compiled" or "python": how the terms are assembled.
+        self.kernel = kernel
         if not (np.isfinite(period) and period > 0):
             raise InvalidInputError(f"period={period!r}: expected a positive number of seconds")
         if not (np.isfinite(torque_limit_scale) and 0 < torque_limit_scale <= 1):
             raise InvalidInputError(
                 f"torque_limit_scale={torque_limit_scale!r}: expected a fraction in (0, 1]"
             )
+        tasks, constraints = list(tasks), list(constraints)
+        if not tasks:
+            raise InvalidInputError("a controller needs at least one task")
+        solver = strategy_type.default_solver if solver is None else solver
         shapes = [tuple(c.shape) for c in constraints]
         cones = any(r.cone for shape in shapes for r in shape)
-        # Builds one backend now so that a bad solver, option or budget fails here,
-        # not when the first Context allocates its workspace.
-        probe_backend = make_backend(
+        # A bad solver, option or budget fails here, not at the first tick.
+        self.solver_time_limit = make_backend(
             solver, solver_options, cones=cones, time_limit=solver_time_limit
-        )
-        #: The wall-clock budget per solve, s, or None (deterministic: iteration limits only).
-        self.solver_time_limit = probe_backend.time_limit
-        self._shapes = shapes
-        self._regularization = regularization
-        self._solver_options = solver_options
-        self.set_name("WeightedController")
+        ).time_limit
+        self.set_name(f"QpController[{strategy}]")
         self.model = model
         self.period = float(period)
         self.solver = solver
+        self.strategy = strategy
         self.fallback = fallback
         self.torque_lower = torque_limit_scale * model.torque_min
         self.torque_upper = torque_limit_scale * model.torque_max
@@ -288,14 +305,54 @@ class WeightedController(LeafSystem):
                 blocks[block] = size
         self.layout = VariableLayout(blocks)
         self.formulation = formulation
-        # Refuses an unusable formulation now, and learns the number of QP rows.
+        self.task_names = [t.get_name() for t in tasks]
+        self.constraint_names = [c.get_name() for c in constraints]
+        self.contact_names = [b.contact for b in self.layout.force_blocks()]
+        self._task_terms = tuple(t.term for t in tasks)
+        self._constraint_terms = tuple(c.term for c in constraints)
+        #: The contacts' terms (for the fallback's Jacobians), by force block.
+        self._contact_terms = {
+            c.term.force_block: c.term for c in constraints if hasattr(c.term, "force_block")
+        }
+
+        def make():
+            form = Formulation(formulation, self.layout, model)
+            assembler = QpAssembler(self.layout, shapes, regularization, form)
+            compiled = None
+            if kernel == "compiled":
+                compiled = CompiledAssembly(
+                    assembler,
+                    self._task_terms,
+                    self._constraint_terms,
+                    model,
+                    self._relaxable_rows,
+                )
+            strategy_object = strategy_type(setup, **dict(strategy_settings or {}))
+            return form, assembler, compiled, strategy_object
+
+        # Learn the problem's shape, and refuse an unusable formulation, now.
         probe = QpAssembler(
             self.layout, shapes, regularization, Formulation(formulation, self.layout, model)
         )
-        num_rows = probe.qp.A.shape[0] + probe.qp.H.shape[0]  # rows and variable bounds
-        self.contact_names = [b.contact for b in self.layout.force_blocks()]
-        self.task_names = list(task_names)
-        self.constraint_names = [c.get_name() for c in constraints]
+        setup = StrategySetup(
+            num_z=probe.formulation.num_z,
+            num_rows=probe.qp.A.shape[0],
+            cones=cones,
+            task_names=tuple(self.task_names),
+            task_levels=tuple(t.level for t in tasks),
+            task_sizes=tuple(t.num_rows for t in tasks),
+            solver=solver,
+            solver_options=solver_options,
+            time_limit=self.solver_time_limit,
+        )
+        self.strategy_setup = setup
+        #: Where each block sits in the solver's variables z.
+        self.z_slices = dict(probe.formulation.z_slices)
+        #: Each linear constraint's rows in the problem's A (name → slice).
+        self.constraint_rows = dict(
+            zip(probe.qp.constraint_names, probe.qp.constraint_rows, strict=True)
+        )
+        prototype = strategy_type(setup, **dict(strategy_settings or {}))
         # The joint position and velocity limits' rows: a QP that the solver proves
         # infeasible with them is solved again without them (see _solve).
         relaxable = {c.get_name() for c in constraints if getattr(c.config, "joint_limit", False)}
@@ -310,17 +367,25 @@ class WeightedController(LeafSystem):
         self.robot_state_input = self.DeclareAbstractInputPort(
             "robot_state", AbstractValue.Make(object())
         )
-        self.objective_inputs = {
-            name: self.DeclareAbstractInputPort(f"objective_{name}", AbstractValue.Make(object()))
-            for name in self.task_names
+        self.command_inputs = {
+            name: self.DeclareAbstractInputPort(f"command_{name}", AbstractValue.Make(object()))
+            for name in [*self.task_names, *self.constraint_names]
         }
-        self.constraint_inputs = {
-            name: self.DeclareAbstractInputPort(f"constraints_{name}", AbstractValue.Make(object()))
-            for name in self.constraint_names
-        }
+        self._task_command_ports = tuple(self.command_inputs[n_] for n_ in self.task_names)
+        self._constraint_command_ports = tuple(
+            self.command_inputs[n_] for n_ in self.constraint_names
+        )
         #: Optional: 0 makes every tick skip the QP and send the fallback
         #: (a solver outage on purpose, or a supervisor's stop); 1 or unconnected: normal.
         self.qp_enabled_input = self.DeclareVectorInputPort("qp_enabled", 1)
+        #: The strategy's run-time parameters (e.g. GHC's priorities), with their ports.
+        self.parameters = RuntimeParameters(
+            self,
+            prototype.parameter_specs(),
+            f"strategy {strategy!r}",
+            transition_time=getattr(prototype, "transition_time", 0.0),
+            period=self.period,
+        )
         self._stiffness = fallback.stiffness * self.torque_upper
         self._damping = fallback.damping * self.torque_upper
         self._actuated = np.asarray(model.actuated_velocity_indices)
@@ -334,38 +399,27 @@ class WeightedController(LeafSystem):
         self._good_tau_index = self.DeclareDiscreteState(model.na)
         # The actuated joints' positions at the last solved tick (the fallback's PD target).
         self._good_q_index = self.DeclareDiscreteState(model.na)
-        # The previous solution's active set (a flag per QP row): the warm start of
-        # active-set backends, kept in the state so that a Context's result depends
-        # on the Context alone.
-        self._active_index = self.DeclareDiscreteState(np.zeros(num_rows))
         self._info_index = self.DeclareDiscreteState(_INFO_SIZE)
         #: D, the command delay of the loop, in control periods.
         self.command_delay_periods = int(command_delay_periods)
         self._in_flight_index = self.DeclareDiscreteState(
             np.full(self.command_delay_periods * model.nv, np.nan)
         )
+        #: The strategy's state entries: name → discrete state index.
+        self._strategy_state = {
+            name: self.DeclareDiscreteState(np.asarray(value, dtype=float))
+            for name, value in prototype.state().items()
+        }
         self._workspace = self.DeclareCacheEntry(
             "qp_workspace",
             ValueProducer(
-                allocate=lambda: AbstractValue.Make(
-                    _Workspace(
-                        self.layout,
-                        shapes,
-                        regularization,
-                        solver,
-                        solver_options,
-                        self.solver_time_limit,
-                        cones,
-                        formulation,
-                        model,
-                        self._extend_workspace,
-                    )
-                ),
+                allocate=lambda: AbstractValue.Make(_Workspace(make)),
                 calc=lambda context, value: None,
             ),
             {self.nothing_ticket()},
         )
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._tick)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
 
         self.torques_output = self.DeclareStateOutputPort("torques", self._tau_index)
         self.accelerations_output = self.DeclareStateOutputPort("accelerations", self._dv_index)
@@ -382,7 +436,8 @@ class WeightedController(LeafSystem):
                 ControllerStatus(ControlMode.NONE, False, 0, 0, 0.0, 0.0, 0)
             ),
             calc=self._calc_status,
-            prerequisites_of_calc=timing_tickets,
+            prerequisites_of_calc=timing_tickets
+            | {self.discrete_state_ticket(i) for i in self._strategy_state.values()},
         )
         self.solve_time_output = self.DeclareVectorOutputPort(
             "solve_time",
@@ -392,26 +447,63 @@ class WeightedController(LeafSystem):
         )
 
     # ----- the tick --------------------------------------------------------------------------
+    def _initialize(self, context, discrete_state) -> EventStatus:
+        info = context.get_discrete_state(self._info_index).get_value().copy()
+        info[_I_INITIALIZED] = 1.0
+        discrete_state.get_mutable_vector(self._info_index).SetFromVector(info)
+        return EventStatus.Succeeded()
+
+    def is_initialized(self, context) -> bool:
+        """Whether the initialization events ran in this Context (a Simulator's
+        ``Initialize``, or ``ExecuteInitializationEvents``)."""
+        return bool(self._info(context)[_I_INITIALIZED])
+
+    def commands(self, context) -> tuple[list, list]:
+        """This tick's commands: each task's (reference and parameters) and each
+        constraint's (its parameters), from the systems' ``command`` outputs."""
+        return (
+            [port.Eval(context) for port in self._task_command_ports],
+            [port.Eval(context) for port in self._constraint_command_ports],
+        )
+
+    def assemble(self, ws: _Workspace, state, task_commands, constraint_params) -> TickProblem:
+        """This tick's problem: every term evaluated once at ``state`` with its system's
+        command, assembled in the solver's variables (by the compiled kernel, or the
+        Python terms)."""
+        if ws.compiled is not None:
+            return ws.compiled.assemble(state, task_commands, constraint_params)
+        objectives = [
+            term.objective(state, command.reference, command.params, **command.extras)
+            for term, command in zip(self._task_terms, task_commands, strict=True)
+        ]
+        constraint_sets = [
+            term.constraints(state, params)
+            for term, params in zip(self._constraint_terms, constraint_params, strict=True)
+        ]
+        problem = ws.assembler.assemble(objectives, constraint_sets)
+        problem.relaxable_rows = self._relaxable_rows
+        return problem
+
     def _tick(self, context, discrete_state) -> EventStatus:
         start = time.perf_counter()
-        ws = self._workspace.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
+        ws = self._ws(context)
         robot_state = self.robot_state_input.Eval(context)
         t_model = time.perf_counter()
-        objectives = [port.Eval(context) for port in self.objective_inputs.values()]
-        constraint_sets = [port.Eval(context) for port in self.constraint_inputs.values()]
-        t_inputs = time.perf_counter()
+        task_commands, constraint_params = self.commands(context)
+        t_commands = time.perf_counter()
+        problem = ws.problem = self.assemble(ws, robot_state, task_commands, constraint_params)
+        t_assembled = time.perf_counter()
         ws.relaxed = False
         if self.qp_enabled_input.HasValue(context) and self.qp_enabled_input.Eval(context)[0] < 0.5:
-            ws.assembler.assemble([], constraint_sets)  # the fallback reads this tick's rows
             solution = _DISABLED
         else:
-            solution = self._solve(context, ws, objectives, constraint_sets)
+            solution = self._solve(context, ws, problem)
         t_solved = time.perf_counter()
-        qp = ws.assembler.qp
         ws.last_split = {
             "model": t_model - start,
-            "tasks": t_inputs - t_model,
-            "qp_update": t_solved - t_inputs - solution.solve_time,
+            "commands": t_commands - t_model,
+            "assembly": t_assembled - t_commands,
+            "update": t_solved - t_assembled - solution.solve_time,
             "solve": solution.solve_time,
         }
         ws.last_status = solution.status
@@ -419,8 +511,10 @@ class WeightedController(LeafSystem):
         info = context.get_discrete_state(self._info_index).get_value().copy()
         lo, hi = self.torque_lower, self.torque_upper
         layout = self.layout
+        for name, value in solution.state.items():
+            discrete_state.get_mutable_vector(self._strategy_state[name]).SetFromVector(value)
         if solution.success:
-            x = ws.formulation.recover(solution.x)
+            x = ws.formulation.recover(solution.z)
             tau = np.clip(x[layout[TAU]], lo, hi)
             mode = ControlMode.RELAXED if ws.relaxed else ControlMode.QP
             info[_I_CONSEC] = 0
@@ -436,7 +530,6 @@ class WeightedController(LeafSystem):
             discrete_state.get_mutable_vector(self._good_q_index).SetFromVector(
                 robot_state.actuated_q
             )
-            self._store_warm_start(context, discrete_state, ws, solution)
         else:
             had_success = info[_I_TICKS] > info[_I_TOTAL]
             info[_I_CONSEC] += 1
@@ -451,11 +544,8 @@ class WeightedController(LeafSystem):
                 q_good = context.get_discrete_state(self._good_q_index).get_value()
                 if not had_success:
                     q_good = robot_state.actuated_q  # nothing better known: hold here
-                dynamics = ws.assembler.dynamics_constraint(constraint_sets)
                 tau = np.clip(
-                    self.balance_torques(
-                        robot_state, dynamics, qp, ws.formulation.z_slices, q_good
-                    ),
+                    self.balance_torques(robot_state, problem, ws.formulation.z_slices, q_good),
                     lo,
                     hi,
                 )
@@ -483,18 +573,20 @@ class WeightedController(LeafSystem):
         discrete_state.get_mutable_vector(self._info_index).SetFromVector(info)
         return EventStatus.Succeeded()
 
-    def _solve(self, context, ws, objectives, constraint_sets) -> QpSolution:
-        """This tick's solve: the weighted QP (subclasses solve a hierarchy instead).
+    def _strategy_values(self, context) -> dict[str, np.ndarray]:
+        return {
+            name: context.get_discrete_state(index).get_value()
+            for name, index in self._strategy_state.items()
+        }
 
-        Returns the solution in the solver's variables z (the tick maps it to
-        x with the formulation).
-        """
-        qp = ws.assembler.assemble(objectives, constraint_sets)
+    def _solve(self, context, ws: _Workspace, problem: TickProblem) -> StrategySolution:
+        """This tick's solve by the strategy, in the solver's variables z."""
         x_prev = context.get_discrete_state(self._x_index).get_value()
         guess = ws.formulation.guess(x_prev) if np.all(np.isfinite(x_prev)) else None
-        active = context.get_discrete_state(self._active_index).get_value()
-        solution = ws.backend.solve(qp, guess, active if guess is not None else None)
-        if solution.infeasible and self._relaxable_rows is not None:
+        state = self._strategy_values(context)
+        params = self.parameters.values(context)
+        solution = ws.strategy.solve(problem, guess, state, params)
+        if solution.infeasible and problem.relaxable_rows is not None:
             # The joint limits are acceleration bounds computed joint by joint (each
             # joint's braking from the torque limits): after a push they can ask
             # together for more than the torques allow, and the QP is infeasible. The
@@ -504,28 +596,19 @@ class WeightedController(LeafSystem):
             # ticks). Only a proof of infeasibility does this: any other failure
             # (an iteration limit, a time-out, a numerical error) goes to the
             # fallback and counts as a failure.
-            rows = self._relaxable_rows
-            qp.lower[rows] = -np.inf
-            qp.upper[rows] = np.inf
-            retry = ws.backend.solve(qp, guess, None)
+            rows = problem.relaxable_rows
+            problem.qp.lower[rows] = -np.inf
+            problem.qp.upper[rows] = np.inf
+            cold = {name: np.zeros_like(value) for name, value in state.items()}
+            retry = ws.strategy.solve(problem, guess, {**state, **cold}, params)
             if retry.success:
                 ws.relaxed = True
-                return dataclasses.replace(
-                    retry,
-                    solve_time=retry.solve_time + solution.solve_time,
-                    update_time=retry.update_time + solution.update_time,
-                )
+                retry.solve_time += solution.solve_time
+                retry.update_time += solution.update_time
+                return retry
         return solution
 
-    def _extend_workspace(self, ws: _Workspace) -> None:
-        """Adds a subclass's per-Context solver objects to a new workspace."""
-
-    def _store_warm_start(self, context, discrete_state, ws, solution: QpSolution) -> None:
-        """Keeps what the next tick's solve starts from (after a successful solve)."""
-        if solution.active is not None:
-            discrete_state.get_mutable_vector(self._active_index).SetFromVector(solution.active)
-
-    def balance_torques(self, robot_state, dynamics, qp, z_slices, q_good) -> np.ndarray:
+    def balance_torques(self, robot_state, problem: TickProblem, z_slices, q_good) -> np.ndarray:
         """The BALANCE fallback command (before clipping), N·m: the smallest torques
         holding the robot at rest on its active contacts with forces inside their
         friction cones (:meth:`balance_forces`), plus the PD toward ``q_good``
@@ -533,31 +616,31 @@ class WeightedController(LeafSystem):
 
         Args:
             robot_state: This tick's robot state.
-            dynamics: This tick's equation of motion (its force columns are −Jᵀ),
-                or None.
-            qp: This tick's QP (an inactive contact's forces have zero bounds).
+            problem: This tick's problem (an inactive contact's forces have zero bounds).
             z_slices: Where each force block sits in the QP's variables.
             q_good: The PD's target, actuated joints, rad.
         """
-        tau, _ = self.balance_forces(robot_state, dynamics, qp, z_slices)
+        tau, _ = self.balance_forces(robot_state, problem, z_slices)
         return (
             tau
             + self._stiffness * (q_good - robot_state.actuated_q)
             - self._damping * robot_state.actuated_v
         )
 
-    def balance_forces(self, robot_state, dynamics, qp, z_slices) -> tuple[np.ndarray, dict]:
+    def balance_forces(self, robot_state, problem: TickProblem, z_slices) -> tuple:
         """The static balance of the BALANCE command: (τ (na,), N·m, {contact: its
         forces (world axes, on the robot), N}), the forces within the QP's rows on
         them (:func:`~ocra_drake.controllers.fallback.cone_balance`); an inactive
         contact's forces are zero. Arguments as in :meth:`balance_torques`."""
+        qp = problem.qp
         blocks = self.layout.force_blocks()
-        active = []
-        if dynamics is not None:
-            # An inactive contact's forces have zero bounds: no force.
-            free = (qp.var_lower != 0.0) | (qp.var_upper != 0.0)
-            active = [b for b in blocks if free[z_slices[b]].any()]
-        jacobian_T = np.hstack([-dynamics.A[b] for b in active] or [np.zeros((self.model.nv, 0))])
+        # An inactive contact's forces have zero bounds: no force.
+        free = (qp.var_lower != 0.0) | (qp.var_upper != 0.0)
+        active = [b for b in blocks if free[z_slices[b]].any()]
+        jacobian_T = np.hstack(
+            [self._contact_terms[b].jacobian(robot_state).J.T for b in active]
+            or [np.zeros((self.model.nv, 0))]
+        )
         rows = contact_force_rows(qp, [z_slices[b] for b in active], [z_slices[b] for b in blocks])
         balance = cone_balance(
             robot_state.gravity_force,
@@ -599,22 +682,34 @@ class WeightedController(LeafSystem):
                 else "kSolutionResultNotSet",
                 limit_relaxations=int(info[_I_RELAXED]),
                 timeouts=int(info[_I_TIMEOUTS]),
-                **self._status_extras(context),
+                strategy=ws.strategy.status(self._strategy_values(context)),
             )
         )
-
-    def _status_extras(self, context) -> dict:
-        """Subclasses' extra :class:`ControllerStatus` fields."""
-        return {}
 
     def _calc_solve_time(self, context, output) -> None:
         output.SetAtIndex(0, self._ws(context).solve_time)
 
     def last_timing_split(self, context) -> dict[str, float]:
-        """Wall times (s) of the last tick's phases: model (robot state and its
-        dynamics terms), tasks (task and constraint outputs), qp_update
-        (assembly and coefficient update) and solve."""
+        """Wall times (s) of the last tick's phases (:data:`TIMING_KEYS`): model (the
+        robot state and its dynamics terms: the pydrake calls), commands (each
+        system's reference and parameters), assembly (every term's rows: the
+        kernel, or the Python terms), update (the strategy's work and the solvers'
+        coefficient updates) and solve."""
         return dict(self._ws(context).last_split)
+
+    def term_assembly(self, context) -> dict[str, str]:
+        """Where each term type's rows are written: type name → "compiled" (the
+        kernel) or "python" (its Python term; every type under ``kernel="python"``)."""
+        ws = self._ws(context)
+        if ws.compiled is not None:
+            return dict(ws.compiled.where)
+        terms = (*self._task_terms, *self._constraint_terms)
+        return {type(term).__name__: "python" for term in terms}
 
     def last_solver_status(self, context) -> str:
         return self._ws(context).last_status
+
+    def last_problem(self, context) -> TickProblem | None:
+        """The problem of the last tick in ``context`` (its arrays are overwritten by
+        the next), for inspection and tests."""
+        return self._ws(context).problem
