@@ -1,57 +1,66 @@
 """Time the controller tick: ``python -m ocra_drake.bench [TASKSET] [--json FILE]``.
 
 Builds the whole-body controller from a task set (default
-``tasksets/standing.xml``) on iCub's control plant once per configuration
-(every solver backend × formulation unless ``--solver``/``--formulation``
-choose; the weighted controller unless ``--controller`` names strategies),
-and ticks them **interleaved**: each state of a seeded sequence (the
-standing posture with small joint perturbations and velocities, a new state
-every tick so that no cache is reused) goes through every configuration in
-turn, so that the machine's slow and fast moments are shared fairly and the
-ratios between configurations can be trusted more than single figures.
+``tasksets/standing.xml``) on iCub's control plant, for every configuration
+(solver backend × formulation × assembly kernel; ``--solver``,
+``--formulation``, ``--kernel`` and ``--controller`` choose), and times the
+whole controller step: fixing the state input, the Diagram's periodic update
+(the tick) and the Context's time moving on by one period, as in a
+simulation. The states are a seeded sequence (the standing posture with
+small joint perturbations and velocities, a new one every tick, so that no
+cache is reused), the same for every configuration.
 
-For each configuration it reports the tick time (median, p90, p99, max, µs),
-the median split into
+Each configuration runs in its own process, one after the other, in each of
+``--rounds`` rounds: a process shares nothing with the others (one process
+timing nine controllers in turn inflated every figure), and the rounds spread
+the machine's slow and fast moments over every configuration. For each it
+reports the step time (median, p90, p99, max over every round, µs; and each
+round's median), the median split of the tick into the phases of
+:data:`~ocra_drake.controllers.controller.TIMING_KEYS` (model: the pydrake
+calls; commands: the systems' references and parameters; assembly: the
+kernel or the Python terms; update: the strategy and the solver's update;
+solve) plus ``other`` (the step minus those: the Diagram's framework), the
+problem's size, and which term types the kernel assembled and which ran
+through their Python term. The JSON keeps the default configuration's
+figures at the top level and lists every configuration under
+``configurations``.
 
-- ``model``: setting the plant Context and computing every declared quantity;
-- ``tasks``: every task's objective and every constraint's rows;
-- ``qp_update``: assembling the QP in the formulation's variables and
-  loading it into the solver;
-- ``solve``: the solver call;
-
-and the problem's size. The JSON keeps the default configuration's figures
-at the top level (``tick_us``, ``split_us``, sizes) and lists every
-configuration under ``configurations``.
-
-The machine is shared and noisy: compare runs made in the same session, and
+The machine is shared and noisy: compare configurations of the same run, and
 read medians and ratios rather than single figures.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
 from ocra_drake.cli import check_output_path
 from ocra_drake.controllers.blas import single_threaded_blas
-from ocra_drake.controllers.formulations import FORMULATIONS
-from ocra_drake.controllers.solvers import SOLVERS
+from ocra_drake.controllers.controller import TIMING_KEYS
+from ocra_drake.controllers.formulations import DEFAULT_FORMULATION, FORMULATIONS
+from ocra_drake.controllers.kernel import DEFAULT_KERNEL, KERNELS
+from ocra_drake.controllers.solvers import DEFAULT_SOLVER, SOLVERS
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
-from ocra_drake.registry import DEFAULT_STRATEGY, STRATEGIES
+from ocra_drake.registry import DEFAULT_STRATEGY, strategy_names
 from ocra_drake.robots.icub import icub_standing_positions, make_icub_control_plant
-from ocra_drake.server import DEFAULT_FORMULATION, DEFAULT_SOLVER, WholeBodyController
+from ocra_drake.server import WholeBodyController
 from ocra_drake.taskset import TASKSETS_DIR, read_taskset, robot_names
 
 DEFAULT_TASKSET = TASKSETS_DIR / "standing.xml"
-_SPLIT_KEYS = ("model", "tasks", "qp_update", "solve")
+#: The split of a step: the tick's phases, then the rest of the step.
+SPLIT_KEYS = (*TIMING_KEYS, "other")
+_CONFIG_KEYS = ("controller", "solver", "formulation", "kernel")
 
 
-def _percentiles(samples_s) -> dict:
-    us = np.asarray(samples_s) * 1e6
+def _percentiles(samples_us) -> dict:
+    us = np.asarray(samples_us)
     return {
         "median": float(np.median(us)),
         "p90": float(np.percentile(us, 90)),
@@ -60,54 +69,98 @@ def _percentiles(samples_s) -> dict:
     }
 
 
-class _Configuration:
-    """One controller being timed."""
+def time_configuration(
+    taskset_paths, *, controller, solver, formulation, kernel, ticks, warmup, seed
+) -> dict:
+    """Builds one controller and times ``ticks`` steps of it, in this process.
 
-    def __init__(self, plant, taskset, strategy, solver, formulation, rest):
-        self.strategy, self.solver, self.formulation = strategy, solver, formulation
-        self.wbc = wbc = WholeBodyController(
-            plant=plant,
-            taskset=taskset,
-            strategy=strategy,
-            solver=solver,
-            formulation=formulation,
-        )
-        self.context = wbc.CreateDefaultContext()
-        self.ctrl_context = wbc.GetSubsystemContext(wbc.controller, self.context)
-        self.state_port = wbc.GetInputPort("state")
-        self.state_port.FixValue(self.context, rest)
-        wbc.ExecuteInitializationEvents(self.context)
-        self.status_port = wbc.controller.GetOutputPort("status")
-        self.ticks, self.splits, self.failures = [], {k: [] for k in _SPLIT_KEYS}, 0
+    Returns:
+        A dict: ``steps_us`` (every timed step, µs), ``split_us`` (the median of
+        each phase of :data:`SPLIT_KEYS`, µs), ``qp_failures``, the problem's
+        ``variables``, ``equalities`` and ``inequalities``, ``assembly`` (term
+        type → "compiled" or "python"), ``tasks`` and ``contacts``.
+    """
+    plant = make_icub_control_plant()
+    frames, joints = robot_names(plant)
+    taskset = read_taskset(*taskset_paths, frames=frames, joints=joints)
+    wbc = WholeBodyController(
+        plant=plant,
+        taskset=taskset,
+        strategy=controller,
+        solver=solver,
+        formulation=formulation,
+        kernel=kernel,
+    )
+    q0 = icub_standing_positions(plant)
+    nq, nv = plant.num_positions(), plant.num_velocities()
+    rest = np.concatenate([q0, np.zeros(nv)])
+    context = wbc.CreateDefaultContext()
+    ctrl = wbc.controller
+    ctrl_context = wbc.GetSubsystemContext(ctrl, context)
+    state_port = wbc.GetInputPort("state")
+    state_port.FixValue(context, rest)
+    joint_q = wbc.model.actuated_position_indices
+    joint_v = wbc.model.actuated_velocity_indices
+    rng = np.random.default_rng(seed)
+    steps, splits, failures = [], {k: [] for k in SPLIT_KEYS}, 0
+    for i in range(warmup + ticks):
+        x = rest.copy()
+        x[joint_q] += rng.normal(scale=0.01, size=joint_q.size)
+        x[nq + joint_v] = rng.normal(scale=0.05, size=joint_v.size)
+        start = time.perf_counter()
+        state_port.FixValue(context, x)
+        status = wbc.tick(context)
+        step = time.perf_counter() - start
+        if i < warmup:
+            continue
+        failures += 0 if status.success else 1
+        steps.append(step * 1e6)
+        split = ctrl.last_timing_split(ctrl_context)
+        for key, value in split.items():
+            splits[key].append(value * 1e6)
+        splits["other"].append(step * 1e6 - sum(split.values()) * 1e6)
+    qp = ctrl.last_problem(ctrl_context).qp
+    equal_rows = qp.lower == qp.upper
+    bounded_rows = ~equal_rows & (np.isfinite(qp.lower) | np.isfinite(qp.upper))
+    fixed = qp.var_lower == qp.var_upper
+    bounded = ~fixed & (np.isfinite(qp.var_lower) | np.isfinite(qp.var_upper))
+    return {
+        "steps_us": steps,
+        "split_us": {k: float(np.median(v)) for k, v in splits.items()},
+        "qp_failures": failures,
+        "variables": int(qp.H.shape[0]),
+        "equalities": int(equal_rows.sum() + fixed.sum()),
+        "inequalities": int(bounded_rows.sum() + bounded.sum()),
+        "assembly": ctrl.term_assembly(ctrl_context),
+        "tasks": len(wbc.tasks),
+        "contacts": len(wbc.contacts),
+    }
 
-    def tick(self, x, record: bool) -> None:
-        self.state_port.FixValue(self.context, x)
-        self.context.SetDiscreteState(self.wbc.EvalUniquePeriodicDiscreteUpdate(self.context))
-        status = self.status_port.Eval(self.ctrl_context)
-        if not record:
-            return
-        self.failures += 0 if status.success else 1
-        self.ticks.append(status.tick_time)
-        for key, value in self.wbc.controller.last_timing_split(self.ctrl_context).items():
-            self.splits[key].append(value)
 
-    def report(self) -> dict:
-        qp = self.wbc.controller._ws(self.ctrl_context).assembler.qp
-        equal_rows = qp.lower == qp.upper
-        bounded_rows = ~equal_rows & (np.isfinite(qp.lower) | np.isfinite(qp.upper))
-        fixed = qp.var_lower == qp.var_upper
-        bounded = ~fixed & (np.isfinite(qp.var_lower) | np.isfinite(qp.var_upper))
-        return {
-            "controller": self.strategy,
-            "solver": self.solver,
-            "formulation": self.formulation,
-            "tick_us": _percentiles(self.ticks),
-            "split_us": {k: float(np.median(v) * 1e6) for k, v in self.splits.items()},
-            "qp_failures": self.failures,
-            "variables": int(qp.H.shape[0]),
-            "equalities": int(equal_rows.sum() + fixed.sum()),
-            "inequalities": int(bounded_rows.sum() + bounded.sum()),
-        }
+def _run_worker(spec: dict) -> dict:
+    """Runs :func:`time_configuration` in a fresh Python process."""
+    done = subprocess.run(
+        [sys.executable, "-m", "ocra_drake.bench", "--worker"],
+        input=json.dumps(spec),
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    try:
+        result = json.loads(done.stdout.strip().splitlines()[-1])
+    except (IndexError, json.JSONDecodeError):
+        result = {"error": done.stderr.strip()[-2000:] or f"exit status {done.returncode}"}
+    if "error" in result:
+        name = "/".join(str(spec[k]) for k in _CONFIG_KEYS)
+        raise OcraDrakeError(f"benchmark of {name} failed: {result['error']}")
+    return result
+
+
+def _check_choices(name, values, valid) -> list:
+    for value in values:
+        if value not in valid:
+            raise InvalidInputError(f"{name}={value!r}: valid choices are {tuple(valid)}")
+    return list(values)
 
 
 def run_benchmark(
@@ -115,92 +168,141 @@ def run_benchmark(
     *,
     ticks: int = 3000,
     warmup: int = 200,
+    rounds: int = 3,
     solvers=None,
     formulations=None,
     controllers=None,
+    kernels=None,
     seed: int = 0,
+    processes: bool = True,
 ) -> dict:
-    """Times ``ticks`` ticks of every configuration, interleaved (see the module doc).
+    """Times every configuration (see the module doc).
 
     Args:
         taskset_paths: Task-set files.
-        ticks: Timed ticks per configuration.
-        warmup: Untimed ticks first.
+        ticks: Timed steps per configuration and round.
+        warmup: Untimed steps first, in each process.
+        rounds: How many times every configuration runs, in turn.
         solvers: Solver names (default: every one of :data:`SOLVERS`).
         formulations: Formulation names (default: every one of :data:`FORMULATIONS`).
-        controllers: Strategies (:data:`~ocra_drake.server.STRATEGIES`; default
+        controllers: Strategies (:func:`~ocra_drake.registry.strategy_names`; default
             the weighted one only).
+        kernels: Assembly kernels (:data:`~ocra_drake.controllers.kernel.KERNELS`;
+            default the compiled one only).
         seed: Seed of the state sequence.
+        processes: Each configuration in its own process (the default); False runs
+            them in this one, one after the other (for debugging; the figures
+            then share one process's memory and caches).
+
+    Raises:
+        InvalidInputError: on a bad count or name, naming the valid choices.
+        OcraDrakeError: when a configuration fails, naming it.
     """
-    if ticks < 1:
-        raise InvalidInputError(f"ticks={ticks!r}: expected >= 1")
-    if warmup < 0:
-        raise InvalidInputError(f"warmup={warmup!r}: expected >= 0")
-    solvers = list(solvers or SOLVERS)
-    formulations = list(formulations or FORMULATIONS)
-    for s in solvers:
-        if s not in SOLVERS:
-            raise InvalidInputError(f"solver={s!r}: valid choices are {SOLVERS}")
-    for f in formulations:
-        if f not in FORMULATIONS:
-            raise InvalidInputError(f"formulation={f!r}: valid choices are {FORMULATIONS}")
-    controllers = list(controllers or [DEFAULT_STRATEGY])
-    for c in controllers:
-        if c not in STRATEGIES:
-            raise InvalidInputError(f"controller={c!r}: valid choices are {STRATEGIES}")
-    plant = make_icub_control_plant()
-    frames, joints = robot_names(plant)
-    taskset = read_taskset(*taskset_paths, frames=frames, joints=joints)
-    q0 = icub_standing_positions(plant)
-    nq, nv = plant.num_positions(), plant.num_velocities()
-    rest = np.concatenate([q0, np.zeros(nv)])
-    configurations = [
-        _Configuration(plant, taskset, c, s, f, rest)
-        for c in controllers
-        for s in solvers
-        for f in formulations
+    for name, value, least in (("ticks", ticks, 1), ("warmup", warmup, 0), ("rounds", rounds, 1)):
+        if value < least:
+            raise InvalidInputError(f"{name}={value!r}: expected >= {least}")
+    solvers = _check_choices("solver", solvers or SOLVERS, SOLVERS)
+    formulations = _check_choices("formulation", formulations or FORMULATIONS, FORMULATIONS)
+    controllers = _check_choices("controller", controllers or [DEFAULT_STRATEGY], strategy_names())
+    kernels = _check_choices("kernel", kernels or [DEFAULT_KERNEL], KERNELS)
+    taskset_paths = [str(p) for p in taskset_paths]
+    for path in taskset_paths:
+        if not Path(path).is_file():
+            raise InvalidInputError(f"task set {path!r}: no such file")
+    configs = [
+        dict(zip(_CONFIG_KEYS, combination, strict=True))
+        for combination in itertools.product(controllers, solvers, formulations, kernels)
     ]
-    first = configurations[0].wbc
-    joint_q = first.model.actuated_position_indices
-    joint_v = first.model.actuated_velocity_indices
-    rng = np.random.default_rng(seed)
-    for i in range(warmup + ticks):
-        x = rest.copy()
-        x[joint_q] += rng.normal(scale=0.01, size=joint_q.size)
-        x[nq + joint_v] = rng.normal(scale=0.05, size=joint_v.size)
-        for configuration in configurations:
-            configuration.tick(x, record=i >= warmup)
-    reports = [c.report() for c in configurations]
-    default = next(
-        (
-            r
-            for r in reports
-            if (r["controller"], r["solver"], r["formulation"])
-            == (controllers[0], DEFAULT_SOLVER, DEFAULT_FORMULATION)
-        ),
-        reports[0],
-    )
+    runs = [[] for _ in configs]
+    for _ in range(rounds):
+        for config, done in zip(configs, runs, strict=True):
+            spec = {**config, "taskset_paths": taskset_paths, "ticks": ticks}
+            spec.update(warmup=warmup, seed=seed)
+            if processes:
+                done.append(_run_worker(spec))
+            else:
+                done.append(time_configuration(**spec))
+    reports = []
+    for config, done in zip(configs, runs, strict=True):
+        steps = np.concatenate([r["steps_us"] for r in done])
+        last = done[-1]
+        reports.append(
+            {
+                **config,
+                "tick_us": _percentiles(steps),
+                "round_medians_us": [float(np.median(r["steps_us"])) for r in done],
+                "split_us": {
+                    k: float(np.median([r["split_us"][k] for r in done])) for k in SPLIT_KEYS
+                },
+                "qp_failures": int(sum(r["qp_failures"] for r in done)),
+                **{k: last[k] for k in ("variables", "equalities", "inequalities", "assembly")},
+            }
+        )
+    wanted = (controllers[0], DEFAULT_SOLVER, DEFAULT_FORMULATION, DEFAULT_KERNEL)
+    default = next((r for r in reports if tuple(r[k] for k in _CONFIG_KEYS) == wanted), reports[0])
     return {
-        "taskset": [str(p) for p in taskset_paths],
+        "taskset": taskset_paths,
         "ticks": ticks,
-        "default": {
-            "controller": default["controller"],
-            "solver": default["solver"],
-            "formulation": default["formulation"],
+        "rounds": rounds,
+        "default": {k: default[k] for k in _CONFIG_KEYS},
+        **{
+            k: default[k] for k in ("tick_us", "split_us", "qp_failures", "variables", "equalities")
         },
-        "tick_us": default["tick_us"],
-        "split_us": default["split_us"],
-        "qp_failures": default["qp_failures"],
-        "variables": default["variables"],
-        "equalities": default["equalities"],
         "inequalities": default["inequalities"],
-        "tasks": len(first.tasks),
-        "contacts": len(first.contacts),
+        "tasks": runs[0][-1]["tasks"],
+        "contacts": runs[0][-1]["contacts"],
         "configurations": reports,
     }
 
 
+def _worker() -> int:
+    """``--worker``: one configuration's spec (JSON) on stdin, its figures on stdout."""
+    spec = json.loads(sys.stdin.read())
+    single_threaded_blas()
+    try:
+        result = time_configuration(**spec)
+    except (OcraDrakeError, ValueError, OSError) as e:
+        result = {"error": f"{type(e).__name__}: {e}"}
+    print(json.dumps(result))
+    return 0 if "error" not in result else 2
+
+
+def _print_report(result: dict) -> None:
+    print(
+        f"controller step over {result['ticks']} ticks x {result['rounds']} round(s) per "
+        f"configuration, each in its own process ({result['tasks']} tasks, "
+        f"{result['contacts']} contacts)"
+    )
+    print(
+        f"  {'controller':<10} {'solver':<9} {'formulation':<11} {'kernel':<8} {'vars':>4} "
+        f"{'eq':>4} {'ineq':>4} {'median':>8} {'p90':>8} {'p99':>8} {'max':>8}   "
+        "rounds' medians | split (median µs)"
+    )
+    for r in result["configurations"]:
+        t, s = r["tick_us"], r["split_us"]
+        mark = " *" if all(r[k] == v for k, v in result["default"].items()) else "  "
+        rounds = " ".join(f"{m:.0f}" for m in r["round_medians_us"])
+        split = " ".join(f"{k} {v:.0f}" for k, v in s.items())
+        fails = f"  {r['qp_failures']} failed QPs" if r["qp_failures"] else ""
+        print(
+            f"{mark}{r['controller']:<10} {r['solver']:<9} {r['formulation']:<11} "
+            f"{r['kernel']:<8} {r['variables']:>4} {r['equalities']:>4} {r['inequalities']:>4} "
+            f"{t['median']:>8.1f} {t['p90']:>8.1f} {t['p99']:>8.1f} {t['max']:>8.1f}"
+            f"   {rounds} | {split}{fails}"
+        )
+    print("  (µs; * the default configuration)")
+    for kernel in sorted({r["kernel"] for r in result["configurations"]}):
+        where = next(r["assembly"] for r in result["configurations"] if r["kernel"] == kernel)
+        for place in ("compiled", "python"):
+            names = sorted(n for n, w in where.items() if w == place)
+            if names:
+                print(f"  kernel {kernel}: {place} rows for {', '.join(names)}")
+
+
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv == ["--worker"]:
+        return _worker()
     parser = argparse.ArgumentParser(
         prog="python -m ocra_drake.bench",
         description=__doc__,
@@ -212,8 +314,9 @@ def main(argv=None) -> int:
         default=[str(DEFAULT_TASKSET)],
         help="task-set XML file(s) (default tasksets/standing.xml)",
     )
-    parser.add_argument("--ticks", type=int, default=3000, help="timed ticks (default 3000)")
-    parser.add_argument("--warmup", type=int, default=200, help="untimed ticks first")
+    parser.add_argument("--ticks", type=int, default=3000, help="timed steps (default 3000)")
+    parser.add_argument("--warmup", type=int, default=200, help="untimed steps first")
+    parser.add_argument("--rounds", type=int, default=3, help="rounds (default 3)")
     parser.add_argument(
         "--solver", choices=SOLVERS, action="append", help="a solver to time (default: all)"
     )
@@ -224,11 +327,23 @@ def main(argv=None) -> int:
         help="a formulation to time (default: all)",
     )
     parser.add_argument(
+        "--kernel",
+        choices=KERNELS,
+        action="append",
+        help="an assembly to time: compiled (the C++ kernel, the default) or python (the "
+        "Python terms); repeat to time both",
+    )
+    parser.add_argument(
         "--controller",
-        choices=STRATEGIES,
+        choices=strategy_names(),
         action="append",
         help="a strategy to time: wocra (weighted, the default), hocra (strict "
-        "hierarchy) or ghc (generalized hierarchy); repeat to compare them interleaved",
+        "hierarchy) or ghc (generalized hierarchy); repeat to compare them",
+    )
+    parser.add_argument(
+        "--in-process",
+        action="store_true",
+        help="run the configurations in this process (debugging; figures less fair)",
     )
     parser.add_argument("--json", metavar="FILE", help="write the figures as JSON")
     args = parser.parse_args(argv)
@@ -240,33 +355,17 @@ def main(argv=None) -> int:
             args.taskset,
             ticks=args.ticks,
             warmup=args.warmup,
+            rounds=args.rounds,
             solvers=args.solver,
             formulations=args.formulation,
             controllers=args.controller,
+            kernels=args.kernel,
+            processes=not args.in_process,
         )
     except (OcraDrakeError, ValueError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    print(
-        f"controller tick over {result['ticks']} ticks per configuration, interleaved "
-        f"({result['tasks']} tasks, {result['contacts']} contacts)"
-    )
-    print(
-        f"  {'controller':<10} {'solver':<9} {'formulation':<11} {'vars':>4} {'eq':>4} {'ineq':>4} "
-        f"{'median':>8} {'p90':>8} {'p99':>8} {'max':>8}   split (median µs)"
-    )
-    for r in result["configurations"]:
-        t, s = r["tick_us"], r["split_us"]
-        mark = " *" if all(r[k] == v for k, v in result["default"].items()) else "  "
-        split = " ".join(f"{k} {v:.0f}" for k, v in s.items())
-        fails = f"  {r['qp_failures']} failed QPs" if r["qp_failures"] else ""
-        print(
-            f"{mark}{r['controller']:<10} {r['solver']:<9} {r['formulation']:<11} "
-            f"{r['variables']:>4} {r['equalities']:>4} {r['inequalities']:>4} "
-            f"{t['median']:>8.1f} {t['p90']:>8.1f} {t['p99']:>8.1f} {t['max']:>8.1f}"
-            f"   {split}{fails}"
-        )
-    print("  (µs; * the default configuration)")
+    _print_report(result)
     if args.json:
         try:
             Path(args.json).write_text(json.dumps(result, indent=2) + "\n")

@@ -16,7 +16,7 @@ Run it with a Python that has both ocra_drake and pinocchio + icub-models
 (the peers' harness needs them; ocra_drake does not)::
 
     python -m ocra_drake.bench_peers --peers ../shared/peers [--solver daqp]
-        [--formulation acc-force] [--name ocra_drake]
+        [--formulation acc-force] [--kernel compiled] [--name ocra_drake]
 
 It prints the harness's JSON line and, with ``BENCH_SAVE_DIR``, saves the
 trajectory next to the peers' for ``compare.py``.
@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from ocra_drake.controllers.blas import single_threaded_blas
+from ocra_drake.controllers.kernel import DEFAULT_KERNEL, KERNELS
 from ocra_drake.controllers.qp import Regularization
 from ocra_drake.robots.icub import make_icub_control_plant
 from ocra_drake.rotations import cross
@@ -62,10 +63,13 @@ class PeersController:
         q0: The harness's initial q (pinocchio conventions).
         com_ref, hand_ref: The harness's reference functions ``f(t, start)
             -> (p, v, a)`` (scenario.com_ref / hand_ref).
-        solver, formulation: As for :class:`~ocra_drake.server.WholeBodyController`.
+        solver, formulation, kernel: As for
+            :class:`~ocra_drake.server.WholeBodyController`.
     """
 
-    def __init__(self, joint_names, q0, com_ref, hand_ref, *, solver, formulation):
+    def __init__(
+        self, joint_names, q0, com_ref, hand_ref, *, solver, formulation, kernel=DEFAULT_KERNEL
+    ):
         plant = make_icub_control_plant()
         frames, joints = robot_names(plant)
         taskset = read_taskset(PEERS_TASKSET, frames=frames, joints=joints)
@@ -74,6 +78,7 @@ class PeersController:
             taskset=taskset,
             solver=solver,
             formulation=formulation,
+            kernel=kernel,
             regularization=PEERS_REGULARIZATION,
         )
         self.plant = plant
@@ -157,6 +162,7 @@ def main(argv=None) -> int:
     parser.add_argument("--peers", required=True, help="the peers' directory (scenario.py)")
     parser.add_argument("--solver", default="daqp")
     parser.add_argument("--formulation", default="acc-force")
+    parser.add_argument("--kernel", choices=KERNELS, default=DEFAULT_KERNEL)
     parser.add_argument("--name", default=None, help="peer name in the results")
     args = parser.parse_args(argv)
     single_threaded_blas()
@@ -180,11 +186,18 @@ def main(argv=None) -> int:
         scenario.hand_ref,
         solver=args.solver,
         formulation=args.formulation,
+        kernel=args.kernel,
     )
     setup_s = time.perf_counter() - start
-    qp = controller.wbc.controller._ws(controller._ctrl_context).assembler.qp
+    # The problem's sizes, from one tick at the start state; the Context's state is then
+    # put back, so that the timed run starts as if this tick had not happened.
+    start_state = controller.context.Clone()
+    controller.step(q0, np.zeros(len(q0) - 1), 0.0)
+    qp = controller.wbc.controller.last_problem(controller._ctrl_context).qp
+    controller.context.SetTimeStateAndParametersFrom(start_state)
     equal = qp.lower == qp.upper
-    name = args.name or f"ocra_drake_{args.formulation}_{args.solver}"
+    suffix = "" if args.kernel == DEFAULT_KERNEL else f"_{args.kernel}"
+    name = args.name or f"ocra_drake_{args.formulation}_{args.solver}{suffix}"
     scenario.run(
         name,
         {"drake": pydrake.__version__ if hasattr(pydrake, "__version__") else "1.51.1"},
