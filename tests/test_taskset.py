@@ -891,7 +891,7 @@ def test_pd_loop_stability_bound_at_the_period():
         ('<params kp="60" weight="1.0"', '<params weight="1.0"', ["kp is required"]),
         ('mu="1.0"', 'mu="0"', ["mu='0' must be > 0"]),
         ('margin="0.05"', 'margin="1e6"', ["margin=1000000.0", "<= 1000 (N)"]),
-        ('kp="60" weight="1.0"', 'kp="60" weight="1e160"', ["weight=1e+160", "<= 1e+06"]),
+        ('kp="60" weight="1.0"', 'kp="60" weight="1e160"', ["weight='1e160'", "[0, 1e+06]"]),
         ('kp="60"', 'kp="６０"', ["'６０' is not a number"]),
         (
             'kp="60"',

@@ -39,9 +39,23 @@ import numpy as np
 from ocra_drake import registry
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError, TaskSetError
 from ocra_drake.taskset.reader import read_taskset, robot_names
-from ocra_drake.taskset.spec import TaskSet, TaskSpec
+from ocra_drake.taskset.spec import CONTROL_RATE_RANGE_HZ, TaskSet, TaskSpec
 
 ROBOTS = ("icub", "none")
+
+
+def check_rate(rate: float, what: str = "rate") -> None:
+    """Refuses a control rate outside :data:`~ocra_drake.taskset.spec.CONTROL_RATE_RANGE_HZ`
+    (the validator and ``ocra_drake.sim`` accept the same range).
+
+    Raises:
+        InvalidInputError: naming ``what`` and the range.
+    """
+    low, high = CONTROL_RATE_RANGE_HZ
+    if not (math.isfinite(rate) and low <= rate <= high):
+        raise InvalidInputError(
+            f"{what}={rate!r}: expected a control rate in [{low:g}, {high:g}] Hz"
+        )
 
 
 def icub_names() -> tuple[tuple[str, ...], tuple[str, ...]]:
@@ -132,8 +146,267 @@ def check_gains(taskset: TaskSet, period: float) -> list[str]:
     return messages
 
 
-def check_controller(taskset: TaskSet, plant, period: float) -> list[str]:
-    """Builds the controller of ``taskset`` on ``plant`` and ticks it once at rest.
+def robot_reach(plant, q=None) -> float:
+    """The robot's reach, m: the largest distance between two of its frames' origins at
+    the positions ``q`` (default: the rest posture of :func:`_rest_state`).
+
+    A point of the robot (a contact, a task's offset point) lies within this distance of
+    any of its frames; a target it can reach without walking within this distance of
+    its base.
+    """
+    context = plant.CreateDefaultContext()
+    if q is None:
+        q = _rest_state(plant)[: plant.num_positions()]
+    plant.SetPositions(context, q)
+    from pydrake.multibody.tree import ModelInstanceIndex
+
+    origins = []
+    for i in range(plant.num_model_instances()):
+        for index in plant.GetFrameIndices(ModelInstanceIndex(i)):
+            frame = plant.get_frame(index)
+            if frame.body().index() != plant.world_body().index():
+                origins.append(frame.CalcPoseInWorld(context).translation())
+    if len(origins) < 2:
+        return 0.0
+    points = np.array(origins)
+    # The diameter of a point set is at most twice its largest distance to any one
+    # point and at least that distance: the exact value of a small set is cheap.
+    diameter = 0.0
+    for p in points:
+        diameter = max(diameter, float(np.max(np.linalg.norm(points - p, axis=1))))
+    return diameter
+
+
+def check_reach(taskset: TaskSet, plant) -> None:
+    """Refuses an offset farther than the robot's reach (:func:`robot_reach`) from its
+    frame, and a position target farther than it from the robot's base at rest.
+
+    Raises:
+        TaskSetError: at the offset's or the target's line, with the robot's reach.
+    """
+    from ocra_drake.registry import POSE, POSITION
+
+    reach = robot_reach(plant)
+    if reach <= 0.0:
+        return
+    context = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(context, _rest_state(plant))
+    floating = list(plant.GetFloatingBaseBodies())
+    base = (
+        plant.get_body(floating[0]).EvalPoseInWorld(context).translation()
+        if floating
+        else np.zeros(3)
+    )
+    for spec in taskset.tasks:
+        where = dict(file=spec.source.file, task=spec.name)
+        if spec.offset is not None:
+            distance = float(np.linalg.norm(spec.offset.position))
+            if distance > reach:
+                line = next(
+                    (spec.lines[k] for k in ("p_FP", "p_FC") if k in spec.lines),
+                    spec.source.line,
+                )
+                raise TaskSetError(
+                    f"the offset {_vec(spec.offset.position)} m is {distance:.3g} m from its "
+                    f"frame {spec.segment!r}, beyond the robot's reach of {reach:.3g} m (the "
+                    "largest distance between two of its frames): expected a point of the robot",
+                    line=line,
+                    **where,
+                )
+        desired = spec.desired
+        form = registry.get(spec.type).xml.desired
+        if desired is None or form not in (POSITION, POSE):
+            continue
+        target = np.nan_to_num(np.asarray(desired.values[:3], dtype=float), nan=0.0)
+        distance = float(np.linalg.norm(target if desired.relative else target - base))
+        if distance > reach:
+            what = (
+                "the relative target moves"
+                if desired.relative
+                else "the target is, from the robot's base at rest,"
+            )
+            raise TaskSetError(
+                f"<desired> {_vec(desired.values[:3])}: {what} {distance:.3g} m, beyond the "
+                f"robot's reach of {reach:.3g} m",
+                line=spec.lines.get("desired", spec.source.line),
+                **where,
+            )
+
+
+def tick_once(controller, state: np.ndarray):
+    """The controller's first tick at ``state`` ([q; ν]) in a fresh Context of its own,
+    through its Diagram API (``state`` fixed, initialization events, one periodic
+    discrete update); returns its ``status`` (a ``ControllerStatus``) and torques."""
+    context = controller.CreateDefaultContext()
+    controller.GetInputPort("state").FixValue(context, state)
+    controller.ExecuteInitializationEvents(context)
+    context.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(context))
+    status = controller.GetOutputPort("status").Eval(context)
+    return status, controller.GetOutputPort("torques").Eval(context).copy()
+
+
+def _solved(status) -> bool:
+    from ocra_drake.controllers.fallback import ControlMode
+
+    return bool(status.success) and status.mode == ControlMode.QP
+
+
+def infeasibility_culprit(taskset: TaskSet, plant, period: float, state, options) -> str:
+    """What makes the first QP of ``taskset`` fail, found by building the controller
+    again with every contact's friction-cone margin at 0, then without one constraint
+    at a time (see :func:`check_first_tick`).
+
+    Rebuilding is the test that needs no access to the controller's internals: a
+    change that makes the first tick solve names a cause. The margins are lowered all
+    at once because they act together (each asks its contact for a normal force, and
+    only their sum is bounded by what the robot's weight and torques can give). Every
+    change that makes it solve is reported.
+
+    Returns:
+        A sentence naming the culprits and where they are set, or saying none was found.
+    """
+    import dataclasses
+
+    from ocra_drake.server import WholeBodyController
+
+    def solves(configs) -> bool:
+        variant = dataclasses.replace(taskset, configs=tuple(configs))
+        controller = WholeBodyController(plant=plant, taskset=variant, period=period, **options)
+        return _solved(tick_once(controller, state)[0])
+
+    configs = list(taskset.configs)
+    found = []
+    margins = [
+        (spec, config)
+        for spec, config in zip(taskset.tasks, configs, strict=True)
+        if registry.type_of_config(config).kind is registry.Kind.CONTACT
+        and float(np.max(getattr(config, "margin", 0.0))) > 0.0
+    ]
+    if margins:
+        chosen = {id(c) for _, c in margins}
+        lowered = [dataclasses.replace(c, margin=0.0) if id(c) in chosen else c for c in configs]
+        if solves(lowered):
+            total = sum(float(np.max(c.margin)) for _, c in margins)
+            listed = ", ".join(
+                f"{spec.name!r} {float(np.max(c.margin)):g} N at line "
+                f"{c.lines.get('margin', spec.source.line)}"
+                for spec, c in margins[:4]
+            )
+            more = f" and {len(margins) - 4} more" if len(margins) > 4 else ""
+            found.append(
+                f"with every contact's friction-cone margin at 0 (the margins, {total:g} N "
+                f"in all for a robot of {robot_weight(plant):.1f} N, each ask their contact for "
+                f"that much normal force, inside its cone: {listed}{more}; valid range "
+                "[0, 1000] N each)"
+            )
+    configured = {registry.type_of_config(c).name: i for i, c in enumerate(configs)}
+    for info in registry.types():
+        if info.kind is not registry.Kind.CONSTRAINT or info.required:
+            continue
+        index = configured.get(info.name)
+        if index is None and not info.default:
+            continue
+        if index is not None and not configs[index].enabled:
+            continue
+        if index is None:
+            variant = [*configs, info.config(name=info.name, enabled=False)]
+            where = "a default constraint"
+        else:
+            variant = list(configs)
+            variant[index] = dataclasses.replace(configs[index], enabled=False)
+            source = configs[index].source
+            where = f"at {source}" if source is not None else "configured in Python"
+        if solves(variant):
+            found.append(
+                f'without the {info.name} constraint ({where}; <constraint type="{info.name}">'
+                '<params enabled="false"/></constraint> disables it)'
+            )
+    if not found:
+        return (
+            "no single change explains it (it fails with the contacts' margins at 0 and "
+            "without each constraint in turn)"
+        )
+    return "it solves " + "; it also solves ".join(found)
+
+
+def robot_weight(plant) -> float:
+    """The robot's weight, N: the total mass of the plant's bodies times 9.81 m/s²."""
+    from pydrake.multibody.tree import BodyIndex
+
+    world = plant.world_body().index()
+    bodies = (plant.get_body(BodyIndex(i)) for i in range(plant.num_bodies()))
+    return 9.81 * float(sum(b.default_mass() for b in bodies if b.index() != world))
+
+
+def check_first_tick(
+    taskset: TaskSet, plant, period: float, *, state=None, controller=None, **options
+) -> list[str]:
+    """Builds the controller of ``taskset`` (or takes ``controller``, built from it) and
+    solves its first tick at ``state`` (default: at rest, :func:`_rest_state`).
+
+    Refuses a task set whose first QP does not solve with every constraint (an
+    infeasible QP, one the weighted controller could only solve without the joint
+    limits, or any other solver failure), naming the constraint that makes it so
+    (:func:`infeasibility_culprit`).
+
+    Args:
+        taskset: The task set.
+        plant: The control plant.
+        period: Control period, s.
+        state: [q; ν]; None for the robot at rest.
+        controller: The controller built from ``taskset`` (not rebuilt).
+        options: The other ``WholeBodyController`` arguments (solver, strategy, ...).
+
+    Returns:
+        Warnings (none so far; for the caller to extend).
+
+    Raises:
+        TaskSetError: located at the file(s).
+    """
+    from ocra_drake.server import WholeBodyController
+    from ocra_drake.tasks.base import GainStabilityWarning
+
+    files = ", ".join(taskset.files) or None
+    state = _rest_state(plant) if state is None else np.asarray(state, dtype=float)
+    try:
+        if controller is None:
+            with warnings.catch_warnings():
+                # The gains were checked (and reported) already.
+                warnings.simplefilter("ignore", GainStabilityWarning)
+                controller = WholeBodyController(
+                    plant=plant, taskset=taskset, period=period, **options
+                )
+        status, torques = tick_once(controller, state)
+    except TaskSetError:
+        raise
+    except (OcraDrakeError, ValueError, RuntimeError) as e:
+        raise TaskSetError(f"the controller cannot be built: {e}", file=files) from None
+    if not np.all(np.isfinite(torques)):
+        raise TaskSetError(
+            f"the controller's first tick at rest sent non-finite torques {torques!r}", file=files
+        )
+    if not _solved(status):
+        how = (
+            "is infeasible with the joint position and velocity limits (the controller could "
+            "solve it only without them)"
+            if status.success
+            else f"failed ({status.solver_result})"
+        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", GainStabilityWarning)
+            culprit = infeasibility_culprit(taskset, plant, period, state, options)
+        raise TaskSetError(
+            f"the controller's first QP, at the start state, {how}: {culprit}", file=files
+        )
+    return []
+
+
+def check_controller(taskset: TaskSet, plant, period: float, **options) -> list[str]:
+    """Checks the task set against the robot and solves its first tick at rest.
+
+    The offsets and position targets must lie within the robot's reach
+    (:func:`check_reach`); the controller is built and its first QP solved
+    (:func:`check_first_tick`, refusing an infeasible one with its culprit).
 
     Returns the warnings about the support at rest (a CoM target outside the
     support polygon: :func:`ocra_drake.support.com_target_warnings`).
@@ -146,34 +419,25 @@ def check_controller(taskset: TaskSet, plant, period: float) -> list[str]:
             located at the task's file and line when it is known, else at the
             file(s).
     """
-    from pydrake.systems.analysis import Simulator
-
     from ocra_drake.server import WholeBodyController
     from ocra_drake.support import com_target_warnings
     from ocra_drake.tasks.base import GainStabilityWarning
 
     files = ", ".join(taskset.files) or None
+    check_reach(taskset, plant)
     try:
         with warnings.catch_warnings():
             # The gains were checked (and reported) already.
             warnings.simplefilter("ignore", GainStabilityWarning)
-            controller = WholeBodyController(plant=plant, taskset=taskset, period=period)
-        context = controller.CreateDefaultContext()
-        controller.GetInputPort("state").FixValue(context, _rest_state(plant))
-        simulator = Simulator(controller, context)
-        simulator.AdvanceTo(0.5 * period)
-        torques = controller.GetOutputPort("torques").Eval(context)
+            controller = WholeBodyController(plant=plant, taskset=taskset, period=period, **options)
     except TaskSetError:
         raise
     except (OcraDrakeError, ValueError, RuntimeError) as e:
         raise TaskSetError(f"the controller cannot be built: {e}", file=files) from None
-    if not np.all(np.isfinite(torques)):
-        raise TaskSetError(
-            f"the controller's first tick at rest sent non-finite torques {torques!r}", file=files
-        )
+    messages = check_first_tick(taskset, plant, period, controller=controller, **options)
     plant_context = plant.CreateDefaultContext()
     plant.SetPositionsAndVelocities(plant_context, _rest_state(plant))
-    return com_target_warnings(controller, plant, plant_context)
+    return messages + com_target_warnings(controller, plant, plant_context)
 
 
 def _rest_state(plant) -> np.ndarray:
@@ -207,8 +471,7 @@ def check_files(paths, *, robot: str = "icub", rate: float = 1000.0, plant=None)
     """
     if robot not in ROBOTS:
         raise InvalidInputError(f"robot={robot!r}: valid choices are {ROBOTS}")
-    if not (math.isfinite(rate) and rate > 0):
-        raise InvalidInputError(f"rate={rate!r}: expected a control rate > 0 Hz")
+    check_rate(rate, "rate")
     frames = joints = None
     if robot == "icub":
         if plant is None:
@@ -245,8 +508,10 @@ def main(argv: list[str] | None = None) -> int:
         help="control rate the gains must be stable at (default: 1000)",
     )
     args = parser.parse_args(argv)
-    if not (math.isfinite(args.rate) and args.rate > 0):
-        print(f"error: --rate {args.rate!r}: expected a control rate > 0 Hz", file=sys.stderr)
+    try:
+        check_rate(args.rate, "--rate")
+    except InvalidInputError as e:
+        print(f"error: {e}", file=sys.stderr)
         return 2
 
     plant = None

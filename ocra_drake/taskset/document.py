@@ -22,9 +22,19 @@ _ENCODING_RE = re.compile(rb"\A\s*<\?xml\b[^>]*?\bencoding\s*=\s*[\"']([A-Za-z][
 _WRAPPER = "ocra-drake-task-file"
 #: The elements a task set holds.
 _ENTRY_TAGS = ("task", "constraint")
-#: Top-level elements that set the controller rather than add an entry
-#: (``<controller strategy="..."/>``, ``<priority task="..." under="..." alpha="..."/>``).
-_SETTING_TAGS = ("controller", "priority")
+#: Top-level elements that set the controller or the verdict rather than add an entry
+#: (``<controller strategy="..."/>``, ``<priority task="..." under="..." alpha="..."/>``,
+#: ``<tolerance task="..." error="..."/>``, ``<verdict strictContact="..."/>``).
+_SETTING_TAGS = ("controller", "priority", "tolerance", "verdict")
+#: The largest task-set file read, bytes (2 MiB: OCRA's own files are under 20 kB and
+#: :data:`MAX_ENTRIES` tasks written in full take about 0.5 MB). A larger file is
+#: refused before it is parsed, so that reading stays bounded.
+MAX_FILE_BYTES = 2 * 1024 * 1024
+#: The most entries a task set may hold: tasks, contacts and constraints, a contact
+#: set counting one per contact point, over all the files read together. The reader
+#: and the validator do work linear in this number; a controller of 1000 entries
+#: takes minutes to build.
+MAX_ENTRIES = 1000
 
 
 def _task_elements(text: str | bytes, file: str) -> list[etree._Element]:
@@ -69,6 +79,20 @@ def _document_elements(text: str | bytes, file: str):
                 line=child.sourceline,
             )
         tasks.append(child)
+        if len(tasks) > MAX_ENTRIES:
+            raise TaskSetError(
+                f"too many entries: more than {MAX_ENTRIES} <task> and <constraint> elements "
+                f"(this is entry {len(tasks)}); a task set holds at most {MAX_ENTRIES}",
+                file=file,
+                line=child.sourceline,
+            )
+        if len(settings) > MAX_ENTRIES:
+            raise TaskSetError(
+                f"too many setting elements: more than {MAX_ENTRIES} <controller>, <priority>, "
+                "<tolerance> and <verdict> elements",
+                file=file,
+                line=child.sourceline,
+            )
     if not tasks and not settings:
         raise TaskSetError(
             "the task set is empty: no <task> element", file=file, line=container.sourceline
@@ -109,8 +133,27 @@ def _blank(match: re.Match) -> str:
     return re.sub(r"[^\n]", " ", match.group(0))
 
 
+def check_size(size: int, file: str) -> None:
+    """Refuses a file (or text) of more than :data:`MAX_FILE_BYTES` bytes.
+
+    Raises:
+        TaskSetError: naming the file, its size and the limit.
+    """
+    if size > MAX_FILE_BYTES:
+        raise TaskSetError(
+            f"the file is {size} bytes, more than the {MAX_FILE_BYTES} bytes "
+            f"({MAX_FILE_BYTES // (1024 * 1024)} MiB) a task set may take (at most "
+            f"{MAX_ENTRIES} entries)",
+            file=file,
+        )
+
+
 def _parse_xml(text: str | bytes, file: str) -> tuple[etree._Element, int]:
     """Parses the text inside a wrapper element; returns it and the last line."""
+    size = len(text)
+    if isinstance(text, str) and size <= MAX_FILE_BYTES:
+        size = len(text.encode("utf-8", errors="replace"))
+    check_size(size, file)
     if isinstance(text, bytes):
         text = _decode(text, file)
     text = _DECL_RE.sub(_blank, text, count=1)

@@ -148,10 +148,16 @@ from collections.abc import Collection, Sequence
 
 from ocra_drake import registry
 from ocra_drake.exceptions import InvalidInputError, TaskSetError
-from ocra_drake.taskset.document import _document_elements
+from ocra_drake.taskset.document import (
+    MAX_ENTRIES,
+    MAX_FILE_BYTES,
+    _document_elements,
+    check_size,
+)
 from ocra_drake.taskset.robot_check import _Lines, _Robot
-from ocra_drake.taskset.spec import SourceLocation, TaskSet, TaskSpec
+from ocra_drake.taskset.spec import MAX_DURATION_S, SourceLocation, TaskSet, TaskSpec
 from ocra_drake.taskset.task_element import _TaskReader
+from ocra_drake.taskset.values import _NUMBER_RE
 
 __all__ = [
     "parse_taskset_string",
@@ -192,7 +198,8 @@ def read_taskset(
     for path in paths:
         name = os.fspath(path)
         with open(name, "rb") as f:
-            data = f.read()
+            check_size(os.fstat(f.fileno()).st_size, name)
+            data = f.read(MAX_FILE_BYTES + 1)  # a file that grew since: refused below
         _read_document(data, name, state)
         files.append(name)
     return _taskset(state, files)
@@ -205,6 +212,8 @@ def _taskset(state: _SetState, files) -> TaskSet:
         files=tuple(files),
         priorities=state.finish(),
         strategy=None if state.strategy is None else state.strategy[0],
+        tolerances=state.finish_tolerances(),
+        strict_contact=state.strict_contact,
     )
 
 
@@ -300,6 +309,10 @@ class _SetState:
         self.strategy = None
         #: (task, under, alpha, where) of each <priority> element.
         self.priorities: list = []
+        #: task → (tolerance, settle time or None, where) of each <tolerance> element.
+        self.tolerances: dict = {}
+        #: <verdict strictContact="true"/>.
+        self.strict_contact = False
 
     def setting(self, element, file: str) -> None:
         """Reads a ``<controller strategy="..."/>`` or a ``<priority task under alpha/>``."""
@@ -313,7 +326,7 @@ class _SetState:
                 file=file,
                 line=line,
             )
-        missing = [a for a in allowed if a not in element.attrib]
+        missing = [a for a in allowed if a not in element.attrib and a not in _OPTIONAL[tag]]
         if missing:
             raise TaskSetError(
                 f"<{tag}> needs the attribute(s) {', '.join(missing)}", file=file, line=line
@@ -335,6 +348,19 @@ class _SetState:
                     line=line,
                 )
             self.strategy = (strategy, SourceLocation(file, line))
+            return
+        if tag == "tolerance":
+            self._tolerance(element, file)
+            return
+        if tag == "verdict":
+            word = element.get("strictContact", "false").strip().lower()
+            if word not in ("true", "false", "1", "0"):
+                raise TaskSetError(
+                    f"<verdict strictContact={word!r}>: expected true or false",
+                    file=file,
+                    line=line,
+                )
+            self.strict_contact = self.strict_contact or word in ("true", "1")
             return
         text = element.get("alpha").strip()
         try:
@@ -358,6 +384,58 @@ class _SetState:
                 line=line,
             )
         self.priorities.append((task, under, alpha, SourceLocation(file, line)))
+
+    def _tolerance(self, element, file: str) -> None:
+        """Reads a ``<tolerance task="NAME" error="E" [settleTime="S"]/>``."""
+        line = element.sourceline
+        task = element.get("task").strip()
+        values = {}
+        for key, (low, high, unit, meaning) in _TOLERANCE_RANGES.items():
+            text = element.get(key)
+            if text is None:
+                continue
+            value = float("nan")
+            stripped = text.strip()
+            if _NUMBER_RE.match(stripped):
+                value = float(stripped)
+            if not (low < value <= high if key == "error" else low <= value <= high):
+                bracket = "(" if key == "error" else "["
+                raise TaskSetError(
+                    f"<tolerance {key}={text!r}>: expected {meaning}, a number in "
+                    f"{bracket}{low:g}, {high:g}] {unit}",
+                    file=file,
+                    line=line,
+                    task=task,
+                )
+            values[key] = value
+        if task in self.tolerances:
+            raise TaskSetError(
+                f"a second <tolerance> for task {task!r} (the first at {self.tolerances[task][2]})",
+                file=file,
+                line=line,
+                task=task,
+            )
+        self.tolerances[task] = (
+            values["error"],
+            values.get("settleTime"),
+            SourceLocation(file, line),
+        )
+
+    def finish_tolerances(self) -> dict:
+        """The tolerances, checked against the tasks read (of every file)."""
+        tasks = [
+            spec.name for spec in self.tasks if registry.get(spec.type).kind is registry.Kind.TASK
+        ]
+        out = {}
+        for task, (error, settle, source) in self.tolerances.items():
+            if task not in tasks:
+                raise TaskSetError(
+                    f"<tolerance task={task!r}>: no task {task!r}; tasks: {', '.join(tasks)}",
+                    file=source.file,
+                    line=source.line,
+                )
+            out[task] = (error, settle)
+        return out
 
     def finish(self) -> dict:
         """The priorities, checked against the tasks read (of every file)."""
@@ -399,6 +477,15 @@ class _SetState:
                 line=spec.source.line,
                 task=spec.name,
             )
+        if len(self.tasks) >= MAX_ENTRIES:
+            raise TaskSetError(
+                f"too many entries: this is entry {len(self.tasks) + 1}, and a task set holds "
+                f"at most {MAX_ENTRIES} (tasks, contacts and constraints of every file, a "
+                "contact set counting one per point)",
+                file=spec.source.file,
+                line=spec.source.line,
+                task=spec.name,
+            )
         self.robot.check(spec, lines, written_name)
         if self.check_values:
             self.configs.append(info.config.from_spec(spec))
@@ -415,4 +502,31 @@ def _read_document(text: str | bytes, file: str, state: _SetState) -> None:
         state.setting(element, file)
 
 
-_SETTING_ATTRIBUTES = {"controller": ("strategy",), "priority": ("task", "under", "alpha")}
+_SETTING_ATTRIBUTES = {
+    "controller": ("strategy",),
+    "priority": ("task", "under", "alpha"),
+    "tolerance": ("task", "error", "settleTime"),
+    "verdict": ("strictContact",),
+}
+#: The attributes of each setting element that may be left out.
+_OPTIONAL = {
+    "controller": (),
+    "priority": (),
+    "tolerance": ("settleTime",),
+    "verdict": ("strictContact",),
+}
+#: The numbers of a ``<tolerance>``: (low, high, unit, meaning); ``error`` > low.
+_TOLERANCE_RANGES = {
+    "error": (
+        0.0,
+        1e6,
+        "(the unit of the task's error: m, rad, N, N·m)",
+        "the error the task may keep after its settle time",
+    ),
+    "settleTime": (
+        0.0,
+        MAX_DURATION_S,
+        "s",
+        "the time from the start after which the error counts",
+    ),
+}

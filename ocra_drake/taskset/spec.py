@@ -21,6 +21,8 @@ from ocra_drake.config import JointSetting, SourceLocation
 from ocra_drake.trajectories.base import Termination
 
 __all__ = [
+    "CONTROL_RATE_RANGE_HZ",
+    "MAX_DURATION_S",
     "TRAJECTORY_TYPES",
     "Desired",
     "JointSpec",
@@ -31,6 +33,13 @@ __all__ = [
     "TrajectorySpec",
     "WaypointSpec",
 ]
+
+#: The control rates a task set is checked at and simulated at, Hz (the validator's
+#: ``--rate`` and ``ocra_drake.sim``'s): from a slow 10 Hz loop to a 10 kHz one.
+CONTROL_RATE_RANGE_HZ = (10.0, 10000.0)
+#: The longest time a task set or a simulation may name (durations, start, settle and
+#: transition times): a day, s.
+MAX_DURATION_S = 86400.0
 
 #: The kinds of ``<trajectory type="...">``, as task sets write them (see
 #: :mod:`ocra_drake.trajectories.from_taskset` for the system each makes).
@@ -230,6 +239,14 @@ class TaskSet:
             default α follows the tasks' hierarchy levels).
         strategy: The controller's strategy the files choose with
             ``<controller strategy="wocra|hocra|ghc"/>``, or None.
+        tolerances: The error each task may keep after its settle time in a
+            simulation's verdict, {task: (tolerance, settle time s or None)}
+            (``<tolerance task="..." error="..." settleTime="..."/>``; the unit
+            is that of the task's error: m, rad, N, N·m, ...). Tasks not in it
+            get their type's default (:func:`ocra_drake.sim.report.task_tolerances`).
+        strict_contact: The verdict fails a run in which a support lost its
+            contact even briefly (``<verdict strictContact="true"/>``); by
+            default a short loss the robot recovers from is a warning.
     """
 
     tasks: tuple[TaskSpec, ...]
@@ -237,6 +254,8 @@ class TaskSet:
     files: tuple[str, ...] = field(default_factory=tuple)
     priorities: dict = field(default_factory=dict)
     strategy: str | None = None
+    tolerances: dict = field(default_factory=dict)
+    strict_contact: bool = False
 
     @staticmethod
     def from_configs(configs, *, name: str = "<configs>") -> TaskSet:

@@ -16,14 +16,56 @@ import re
 import numpy as np
 
 from ocra_drake.exceptions import TaskSetError
-from ocra_drake.registry import DesiredForm, ParamKind, XmlRules
-from ocra_drake.taskset.spec import Desired, Offset
+from ocra_drake.registry import POSE, POSITION, DesiredForm, ParamKind, XmlRules
+from ocra_drake.taskset.spec import MAX_DURATION_S, Desired, Offset
 
 _QUAT_KEYS = ("qw", "qx", "qy", "qz")
 _POS_KEYS = ("x", "y", "z")
 
 #: Quaternions whose norm differs from 1 by more than this get a warning.
 _QUAT_NORM_TOL = 1e-4
+
+# ----- the physical range of every number ----------------------------------------------------
+#: Any number of a task set lies within ±this unless its field has a narrower range below.
+MAX_MAGNITUDE = 1e9
+#: An offset of a point from its segment's frame: each coordinate within ±this, m (no
+#: robot frame needs a point 10 m away; the validator checks the robot's own reach).
+MAX_OFFSET_M = 10.0
+#: A position in the world (desired positions, waypoints): each coordinate within ±this, m.
+MAX_POSITION_M = 100.0
+#: A joint value (a posture's desired angle, rad, or a prismatic joint's, m): within ±this.
+MAX_JOINT_VALUE = 100.0
+#: The most an integer may be (hierarchy levels, facet counts, joint indices).
+MAX_INTEGER = 1_000_000
+
+#: No range beyond finiteness (quaternion components: they are normalized).
+_ANY = (-math.inf, math.inf, "")
+#: The range of a ``<params>`` number by its unit (the type's XmlParam.unit):
+#: (low, high); the configuration may check a narrower one.
+UNIT_RANGES = {
+    "1/s²": (0.0, 1e8),  # a stiffness: the gain check refuses far less at any control rate
+    "1/s": (0.0, 1e5),  # a damping or an integral gain
+    "s": (0.0, MAX_DURATION_S),
+    "N": (0.0, 1e6),
+    "m": (0.0, MAX_OFFSET_M),
+    "rad": (0.0, 2.0 * math.pi),
+    "-": (0.0, 1e6),  # weights and ratios
+}
+#: The range of other numbers by the attribute (or element) that holds them:
+#: (low, high, unit).
+NAMED_RANGES = {
+    "duration": (0.0, MAX_DURATION_S, "s"),
+    "startTime": (0.0, MAX_DURATION_S, "s"),
+    "lengthScale": (0.0, MAX_DURATION_S, "s"),
+    "maxVelocity": (0.0, 1e3, "m/s or rad/s"),
+    "maxAcceleration": (0.0, 1e5, "m/s² or rad/s²"),
+    "des": (-MAX_JOINT_VALUE, MAX_JOINT_VALUE, "rad or m"),
+    "weight": (0.0, 1e6, ""),
+    "<weights>": (0.0, 1e6, ""),
+    "x": (-MAX_POSITION_M, MAX_POSITION_M, "m"),
+    "y": (-MAX_POSITION_M, MAX_POSITION_M, "m"),
+    "z": (-MAX_POSITION_M, MAX_POSITION_M, "m"),
+}
 
 # ASCII digits only: Python's \d also matches other scripts' digits ("６０").
 _NUMBER_RE = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\Z")
@@ -66,20 +108,47 @@ class _ValueReader:
 
     # -- scalars -----------------------------------------------------------
 
-    def number(self, text: str, what: str, element) -> float:
+    def number(self, text: str, what: str, element, bounds=None) -> float:
+        """A finite ASCII decimal number within its physical range.
+
+        Args:
+            text: What the file says.
+            what: The attribute or element, e.g. ``"<params> kp"`` (for messages;
+                its last word also finds the range in :data:`NAMED_RANGES`).
+            element: The element (for its line).
+            bounds: (low, high, unit) of the range; None: the range of ``what``'s
+                last word in :data:`NAMED_RANGES`, else ±:data:`MAX_MAGNITUDE`.
+        """
         stripped = text.strip()
         if not _NUMBER_RE.match(stripped):
             raise self.error(f"{what}: {text!r} is not a number", element)
         value = float(stripped)
         if not math.isfinite(value):
             raise self.error(f"{what}: {text!r} is not a finite number", element)
+        if bounds is None:
+            bounds = NAMED_RANGES.get(what.split()[-1], (-MAX_MAGNITUDE, MAX_MAGNITUDE, ""))
+            if bounds[0] == 0.0 and value < 0.0:
+                return value  # a named range from 0: its reader refuses the sign itself
+        return self.within(value, text, what, element, bounds)
+
+    def within(self, value: float, text: str, what: str, element, bounds) -> float:
+        """``value`` when it lies in ``bounds`` = (low, high, unit); else an error naming
+        the range."""
+        low, high, unit = bounds
+        if not low <= value <= high:
+            raise self.error(
+                f"{what}={text.strip()!r} is outside its range [{low:g}, {high:g}]"
+                + (f" {unit}" if unit else ""),
+                element,
+            )
         return value
 
     def numbers(self, text: str, what: str, element) -> list[float]:
         return [self.number(t, what, element) for t in text.split()]
 
     def nonnegative(self, text: str, what: str, element) -> float:
-        """A number of attribute ``what`` (e.g. ``"<params> kp"``) that must be ≥ 0."""
+        """A number of attribute ``what`` (e.g. ``"<params> kp"``) that must be ≥ 0
+        (and lie in its range: :meth:`number`)."""
         value = self.number(text, what, element)
         if value < 0:
             raise self.error(f"{what}={text!r} must be ≥ 0", element)
@@ -87,25 +156,39 @@ class _ValueReader:
 
     def integer(self, text: str, what: str, element) -> int:
         stripped = text.strip()
-        if not _INT_RE.match(stripped):
+        if not _INT_RE.match(stripped) or len(stripped) > 12:
+            if _INT_RE.match(stripped):
+                raise self.error(
+                    f"{what}={stripped!r} is outside its range [0, {MAX_INTEGER}]", element
+                )
             raise self.error(f"{what}: {text!r} is not an integer", element)
         value = int(stripped)
         if value < 0:
             raise self.error(f"{what}: {text!r} must be ≥ 0", element)
+        if value > MAX_INTEGER:
+            raise self.error(
+                f"{what}={stripped!r} is outside its range [0, {MAX_INTEGER}]", element
+            )
         return value
 
-    def attribute_numbers(self, attrs: dict, keys, element, missing: float) -> list[float]:
+    def attribute_numbers(
+        self, attrs: dict, keys, element, missing: float, bounds=None
+    ) -> list[float]:
         """The numbers of attributes ``keys`` of ``element``, in that order.
 
         An absent key is ``missing``, except an absent quaternion component
         (``qw qx qy qz``) when another one is given: that is the identity's
-        (qw 1, the others 0).
+        (qw 1, the others 0). ``bounds``: key → (low, high, unit) of those keys
+        with a range of their own (the others: :meth:`number`'s).
         """
         any_quat = any(k in attrs for k in _QUAT_KEYS)
+        bounds = bounds or {}
         values = []
         for key in keys:
             if key in attrs:
-                values.append(self.number(attrs[key], f"<{element.tag}> {key}", element))
+                values.append(
+                    self.number(attrs[key], f"<{element.tag}> {key}", element, bounds.get(key))
+                )
             elif key in _QUAT_KEYS and any_quat:
                 values.append(1.0 if key == "qw" else 0.0)
             else:
@@ -175,14 +258,20 @@ class _ValueReader:
                 continue
             what = f"<params> {key}"
             kind = param.kind
+            bounds = _param_bounds(param)
+            unbounded = (-math.inf, math.inf, "")
             if kind is ParamKind.NONNEGATIVE:
-                value = self.nonnegative(text, what, params_el)
+                value = self.number(text, what, params_el, unbounded)
+                if value < 0:
+                    raise self.error(f"{what}={text!r} must be ≥ 0", params_el)
+                value = self.within(value, text, what, params_el, bounds)
             elif kind is ParamKind.POSITIVE:
-                value = self.number(text, what, params_el)
+                value = self.number(text, what, params_el, unbounded)
                 if value <= 0:
                     raise self.error(f"{what}={text!r} must be > 0", params_el)
+                value = self.within(value, text, what, params_el, bounds)
             elif kind is ParamKind.REAL:
-                value = self.number(text, what, params_el)
+                value = self.number(text, what, params_el, bounds)
             elif kind is ParamKind.INTEGER:
                 value = self.integer(text, what, params_el)
             elif kind is ParamKind.AXES:
@@ -238,13 +327,26 @@ class _ValueReader:
             else:
                 self.warn_unknown_attribute(element, key, value, "known: x, y, z, qw, qx, qy, qz")
         text = self.value_text(element, given)
+        offset_bounds = (-MAX_OFFSET_M, MAX_OFFSET_M, "m (an offset from the segment's frame)")
         if given:
-            position = self.attribute_numbers(given, _POS_KEYS, element, 0.0)
+            position = self.attribute_numbers(
+                given, _POS_KEYS, element, 0.0, dict.fromkeys(_POS_KEYS, offset_bounds)
+            )
             quaternion = None
             if any(k in given for k in _QUAT_KEYS):
-                quaternion = self.attribute_numbers(given, _QUAT_KEYS, element, 0.0)
+                quaternion = self.attribute_numbers(
+                    given, _QUAT_KEYS, element, 0.0, dict.fromkeys(_QUAT_KEYS, _ANY)
+                )
         elif text:
-            values = self.numbers(text, f"<{tag}>", element)
+            values = [self.number(t, f"<{tag}>", element, _ANY) for t in text.split()]
+            for value in values[:3]:
+                if abs(value) > MAX_OFFSET_M:
+                    raise self.error(
+                        f"<{tag}> position {_fmt(values[:3])} is outside its range "
+                        f"[{-MAX_OFFSET_M:g}, {MAX_OFFSET_M:g}] m per coordinate (an offset "
+                        "from the segment's frame)",
+                        element,
+                    )
             if len(values) == 3:
                 position, quaternion = values, None
             elif len(values) == 7:
@@ -284,7 +386,12 @@ class _ValueReader:
                     f"(one per joint), not attributes ({', '.join(attrs)})",
                     element,
                 )
-            values = self.numbers(text, "<desired>", element)
+            values = [
+                self.number(
+                    t, "<desired>", element, (-MAX_JOINT_VALUE, MAX_JOINT_VALUE, "rad or m")
+                )
+                for t in text.split()
+            ]
             if not values:
                 raise self.error("<desired> is empty; give one value per joint", element)
             return Desired(np.asarray(values, dtype=float), relative)
@@ -306,12 +413,34 @@ class _ValueReader:
                     "numbers or attributes",
                     element,
                 )
-            values = self.attribute_numbers(attrs, keys, element, math.nan)
+            is_position = form in (POSITION, POSE)
+            generic = (-MAX_MAGNITUDE, MAX_MAGNITUDE, "")
+            position_bounds = (-MAX_POSITION_M, MAX_POSITION_M, "m") if is_position else generic
+            values = self.attribute_numbers(
+                attrs,
+                keys,
+                element,
+                math.nan,
+                {**dict.fromkeys(_QUAT_KEYS, _ANY), **dict.fromkeys(_POS_KEYS, position_bounds)},
+            )
         elif text:
-            values = self.numbers(text, "<desired>", element)
+            values = [self.number(t, "<desired>", element, _ANY) for t in text.split()]
             if len(values) not in form.valid_counts:
                 raise self.error(
                     f"<desired> has {len(values)} numbers; a {type_name} task expects {expected}",
+                    element,
+                )
+            positions = values[:3] if form in (POSITION, POSE) else []
+            if any(abs(v) > MAX_MAGNITUDE for v in values[: len(values) - 4 * form.quaternion]):
+                raise self.error(
+                    f"<desired> {_fmt(values)} is outside its range [{-MAX_MAGNITUDE:g}, "
+                    f"{MAX_MAGNITUDE:g}]",
+                    element,
+                )
+            if any(abs(v) > MAX_POSITION_M for v in positions):
+                raise self.error(
+                    f"<desired> position {_fmt(positions)} is outside its range "
+                    f"[{-MAX_POSITION_M:g}, {MAX_POSITION_M:g}] m per coordinate",
                     element,
                 )
         else:
@@ -322,3 +451,10 @@ class _ValueReader:
         if form.quaternion and not np.isnan(values[-4:]).any():
             values[-4:] = self.unit_quaternion(values[-4:], "<desired>", element)
         return Desired(values, relative)
+
+
+def _param_bounds(param) -> tuple[float, float, str]:
+    """(low, high, unit) of a ``<params>`` number: by its unit (:data:`UNIT_RANGES`),
+    else ±:data:`MAX_MAGNITUDE`."""
+    low, high = UNIT_RANGES.get(param.unit, (-MAX_MAGNITUDE, MAX_MAGNITUDE))
+    return low, high, param.unit if param.unit not in ("", "-") else ""
