@@ -5,9 +5,19 @@ iCub's names: the base is the plant's floating base body (a fixed-base robot
 cannot fall), the supports are the frames of the task set's contacts, the
 support regions are the convex hulls of their contact points (or a planar
 contact's rectangle), and the limits are the control model's.
+
+Its memory does not grow with the run's length: task errors are kept as
+running statistics (:class:`ErrorStats`), the tick times as a histogram
+(:class:`LogHistogram`), the plotted series decimated to at most
+:data:`SERIES_CAPACITY` samples (:class:`DecimatedSeries`), the state used by
+the falling rule only over the last :data:`FALLING_WINDOW` s, and the event
+lists are capped at :data:`MAX_EVENTS` entries each.
 """
 
 from __future__ import annotations
+
+import math
+from collections import deque
 
 import numpy as np
 from pydrake.systems.framework import EventStatus
@@ -35,6 +45,156 @@ LOST_SUPPORT_COMMANDED_FRACTION = 0.05
 #: The tick-to-tick torque change is measured from this time on, s (the first
 #: ticks build the torques up from zero).
 TORQUE_CHANGE_START = 0.5
+#: The falling rule looks at the last this many seconds of the run (or the whole
+#: run when it is shorter).
+FALLING_WINDOW = 0.2
+#: Standard gravity, m/s² (the capture point's ω = √(g / h)).
+GRAVITY = 9.81
+#: At most this many samples of the plotted series are kept (decimated by 2
+#: each time the buffer fills).
+SERIES_CAPACITY = 4096
+#: The chatter figure: the RMS tick-to-tick torque change over windows of this many
+#: seconds (after :data:`TORQUE_CHANGE_START`).
+CHATTER_WINDOW = 0.1
+#: At most this many entries are kept in each event list (contact switches,
+#: losses of support); the number left out is counted.
+MAX_EVENTS = 1000
+
+
+class LogHistogram:
+    """Counts of positive values in logarithmic bins: percentiles in constant memory.
+
+    The bins cover [``low``, ``high``) with ``per_decade`` bins per decade
+    (the default 200: a percentile within 1.2 % of the exact one); values
+    below or above go to the first or the last bin. The largest value is kept
+    exactly.
+
+    Args:
+        low: Lower edge of the first bin (the values' unit).
+        high: Upper edge of the last bin.
+        per_decade: Bins per factor of 10.
+    """
+
+    def __init__(self, low: float = 1e-7, high: float = 1e3, per_decade: int = 200):
+        self.low = float(low)
+        self.per_decade = int(per_decade)
+        self.counts = np.zeros(round(math.log10(high / low) * per_decade), dtype=np.int64)
+        self.count = 0
+        self.max = 0.0
+
+    def add(self, value: float) -> None:
+        value = float(value)
+        if not math.isfinite(value):
+            return
+        self.count += 1
+        self.max = max(self.max, value)
+        if value <= self.low:
+            index = 0
+        else:
+            index = min(int(math.log10(value / self.low) * self.per_decade), self.counts.size - 1)
+        self.counts[index] += 1
+
+    def percentile(self, q: float) -> float:
+        """The ``q``-th percentile (0-100): the geometric centre of its bin (0 when empty),
+        never above the largest value."""
+        if self.count == 0:
+            return 0.0
+        rank = max(1, math.ceil(q / 100.0 * self.count))
+        index = int(np.searchsorted(np.cumsum(self.counts), rank))
+        centre = self.low * 10.0 ** ((index + 0.5) / self.per_decade)
+        return min(centre, self.max)
+
+
+class DecimatedSeries:
+    """Time series of several channels, at most ``capacity`` samples of each.
+
+    Every ``stride``-th sample is kept; when the buffer is full every other
+    kept sample is dropped and the stride doubles, so that the samples stay
+    evenly spread over the whole run in constant memory.
+
+    Args:
+        channels: The channel names (each sample gives one value per channel).
+        capacity: The largest number of samples kept (even, ≥ 2).
+    """
+
+    def __init__(self, channels, capacity: int = SERIES_CAPACITY):
+        if capacity < 2 or capacity % 2:
+            raise ValueError(f"capacity={capacity!r}: expected an even number >= 2")
+        self.channels = list(channels)
+        self.capacity = int(capacity)
+        self.data = np.empty((self.capacity, 1 + len(self.channels)))
+        self.size = 0
+        self.stride = 1
+        self._seen = 0
+
+    def add(self, time: float, values) -> None:
+        """Offers one sample (time, then one value per channel, in channel order)."""
+        keep = self._seen % self.stride == 0
+        self._seen += 1
+        if not keep:
+            return
+        if self.size == self.capacity:
+            self.data[: self.capacity // 2] = self.data[0 : self.capacity : 2]
+            self.size = self.capacity // 2
+            self.stride *= 2
+            if (self._seen - 1) % self.stride:
+                return
+        self.data[self.size, 0] = time
+        self.data[self.size, 1:] = values
+        self.size += 1
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.data[: self.size, 0].copy()
+
+    def channel(self, name: str) -> np.ndarray:
+        return self.data[: self.size, 1 + self.channels.index(name)].copy()
+
+
+class ErrorStats:
+    """Running statistics of one task's error norm (constant memory).
+
+    Args:
+        settle_time: Samples from this time on count as "after the settle time", s.
+        tolerance: The error the task may keep after its settle time (its
+            unit), or None for no tolerance.
+    """
+
+    def __init__(self, settle_time: float, tolerance: float | None):
+        self.settle_time = float(settle_time)
+        self.tolerance = tolerance
+        self.count = 0
+        self.sum_sq = 0.0
+        self.max = -np.inf
+        self.min = np.inf
+        self.final = np.nan
+        self.max_after_settle = -np.inf
+        self.min_after_settle = np.inf
+        self.count_after_settle = 0
+        self.count_above_tolerance = 0
+
+    def add(self, t: float, error: float) -> None:
+        if not math.isfinite(error):
+            return
+        self.count += 1
+        self.sum_sq += error * error
+        self.max = max(self.max, error)
+        self.min = min(self.min, error)
+        self.final = error
+        if t >= self.settle_time - 1e-12:
+            self.count_after_settle += 1
+            self.max_after_settle = max(self.max_after_settle, error)
+            self.min_after_settle = min(self.min_after_settle, error)
+            if self.tolerance is not None and error > self.tolerance:
+                self.count_above_tolerance += 1
+
+    @property
+    def share_above_tolerance(self) -> float | None:
+        """The fraction of the samples after the settle time whose error exceeded the
+        tolerance (None without samples after it or without a tolerance)."""
+        if self.tolerance is None or self.count_after_settle == 0:
+            return None
+        return self.count_above_tolerance / self.count_after_settle
 
 
 def convex_hull_2d(points: np.ndarray) -> np.ndarray:
@@ -98,6 +258,41 @@ def _area(polygon: np.ndarray) -> float:
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
+def support_margin(points: np.ndarray, point: np.ndarray) -> float:
+    """Signed distance, m, from ``point`` (2,) to the convex hull of ``points`` (n, 2):
+    > 0 inside (the distance to the nearest edge), < 0 outside (minus the distance to
+    the hull); a hull of one or two points (a point, a segment) has no inside.
+
+    With no point at all (nothing touches the ground) it is −inf.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    if points.shape[0] == 0:
+        return -np.inf
+    hull = convex_hull_2d(points)
+    if len(hull) >= 3 and _area(hull) > 1e-10:
+        inside = polygon_margin(hull, point)
+        if inside >= 0.0:
+            return inside
+    return -min(
+        _segment_distance(point, a, b) for a, b in zip(hull, np.roll(hull, -1, axis=0), strict=True)
+    )
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    ab = b - a
+    length_sq = float(ab @ ab)
+    s = 0.0 if length_sq == 0.0 else min(1.0, max(0.0, float((p - a) @ ab) / length_sq))
+    return float(np.linalg.norm(p - (a + s * ab)))
+
+
+def base_tilt(R_WB: np.ndarray, R_WB0: np.ndarray) -> float:
+    """The angle, rad, between the world vertical seen from the base now and at the start
+    (a turn about the vertical does not tilt)."""
+    up_now = R_WB.T[:, 2]
+    up_start = R_WB0.T[:, 2]
+    return float(np.arccos(np.clip(up_now @ up_start, -1.0, 1.0)))
+
+
 class RunMonitor:
     """Collects the run's figures after every simulator step (a Simulator monitor).
 
@@ -106,12 +301,21 @@ class RunMonitor:
         plant: The simulated plant.
         controller: The :class:`~ocra_drake.server.WholeBodyController` in it.
         model_instance: The robot's model instance in ``plant``.
-        settle_time: Errors after this time are reported separately, s.
+        settle_time: Errors after this time are reported separately, s (a task's
+            own settle time, from the task set's ``<tolerance>``, overrides it).
         outage: (start, duration) in s of a deliberate solver outage, or None:
             the ticks in it are counted apart (``outage_ticks``,
             ``planned_failures``). Time-outs (``timeouts``) are the
             controller's own count (``ControllerStatus.timeouts``; only with a
             ``solver_time_limit``).
+        end_time: When the run is planned to end, s: the falling rule's window
+            is the last :data:`FALLING_WINDOW` s before it. None: the window
+            follows the latest step.
+        tolerances: Task name → (tolerance, settle time or None): the error the
+            task may keep after its settle time (see
+            :func:`ocra_drake.sim.report.task_tolerances`); tasks not in it have
+            no tolerance.
+        series_capacity: At most this many samples of the plotted series.
     """
 
     def __init__(
@@ -122,10 +326,15 @@ class RunMonitor:
         model_instance,
         settle_time,
         outage=None,
+        *,
+        end_time: float | None = None,
+        tolerances: dict | None = None,
+        series_capacity: int = SERIES_CAPACITY,
     ):
         self.diagram, self.plant, self.controller = diagram, plant, controller
         self.model_instance = model_instance
         self.settle_time = settle_time
+        self.end_time = end_time
         model = controller.model
         floating = [
             plant.get_body(b)
@@ -149,12 +358,20 @@ class RunMonitor:
             -model.velocity_lower[self.v_index], model.velocity_upper[self.v_index]
         )
         self.joint_names = model.actuated_joint_names
-        self.errors = {name: [] for name in controller.tasks}
-        self.times: list[float] = []
-        self.torque_ratios: list[float] = []
-        self.base_heights: list[float] = []
-        self.tick_times: list[float] = []
+        tolerances = dict(tolerances or {})
+        self.error_stats = {}
+        for name in controller.tasks:
+            tolerance, own_settle = tolerances.get(name, (None, None))
+            self.error_stats[name] = ErrorStats(
+                settle_time if own_settle is None else own_settle, tolerance
+            )
+        self.series = DecimatedSeries(
+            ["torque_ratio", "base_height", *(f"error:{n}" for n in controller.tasks)],
+            capacity=series_capacity,
+        )
+        self.tick_times = LogHistogram()
         self.last_tick = 0
+        self.samples = 0
         self.max_torque_ratio = 0.0
         self.min_normal_force = np.inf
         self.max_slip = 0.0
@@ -165,6 +382,8 @@ class RunMonitor:
         self.min_cop_margin = np.inf
         self.base_start = None
         self.base_min = np.inf
+        self._R_WB0 = None
+        self.max_tilt = 0.0
         self.fell = False
         self.fall_reason = None
         self.qp_failures = 0
@@ -172,7 +391,7 @@ class RunMonitor:
         # Per tick.
         self.period = controller.controller.period
         self.outage = None if not outage else (outage[0], outage[0] + outage[1])
-        self.solve_times: list[float] = []
+        self.max_solve_time = 0.0
         self.solver_results: dict[str, int] = {}
         self.planned_failures = 0
         self.timeouts = 0
@@ -182,18 +401,28 @@ class RunMonitor:
         self._last_tau = None
         self._torque_change_sq = 0.0
         self._torque_change_count = 0
+        # Chatter: the RMS tick-to-tick change of each CHATTER_WINDOW of ticks.
+        self.chatter_windows = LogHistogram(low=1e-9, high=1e6)
+        self._window_sq = 0.0
+        self._window_count = 0
+        self._window_ticks = 0
         # Centre of mass of the simulated robot.
         self.com_start = None
         self.com_offset_xy_max = 0.0
         self.com_offset_xy_final = 0.0
         self.com_sag = 0.0
+        # The falling rule's window: (t, tilt rad, capture-point margin m, CoM margin m).
+        self.falling_window: deque = deque()
         # Lost supports: frame → time its force went below the threshold (None: it has force).
         self._low_since: dict[str, float | None] = {s.frame.name(): None for s in self.supports}
         self._by_name = {s.frame.name(): s for s in self.supports}
         self.lost_support: list[dict] = []
         self._open_loss: dict[str, dict] = {}
         self.contact_events: list[dict] = []
+        self.events_left_out = 0
         self._contact_on: dict[str, bool] = {}
+        #: Bodies that are not supports and touched the ground: name → first time, s.
+        self.ground_touches: dict[str, float] = {}
         # Where each support's force variables sit in the controller's contact_forces output.
         ctrl = controller.controller
         offsets, start = {}, 0
@@ -217,12 +446,17 @@ class RunMonitor:
             return 0.0
         return float(np.sqrt(self._torque_change_sq / self._torque_change_count))
 
+    @property
+    def chatter_window_ticks(self) -> int:
+        """Ticks per window of the chatter figure (:data:`CHATTER_WINDOW` s)."""
+        return max(2, round(CHATTER_WINDOW / self.period))
+
     def _tick(self, status, tau) -> None:
         """Books one controller tick (its status and the torques it sent)."""
         from ocra_drake.controllers.fallback import ControlMode
 
-        self.tick_times.append(status.tick_time)
-        self.solve_times.append(status.solve_time)
+        self.tick_times.add(status.tick_time)
+        self.max_solve_time = max(self.max_solve_time, float(status.solve_time))
         t_tick = (status.ticks - 1) * self.period
         in_outage = in_outage_of(self.outage, t_tick)
         if in_outage:
@@ -239,9 +473,24 @@ class RunMonitor:
             self.nan_ticks += 1
         if finite and self._last_tau is not None and t_tick >= TORQUE_CHANGE_START:
             change = tau - self._last_tau
-            self._torque_change_sq += float(change @ change)
+            squares = float(change @ change)
+            self._torque_change_sq += squares
             self._torque_change_count += change.size
+            self._window_sq += squares
+            self._window_count += change.size
+            self._window_ticks += 1
+            if self._window_ticks >= self.chatter_window_ticks:
+                self.chatter_windows.add(math.sqrt(self._window_sq / self._window_count))
+                self._window_sq = self._window_count = self._window_ticks = 0
         self._last_tau = tau.copy() if finite else None
+
+    def _book_event(self, entries: list, entry: dict) -> bool:
+        """Appends ``entry`` unless the list holds :data:`MAX_EVENTS` already."""
+        if len(entries) >= MAX_EVENTS:
+            self.events_left_out += 1
+            return False
+        entries.append(entry)
+        return True
 
     def __call__(self, root_context):
         diagram, plant, wbc = self.diagram, self.plant, self.controller
@@ -263,13 +512,23 @@ class RunMonitor:
 
         self._joints(plant.GetPositionsAndVelocities(plant_context, self.model_instance))
         z = np.nan
+        tilt = 0.0
         if self.base is not None:
-            z = self.base.EvalPoseInWorld(plant_context).translation()[2]
+            X_WB = self.base.EvalPoseInWorld(plant_context)
+            z = X_WB.translation()[2]
+            R_WB = X_WB.rotation().matrix()
             if self.base_start is None:
                 self.base_start = z
+                self._R_WB0 = R_WB
             self.base_min = min(self.base_min, z)
+            tilt = base_tilt(R_WB, self._R_WB0)
+            self.max_tilt = max(self.max_tilt, tilt)
             if z < FALL_HEIGHT_FRACTION * self.base_start and not self.fell:
-                self.fell, self.fall_reason = True, f"base height {z:.3f} m at t={t:.3f} s"
+                self.fell = True
+                self.fall_reason = (
+                    f"base height {z:.3f} m at t={t:.3f} s, below "
+                    f"{FALL_HEIGHT_FRACTION:.0%} of its start height {self.base_start:.3f} m"
+                )
         self._contact_switches(ctrl_context, t)
         for support in self.supports:
             p = support.frame.CalcPoseInWorld(plant_context).translation()
@@ -284,16 +543,73 @@ class RunMonitor:
                 self.max_slip = max(self.max_slip, slip)
             else:
                 support.anchor = None
-        self._com(plant_context)
-        self._contacts(plant_context, ctrl_context, t)
+        com, com_velocity = self._com(plant_context)
+        ground_points = self._contacts(plant_context, ctrl_context, t)
+        if self.base is not None and self._in_falling_window(t):
+            self._falling_sample(t, tilt, com, com_velocity, ground_points)
 
-        self.times.append(t)
-        self.torque_ratios.append(torque_ratio)
-        self.base_heights.append(float(z))
+        self.samples += 1
+        errors = []
         for name, task in wbc.tasks.items():
             task_context = wbc.GetSubsystemContext(task, ctrl_context)
-            self.errors[name].append(float(np.linalg.norm(task.error_output.Eval(task_context))))
+            error = float(np.linalg.norm(task.error_output.Eval(task_context)))
+            self.error_stats[name].add(t, error)
+            errors.append(error)
+        self.series.add(t, [torque_ratio, float(z), *errors])
         return EventStatus.Succeeded()
+
+    def _in_falling_window(self, t: float) -> bool:
+        return self.end_time is None or t >= self.end_time - FALLING_WINDOW - 1e-9
+
+    def _falling_sample(self, t, tilt, com, com_velocity, ground_points) -> None:
+        """Books the falling rule's figures at one step of its window: the base tilt, the
+        signed distances of the CoM's and of the capture point's ground projections to
+        the convex hull of the points where the robot touches the ground."""
+        points = np.asarray(ground_points).reshape(-1, 3)
+        ground_z = float(points[:, 2].mean()) if len(points) else 0.0
+        height = max(float(com[2]) - ground_z, 1e-3)
+        omega = math.sqrt(GRAVITY / height)
+        capture_point = com[:2] + com_velocity[:2] / omega
+        self.falling_window.append(
+            (
+                t,
+                tilt,
+                support_margin(points[:, :2], capture_point),
+                support_margin(points[:, :2], com[:2]),
+            )
+        )
+        while self.falling_window and self.falling_window[0][0] < t - FALLING_WINDOW - 1e-9:
+            self.falling_window.popleft()
+
+    def falling(self) -> dict | None:
+        """The falling rule's figures over the last :data:`FALLING_WINDOW` s (None for a
+        fixed-base robot or before any step): the window's span, the base tilt at its
+        start and end (degrees), and the capture point's and the CoM's signed distances to
+        the support (the hull of the ground contact points; > 0 inside, m) at its start,
+        end and their largest over the window.
+
+        See :func:`ocra_drake.sim.report.falling_problem` for the rule.
+        """
+        if not self.falling_window:
+            return None
+        first, last = self.falling_window[0], self.falling_window[-1]
+        margins = [sample[2] for sample in self.falling_window]
+        tilts = [sample[1] for sample in self.falling_window]
+
+        def finite(x):
+            return float(x) if math.isfinite(x) else None
+
+        return {
+            "window_start_s": float(first[0]),
+            "window_end_s": float(last[0]),
+            "tilt_start_deg": math.degrees(first[1]),
+            "tilt_end_deg": math.degrees(last[1]),
+            "tilt_min_deg": math.degrees(min(tilts)),
+            "capture_point_margin_start_m": finite(first[2]),
+            "capture_point_margin_end_m": finite(last[2]),
+            "capture_point_margin_max_m": finite(max(margins)),
+            "com_margin_end_m": finite(last[3]),
+        }
 
     def _joints(self, x: np.ndarray) -> None:
         nq = self.plant.num_positions(self.model_instance)
@@ -309,14 +625,20 @@ class RunMonitor:
             self.max_velocity_ratio = float(ratio[worst])
             self.worst_velocity_joint = self.joint_names[worst]
 
-    def _com(self, plant_context) -> None:
-        p = self.plant.CalcCenterOfMassPositionInWorld(plant_context, [self.model_instance])
+    def _com(self, plant_context):
+        """Books the CoM offsets; returns the CoM's position and velocity (world, m, m/s)."""
+        instances = [self.model_instance]
+        p = self.plant.CalcCenterOfMassPositionInWorld(plant_context, instances)
         if self.com_start is None:
             self.com_start = p.copy()
         d = p - self.com_start
         self.com_offset_xy_final = float(np.linalg.norm(d[:2]))
         self.com_offset_xy_max = max(self.com_offset_xy_max, self.com_offset_xy_final)
         self.com_sag = max(self.com_sag, float(-d[2]))
+        v = None
+        if self._in_falling_window(plant_context.get_time()):
+            v = self.plant.CalcCenterOfMassTranslationalVelocityInWorld(plant_context, instances)
+        return p, v
 
     def _contact_switches(self, ctrl_context, t: float) -> None:
         """Books each contact switch: its ``active`` value in effect crossing ½ (the
@@ -327,7 +649,7 @@ class RunMonitor:
             on = bool(contact.parameters.get(context, "active")[0] > 0.5)
             was = self._contact_on.get(name)
             if was is not None and on != was:
-                self.contact_events.append({"time_s": t, "contact": name, "on": on})
+                self._book_event(self.contact_events, {"time_s": t, "contact": name, "on": on})
             self._contact_on[name] = on
 
     def feet(self) -> dict:
@@ -368,36 +690,44 @@ class RunMonitor:
         since = self._low_since[name]
         if not low:
             self._low_since[name] = None
-            self._open_loss.pop(name, None)
+            entry = self._open_loss.pop(name, None)
+            if entry is not None:
+                entry["recovered"] = True
             return
         if since is None:
             self._low_since[name] = since = t
         if t - since >= LOST_SUPPORT_MIN_DURATION - 1e-9:
             entry = self._open_loss.get(name)
             if entry is None:
-                entry = {"frame": name, "start_s": since, "duration_s": 0.0}
+                entry = {"frame": name, "start_s": since, "duration_s": 0.0, "recovered": False}
                 self._open_loss[name] = entry
-                self.lost_support.append(entry)
+                self._book_event(self.lost_support, entry)
             entry["duration_s"] = t - since
 
-    def _contacts(self, plant_context, ctrl_context, t: float) -> None:
+    def _contacts(self, plant_context, ctrl_context, t: float) -> list:
+        """Books the contact figures; returns the points where the robot touches the
+        ground (world, m)."""
         plant = self.plant
         contacts = plant.get_contact_results_output_port().Eval(plant_context)
         normal: dict = {}
         moment: dict = {}
+        points = []
         for i in range(contacts.num_point_pair_contacts()):
             info = contacts.point_pair_contact_info(i)
             a, b = info.bodyA_index(), info.bodyB_index()
+            if self.world not in (a, b):
+                continue  # the robot touching itself
             robot_body, sign = (b, 1.0) if a == self.world else (a, -1.0)
-            if robot_body not in self.support_bodies and not self.fell:
+            if robot_body not in self.support_bodies:
                 name = plant.get_body(robot_body).name()
-                self.fell, self.fall_reason = True, f"{name} touched the ground at t={t:.3f} s"
+                self.ground_touches.setdefault(name, t)
             # contact_force() is the force on body B.
             f_n = sign * info.contact_force()[2]
             normal[robot_body] = normal.get(robot_body, 0.0) + f_n
             moment[robot_body] = moment.get(robot_body, 0.0) + f_n * info.contact_point()
+            points.append(info.contact_point())
         if t < CONTACT_SETTLE_TIME:
-            return
+            return points
         for support in self.supports:
             load = normal.get(support.body, 0.0)
             self._lost_support(support, load, ctrl_context, t)
@@ -409,7 +739,4 @@ class RunMonitor:
             X_WF = support.frame.CalcPoseInWorld(plant_context)
             uv = (X_WF.inverse().multiply(p_WCop) - support.p_FC) @ support.R_FC
             self.min_cop_margin = min(self.min_cop_margin, polygon_margin(support.polygon, uv[:2]))
-
-    def task_errors_after(self, time: float) -> dict[str, np.ndarray]:
-        t = np.array(self.times)
-        return {name: np.array(values)[t >= time] for name, values in self.errors.items()}
+        return points

@@ -25,13 +25,22 @@ from ocra_drake.robots.icub import (
 from ocra_drake.sensors import ContactWrenchSensor
 from ocra_drake.server import WholeBodyController
 from ocra_drake.sim.disturbances import JointFriction, PushSource, QpOutage, StateNoise
-from ocra_drake.sim.monitor import RunMonitor
-from ocra_drake.sim.report import SimReport, SimSeries, judge, task_reports
+from ocra_drake.sim.monitor import CHATTER_WINDOW, RunMonitor
+from ocra_drake.sim.report import (
+    PUSH_RECOVERY_TIME,
+    SimReport,
+    SimSeries,
+    falling_reason,
+    judge,
+    task_reports,
+    task_tolerances,
+)
 from ocra_drake.sim.scenario import SimScenario
 from ocra_drake.support import com_target_warnings
 from ocra_drake.tasks.base import GainStabilityWarning
 from ocra_drake.tasks.contact_wrench import ContactWrenchTask
 from ocra_drake.taskset import read_taskset, robot_names
+from ocra_drake.taskset.__main__ import check_first_tick, check_gains, check_reach
 from ocra_drake.trajectories import add_taskset_trajectories
 
 #: A contact point higher than this above the ground at the start is reported.
@@ -74,19 +83,13 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
     frames, joints = robot_names(control_plant)
     taskset = read_taskset(*scenario.taskset, frames=frames, joints=joints)
     period = 1.0 / scenario.control_rate_hz
+    # What the task-set validator refuses, the simulation refuses: gains unstable at
+    # this period, offsets and targets beyond the robot's reach.
+    check_gains(taskset, period)
+    check_reach(taskset, control_plant)
     controller = builder.AddSystem(
         WholeBodyController(
-            plant=control_plant,
-            taskset=taskset,
-            period=period,
-            solver=scenario.solver or None,
-            strategy=scenario.controller or None,
-            solver_time_limit=scenario.solver_time_limit or None,
-            command_delay_periods=int(scenario.command_delay_periods),
-            torque_limit_scale=scenario.torque_limit_scale,
-            friction_cone=scenario.friction_cone or None,
-            joint_limits=scenario.joint_limit_constraints,
-            formulation=scenario.formulation,
+            plant=control_plant, taskset=taskset, period=period, **controller_options(scenario)
         )
     )
     plant, instance = sim.plant, sim.model_instance
@@ -130,6 +133,21 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
         ApplyVisualizationConfig(scenario.visualization, builder, meshcat=meshcat)
     diagram = builder.Build()
     return diagram, plant, controller, instance
+
+
+def controller_options(scenario: SimScenario) -> dict:
+    """The :class:`~ocra_drake.server.WholeBodyController` arguments a scenario sets
+    (besides the plant, the task set and the period)."""
+    return dict(
+        solver=scenario.solver or None,
+        strategy=scenario.controller or None,
+        solver_time_limit=scenario.solver_time_limit or None,
+        command_delay_periods=int(scenario.command_delay_periods),
+        torque_limit_scale=scenario.torque_limit_scale,
+        friction_cone=scenario.friction_cone or None,
+        joint_limits=scenario.joint_limit_constraints,
+        formulation=scenario.formulation,
+    )
 
 
 def _connect_sensing_and_actuation(builder, scenario, plant, instance, controller, period):
@@ -259,6 +277,16 @@ def run_simulation(
                 f"{plant.num_positions(instance)} positions"
             )
         plant.SetPositions(plant_context, instance, q0)
+    # The first QP must solve at the start state, as the task-set validator asks.
+    x0 = plant.GetPositionsAndVelocities(plant_context, instance)
+    check_first_tick(
+        controller.taskset,
+        controller.model.plant,
+        controller.controller.period,
+        state=x0,
+        controller=controller,
+        **controller_options(scenario),
+    )
     # A ContactSet's expanded contacts share their warnings: report each once.
     messages = list(dict.fromkeys(w for spec in controller.taskset for w in spec.warnings))
     messages += gain_warnings
@@ -272,6 +300,12 @@ def run_simulation(
         )
     for message in messages if warn is not None else ():
         warn(message)
+    tolerances = task_tolerances(controller.taskset)
+    recovered = recovery_time(scenario)
+    settle = {
+        name: max(scenario.settle_time if own is None else own, recovered)
+        for name, (_, own, _) in tolerances.items()
+    }
     monitor = RunMonitor(
         diagram,
         plant,
@@ -279,6 +313,8 @@ def run_simulation(
         instance,
         scenario.settle_time,
         outage=scenario.solver_outage or None,
+        end_time=scenario.duration,
+        tolerances={name: (tol, settle[name]) for name, (tol, _, _) in tolerances.items()},
     )
     simulator.set_monitor(monitor)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
@@ -312,15 +348,18 @@ def run_simulation(
         visualizer.StopRecording()
         visualizer.PublishRecording()
     report = _report(scenario, monitor, root.get_time(), wall, error, completed, messages)
+    report.strict_contact = bool(getattr(controller.taskset, "strict_contact", False))
+    _judge(report, {name: unit for name, (_, _, unit) in tolerances.items()})
     for message in report.warnings[len(messages) :] if warn is not None else ():
         warn(f"warning: {message}")
     return report
 
 
 def _report(scenario, monitor: RunMonitor, simulated, wall, error, completed, warnings):
-    ticks_ms = np.array(monitor.tick_times) * 1e3
-    solve_ms = np.array(monitor.solve_times) * 1e3
     cop = monitor.min_cop_margin
+    ticks = monitor.tick_times
+    chatter = monitor.chatter_windows
+    series = monitor.series
     report = SimReport(
         taskset=list(scenario.taskset),
         duration_s=scenario.duration,
@@ -347,17 +386,14 @@ def _report(scenario, monitor: RunMonitor, simulated, wall, error, completed, wa
         base_height_start_m=float(monitor.base_start or 0.0),
         base_height_min_m=float(monitor.base_min) if np.isfinite(monitor.base_min) else 0.0,
         controller_time_ms={
-            "median": float(np.median(ticks_ms)) if ticks_ms.size else 0.0,
-            "p99": float(np.percentile(ticks_ms, 99)) if ticks_ms.size else 0.0,
-            "max": float(ticks_ms.max()) if ticks_ms.size else 0.0,
+            "median": ticks.percentile(50) * 1e3,
+            "p99": ticks.percentile(99) * 1e3,
+            "max": ticks.max * 1e3,
         },
         real_time_factor=simulated / wall if wall > 0 else 0.0,
         wall_time_s=wall,
         settle_time_s=scenario.settle_time,
-        tasks={
-            k: dataclasses.asdict(v)
-            for k, v in task_reports(monitor.times, monitor.errors, scenario.settle_time).items()
-        },
+        tasks={k: dataclasses.asdict(v) for k, v in task_reports(monitor.error_stats).items()},
         error=error,
         warnings=list(warnings),
         ticks=monitor.ticks,
@@ -366,10 +402,20 @@ def _report(scenario, monitor: RunMonitor, simulated, wall, error, completed, wa
         outage_ticks=monitor.outage_ticks,
         fallback_ticks=monitor.fallback_ticks,
         nan_ticks=monitor.nan_ticks,
-        tick_p999_ms=float(np.percentile(ticks_ms, 99.9)) if ticks_ms.size else 0.0,
-        max_solve_ms=float(solve_ms.max()) if solve_ms.size else 0.0,
+        tick_p999_ms=ticks.percentile(99.9) * 1e3,
+        max_solve_ms=monitor.max_solve_time * 1e3,
         lost_support=[dict(loss) for loss in monitor.lost_support],
+        ground_touches=[{"body": body, "time_s": t} for body, t in monitor.ground_touches.items()],
         torque_change_rms_nm=monitor.torque_change_rms,
+        chatter={
+            "window_s": CHATTER_WINDOW,
+            "windows": chatter.count,
+            "median_rms_nm": chatter.percentile(50) if chatter.count else None,
+            "max_rms_nm": chatter.max if chatter.count else None,
+        },
+        falling=monitor.falling(),
+        max_base_tilt_deg=float(np.degrees(monitor.max_tilt)),
+        events_left_out=monitor.events_left_out,
         com_offset_xy_max_m=monitor.com_offset_xy_max,
         com_offset_xy_final_m=monitor.com_offset_xy_final,
         com_sag_m=monitor.com_sag,
@@ -378,16 +424,37 @@ def _report(scenario, monitor: RunMonitor, simulated, wall, error, completed, wa
         contact_events=list(monitor.contact_events),
         feet=monitor.feet(),
         series=SimSeries(
-            time=np.array(monitor.times),
-            task_errors={k: np.array(v) for k, v in monitor.errors.items()},
-            torque_ratio=np.array(monitor.torque_ratios),
-            base_height=np.array(monitor.base_heights),
+            time=series.time,
+            task_errors={name: series.channel(f"error:{name}") for name in monitor.error_stats},
+            torque_ratio=series.channel("torque_ratio"),
+            base_height=series.channel("base_height"),
         ),
     )
+    return report
+
+
+def _judge(report: SimReport, units: dict) -> None:
+    """Fills the per-task figures' units, then applies the verdict's rules (``judge``):
+    its problems and warnings, and ``fell`` when the robot is falling at the end."""
+    for name, task in report.tasks.items():
+        task["unit"] = units.get(name, "")
     problems, judged = judge(report)
     report.problems = problems
     report.warnings += problems + judged
-    return report
+    if not report.fell:
+        reason = falling_reason(report.falling)
+        if reason is not None:
+            report.fell, report.fall_reason = True, reason
+
+
+def recovery_time(scenario: SimScenario) -> float:
+    """When the tasks may be expected to have settled again after the scenario's
+    transient disturbances, s: :data:`~ocra_drake.sim.report.PUSH_RECOVERY_TIME` after
+    the end of the last push or solver outage (0 without either)."""
+    ends = [p.start + p.duration for p in scenario.pushes]
+    if scenario.solver_outage:
+        ends.append(scenario.solver_outage[0] + scenario.solver_outage[1])
+    return max(ends) + PUSH_RECOVERY_TIME if ends else 0.0
 
 
 def _progress_bar(duration: float, enabled: bool):

@@ -24,6 +24,10 @@ from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.registry import STRATEGIES
 from ocra_drake.sim.disturbances import check_state_noise
 from ocra_drake.taskset import TASKSETS_DIR
+from ocra_drake.taskset.spec import CONTROL_RATE_RANGE_HZ, MAX_DURATION_S
+
+#: The largest push force accepted, N (ten times an adult's weight).
+MAX_PUSH_FORCE = 1e4
 
 
 @dataclass
@@ -50,8 +54,10 @@ class SimScenario:
     Attributes:
         taskset: Task-set XML file(s); relative paths are relative to the
             scenario file (or the working directory on the command line).
-        duration: Simulated time, s.
-        control_rate_hz: Controller rate, Hz.
+        duration: Simulated time, s, in (0, 86400] (a day at most).
+        control_rate_hz: Controller rate, Hz, in [10, 10000]
+            (:data:`~ocra_drake.taskset.spec.CONTROL_RATE_RANGE_HZ`, the task-set
+            validator's range) and at most the plant's step rate.
         solver: The QP solver (:data:`~ocra_drake.controllers.solvers.SOLVERS`);
             "" for the strategy's default ("osqp" weighted, "daqp" hierarchical).
         controller: How the tasks are combined: "wocra" (weighted), "hocra"
@@ -74,7 +80,10 @@ class SimScenario:
             tasks and contacts (:class:`~ocra_drake.clients.stepping.SteppingConfig`),
             or none.
         settle_time: Task errors after this time are reported separately
-            (``max_error_after_settle``), s.
+            (``max_error_after_settle``) and held against their tolerances (the
+            verdict's "task errors" rule; a task's ``<tolerance settleTime>``
+            overrides it), s, in [0, 86400]; after a push the rule waits until
+            :data:`~ocra_drake.sim.report.PUSH_RECOVERY_TIME` after it ends.
         torque_limit_scale: Fraction of the effort limits the controller may
             use, in (0, 1].
         friction_cone: "linear" or "exact" for every contact; "" keeps each
@@ -159,10 +168,18 @@ class SimScenario:
 
     def validate(self) -> None:
         """Raises InvalidInputError naming a bad field."""
-        if not (np.isfinite(self.duration) and self.duration > 0):
-            raise InvalidInputError(f"duration={self.duration!r}: expected a positive number of s")
-        if not (np.isfinite(self.control_rate_hz) and self.control_rate_hz > 0):
-            raise InvalidInputError(f"control_rate_hz={self.control_rate_hz!r}: expected > 0")
+        if not (np.isfinite(self.duration) and 0 < self.duration <= MAX_DURATION_S):
+            raise InvalidInputError(
+                f"duration={self.duration!r}: expected a simulated time in (0, "
+                f"{MAX_DURATION_S:g}] s (at most a day)"
+            )
+        low, high = CONTROL_RATE_RANGE_HZ
+        if not (np.isfinite(self.control_rate_hz) and low <= self.control_rate_hz <= high):
+            raise InvalidInputError(
+                f"control_rate_hz={self.control_rate_hz!r}: expected a control rate in "
+                f"[{low:g}, {high:g}] Hz (the task-set validator's range), and at most the "
+                "simulation's step rate"
+            )
         if self.solver not in ("", *SOLVERS):
             raise InvalidInputError(
                 f"solver={self.solver!r}: valid choices are {SOLVERS} (or '' for the default)"
@@ -194,8 +211,10 @@ class SimScenario:
                 f"({1.0 / time_step:g} Hz for plant_config.time_step={time_step!r}); the "
                 f"controller would solve the same state several times"
             )
-        if not (np.isfinite(self.settle_time) and self.settle_time >= 0):
-            raise InvalidInputError(f"settle_time={self.settle_time!r}: expected >= 0 s")
+        if not (np.isfinite(self.settle_time) and 0 <= self.settle_time <= MAX_DURATION_S):
+            raise InvalidInputError(
+                f"settle_time={self.settle_time!r}: expected a time in [0, {MAX_DURATION_S:g}] s"
+            )
         if not (np.isfinite(self.torque_limit_scale) and 0 < self.torque_limit_scale <= 1):
             raise InvalidInputError(
                 f"torque_limit_scale={self.torque_limit_scale!r}: expected a fraction in (0, 1]"
@@ -205,19 +224,30 @@ class SimScenario:
                 f"formulation={self.formulation!r}: valid choices are {FORMULATIONS}"
             )
         for i, push in enumerate(self.pushes):
-            if len(push.force) != 3 or not np.all(np.isfinite(push.force)):
-                raise InvalidInputError(f"pushes[{i}].force={push.force!r}: expected 3 numbers, N")
-            if not (push.start >= 0 and push.duration > 0):
+            if (
+                len(push.force) != 3
+                or not np.all(np.isfinite(push.force))
+                or np.linalg.norm(push.force) > MAX_PUSH_FORCE
+            ):
+                raise InvalidInputError(
+                    f"pushes[{i}].force={push.force!r}: expected 3 numbers, N, of norm at most "
+                    f"{MAX_PUSH_FORCE:g} N"
+                )
+            if not (0 <= push.start <= MAX_DURATION_S and 0 < push.duration <= MAX_DURATION_S):
                 raise InvalidInputError(
                     f"pushes[{i}]: start={push.start!r}, duration={push.duration!r}: expected "
-                    "start >= 0 and duration > 0 s"
+                    f"start in [0, {MAX_DURATION_S:g}] and duration in (0, {MAX_DURATION_S:g}] s"
                 )
         if self.solver_outage and (
             len(self.solver_outage) != 2
-            or not (self.solver_outage[0] >= 0 and self.solver_outage[1] > 0)
+            or not (
+                0 <= self.solver_outage[0] <= MAX_DURATION_S
+                and 0 < self.solver_outage[1] <= MAX_DURATION_S
+            )
         ):
             raise InvalidInputError(
-                f"solver_outage={self.solver_outage!r}: expected [start >= 0, duration > 0] s"
+                f"solver_outage={self.solver_outage!r}: expected [start in [0, "
+                f"{MAX_DURATION_S:g}], duration in (0, {MAX_DURATION_S:g}]] s"
             )
         if not (np.isfinite(self.mass_scale) and 0.1 <= self.mass_scale <= 10.0):
             raise InvalidInputError(
