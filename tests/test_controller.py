@@ -9,15 +9,13 @@ from conftest import TASKSETS
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from ocra_drake.constraints.equation_of_motion import EquationOfMotionTerm
-from ocra_drake.constraints.friction_cone import cone_rows as friction_cone_rows
 from ocra_drake.controllers.qp import QpMatrices
 from ocra_drake.controllers.solvers import DrakeProgramBackend
 from ocra_drake.controllers.weighted import ControlMode
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.server import WholeBodyController
 from ocra_drake.taskset import read_taskset
-from ocra_drake.terms import DV, force_block
+from ocra_drake.terms import DV
 
 
 def perturbed_state(plant, standing_q, rng, *, joint_noise=0.01, velocity_noise=0.05):
@@ -56,27 +54,6 @@ def initialized_context(wbc, state):
     return context
 
 
-def controller_state(wbc, context):
-    """The robot state the controller read at its last tick."""
-    return wbc.controller.robot_state_input.Eval(wbc.GetSubsystemContext(wbc.controller, context))
-
-
-def eom_residual(wbc, context, dv, tau, forces):
-    """M ν̇ + n − B τ − Σ Jᵀ f of a solution, with the Jacobians the contacts published."""
-    jacobians = [
-        c.jacobian_output.Eval(wbc.GetSubsystemContext(c, context)) for c in wbc.contacts.values()
-    ]
-    by_block = {force_block(name): f for name, f in forces.items()}
-    return EquationOfMotionTerm.residual(
-        controller_state(wbc, context), dv, tau, by_block, jacobians
-    )
-
-
-def contact_rotation(wbc, context, contact):
-    """R_WC of a contact at the controller's last tick."""
-    return contact.term.R_WC(controller_state(wbc, context))
-
-
 def solution(wbc, context):
     forces = wbc.GetOutputPort("contact_forces").Eval(context).reshape(-1, 3)
     names = wbc.controller.contact_names
@@ -89,47 +66,133 @@ def solution(wbc, context):
 
 @pytest.fixture(scope="module", params=["osqp", "clarabel"])
 def solved(request, icub_plant, standing_q):
-    """A controller ticked at a perturbed, moving state (per solver)."""
+    """A controller ticked at a perturbed, moving state (per solver): (wbc, context,
+    status, state)."""
     rng = np.random.default_rng(7)
     wbc = make_controller(icub_plant, solver=request.param)
     rest = at_rest(icub_plant, standing_q)
     context = initialized_context(wbc, rest)
     state = perturbed_state(icub_plant, standing_q, rng)
     status = tick(wbc, context, state)
-    return wbc, context, status
+    return wbc, context, status, state
 
 
-def test_equation_of_motion_holds_for_the_solution(solved):
-    wbc, context, status = solved
+# ----- oracles from the plant alone (Drake's own computations, not the library's) ---------------
+def plant_context_at(plant, x):
+    context = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(context, x)
+    return context
+
+
+def inverse_dynamics(plant, x, dv):
+    """M(q) ν̇ + C(q, ν) ν − τ_g(q) + (joint damping) ν: Drake's CalcInverseDynamics with
+    its force elements (gravity, joint damping) as the applied forces, N·m or N."""
+    from pydrake.multibody.tree import MultibodyForces
+
+    context = plant_context_at(plant, x)
+    forces = MultibodyForces(plant)
+    plant.CalcForceElementsContribution(context, forces)
+    return plant.CalcInverseDynamics(context, dv, forces)
+
+
+def contact_jacobians_transposed(plant, x, contacts):
+    """Σ_k J_kᵀ f_k as a function of the forces: {name: J_kᵀ (nv, 3)} at the contacts'
+    points (their frame and offset, from the task set), world axes, from Drake."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    context = plant_context_at(plant, x)
+    W = plant.world_frame()
+    out = {}
+    for name, contact in contacts.items():
+        frame = plant.GetFrameByName(contact.frame_name)
+        p_FC = np.asarray(contact.config.p_FC, dtype=float)
+        J = plant.CalcJacobianTranslationalVelocity(
+            context, JacobianWrtVariable.kV, frame, p_FC, W, W
+        )
+        out[name] = J.T
+    return out
+
+
+def qp_torques(plant, x, dv, forces, contacts):
+    """The torques the QP's ν̇ and contact forces stand for, N·m (actuator order):
+    Bᵀ (ID(q, ν, ν̇) − Σ J_kᵀ f_k), which the equation of motion makes B τ, before
+    any clip; and the floating-base rows of that residual (0 when the equation holds)."""
+    generalized = inverse_dynamics(plant, x, dv)
+    JT = contact_jacobians_transposed(plant, x, contacts)
+    generalized = generalized - sum(JT[name] @ forces[name] for name in contacts)
+    B = plant.MakeActuationMatrix()
+    unactuated = np.flatnonzero(~B.any(axis=1))
+    return B.T @ generalized, generalized[unactuated], B
+
+
+def test_equation_of_motion_holds_for_the_solution(solved, icub_plant):
+    """B τ + Σ J_kᵀ f_k = M ν̇ + C ν − τ_g + D ν, every term from Drake
+    (CalcInverseDynamics with the plant's force elements: gravity, joint damping), at a
+    moving state, for the torques, accelerations and forces the controller outputs.
+
+    Broken by: the joint damping dropped from the controller's n(q, ν) (the damping
+    torques here are above 1e-3 N·m, the tolerance 1e-6)."""
+    wbc, context, status, state = solved
     assert status.success and status.mode == ControlMode.QP
     dv, tau, forces = solution(wbc, context)
-    robot_state = controller_state(wbc, context)
-    residual = eom_residual(wbc, context, dv, tau, forces)
-    assert np.abs(residual).max() < 1e-6
-    # The check is not vacuous: gravity and the contact forces are large.
-    assert np.abs(robot_state.nonlinear_terms).max() > 100.0
+    tau_qp, floating_rows, _ = qp_torques(icub_plant, state, dv, forces, wbc.contacts)
+    np.testing.assert_allclose(tau_qp, tau, rtol=0, atol=1e-6)  # actuated rows
+    assert np.abs(floating_rows).max() < 1e-6  # the floating base's rows
+    # The check is not vacuous: gravity and the contact forces are large, and the
+    # state moves fast enough for the joint damping to count.
+    gravity = icub_plant.CalcGravityGeneralizedForces(plant_context_at(icub_plant, state))
+    assert np.abs(gravity).max() > 100.0
+    damping = np.concatenate(
+        [icub_plant.get_joint(j).default_damping_vector() for j in icub_plant.GetJointIndices()]
+    )
+    assert np.abs(damping * state[icub_plant.num_positions() :]).max() > 1e-3
     total = sum(forces.values())
     assert total[2] > 0.8 * wbc.model.total_mass * 9.81
 
 
-def test_contact_forces_stay_inside_their_friction_cones(solved):
-    wbc, context, _ = solved
+def contact_normal(plant, x, contact):
+    """The ground's push direction at a contact, world axes: −z of the contact frame
+    (the segment's pose from Drake, the offset's orientation from the task set; z_C
+    points from the robot into the ground)."""
+    from pydrake.common.eigen_geometry import Quaternion
+
+    context = plant_context_at(plant, x)
+    R_WF = plant.GetFrameByName(contact.frame_name).CalcPoseInWorld(context).rotation().matrix()
+    w, qx, qy, qz = contact.config.quaternion_FC
+    R_FC = Quaternion(w, qx, qy, qz).rotation()
+    return -(R_WF @ R_FC)[:, 2]
+
+
+def exact_cone_figures(f, normal, mu):
+    """(f_n, |f_t|, distance to the exact cone's surface) of a force f, N: the distance
+    (μ f_n − |f_t|)/√(1 + μ²) is ≥ 0 inside the cone |f_t| ≤ μ f_n."""
+    f_n = float(normal @ f)
+    f_t = float(np.linalg.norm(f - f_n * normal))
+    return f_n, f_t, (mu * f_n - f_t) / np.sqrt(1.0 + mu * mu)
+
+
+def test_contact_forces_stay_inside_their_friction_cones(solved, icub_plant):
+    """Every force pushes and lies in the exact cone |f_t| ≤ μ f_n, at least its margin
+    from the cone's surface (the linearized cone is inscribed in the exact one)."""
+    wbc, context, _, state = solved
     _, _, forces = solution(wbc, context)
     for name, contact in wbc.contacts.items():
-        f = forces[name]
-        R_WC = contact_rotation(wbc, context, contact)
-        normal = -R_WC[:, 2]  # z_C points into the ground; the ground pushes along -z_C.
-        f_n = normal @ f
-        f_t = np.linalg.norm(f - f_n * normal)
-        assert f_n > 0, name
-        assert f_t <= contact.config.mu * f_n + 1e-6, name
-        # The linearized cone itself, with its margin (inscribed in the exact cone).
         mu, margin = contact.friction(wbc.GetSubsystemContext(contact, context))
-        G = friction_cone_rows(R_WC, mu, contact.config.num_facets)
-        assert np.all(G @ f <= -margin + 1e-6), name
+        assert mu == contact.config.mu
+        f_n, _, distance = exact_cone_figures(
+            forces[name], contact_normal(icub_plant, state, contact), mu
+        )
+        assert f_n > 0, name
+        assert distance >= margin - 1e-6, name
 
 
 def test_torques_respect_the_limits_when_they_bind(icub_plant, standing_q):
+    """Violent wrist motions asked of the posture: the QP's own torques, those its ν̇ and
+    contact forces stand for (Drake's inverse dynamics, before the output clip), stay
+    within the limits, and reach them on the wrists.
+
+    Broken by: the QP's torque-limit rows removed (the output clip alone would still keep
+    the sent torques within the limits)."""
     wbc = make_controller(icub_plant)
     rest = at_rest(icub_plant, standing_q)
     context = initialized_context(wbc, rest)
@@ -142,12 +205,15 @@ def test_torques_respect_the_limits_when_they_bind(icub_plant, standing_q):
     held = posture_context.get_mutable_discrete_state(0).get_mutable_value()
     held[wrists] += 0.5
     status = tick(wbc, context, rest)
-    tau = wbc.GetOutputPort("torques").Eval(context)
+    assert status.success and status.mode == ControlMode.QP
+    dv, tau, forces = solution(wbc, context)
+    tau_qp, floating_rows, _ = qp_torques(icub_plant, rest, dv, forces, wbc.contacts)
+    assert np.abs(floating_rows).max() < 1e-6
     limit = wbc.model.torque_max
-    assert status.success
-    assert np.all(np.abs(tau) <= limit * (1 + 1e-9))
+    assert np.all(np.abs(tau_qp) <= limit * (1 + 1e-6) + 1e-6)
+    np.testing.assert_allclose(tau, tau_qp, rtol=0, atol=1e-6)  # the clip did nothing
     # The limit binds on the wrists, so the test means something.
-    assert np.any(np.abs(tau[wrists]) >= 0.99 * limit[wrists])
+    assert np.any(np.abs(tau_qp[wrists]) >= 0.99 * limit[wrists])
 
 
 def test_failed_qp_falls_back_to_a_safe_command(icub_plant, standing_q):
@@ -401,9 +467,19 @@ def test_full_posture_joint_list_weights_and_desired(icub_plant, standing_q):
     assert np.allclose(np.delete(objective.b, torso), 0.0)
 
 
-def test_contact_forces_stay_in_a_binding_friction_cone(icub_plant, standing_q):
-    """With μ = 0.05 and a CoM pushed sideways, the cone binds: every force is
-    inside the linearized cone (with its margin), and on its boundary somewhere."""
+@pytest.mark.parametrize(
+    ("axis", "where"), [(1, "sideways: a facet's middle"), (0, "forward: a pyramid's corner")]
+)
+def test_contact_forces_stay_in_a_binding_friction_cone(icub_plant, standing_q, axis, where):
+    """With μ = 0.05 and the CoM target 5 cm away, the cones bind: every force lies in
+    the exact cone |f_t| ≤ μ f_n with its margin, and some force reaches the linearized
+    cone's boundary (at least the inscribed radius μ cos(π/N) f_n). Sideways the forces
+    bind on a facet's middle, forward on a corner of the six-facet pyramid (the sole
+    contact frames' x_C is the sole's y). The normal is the ground's, from Drake's
+    sole pose; the total lateral force is at most μ times the weight.
+
+    Broken by: a cone of 2μ (both directions), a circumscribed pyramid (forward: its
+    corners lie outside the exact cone)."""
     wbc = make_controller(icub_plant)
     rest = at_rest(icub_plant, standing_q)
     context = initialized_context(wbc, rest)
@@ -411,24 +487,24 @@ def test_contact_forces_stay_in_a_binding_friction_cone(icub_plant, standing_q):
         contact.set_friction(wbc.GetMutableSubsystemContext(contact, context), mu=0.05)
     com = wbc.tasks["ComTask"]
     com_context = wbc.GetMutableSubsystemContext(com, context)
-    com_context.get_mutable_discrete_state(0).get_mutable_value()[1] += 0.05
+    com_context.get_mutable_discrete_state(0).get_mutable_value()[axis] += 0.05
     assert tick(wbc, context, rest).success
     _, _, forces = solution(wbc, context)
-    slack = []
+    inside_inscribed = []
+    mu_inscribed = 0.05 * np.cos(np.pi / 6)  # the six facets' inscribed cone
     for name, contact in wbc.contacts.items():
         mu, margin = contact.friction(wbc.GetSubsystemContext(contact, context))
         assert mu == 0.05
-        R_WC = contact_rotation(wbc, context, contact)
-        f = forces[name]
-        G = friction_cone_rows(R_WC, mu, contact.config.num_facets)
-        assert np.all(G @ f <= -margin + 1e-5), name
-        normal = -R_WC[:, 2]
-        f_n = normal @ f
-        assert np.linalg.norm(f - f_n * normal) <= mu * f_n + 1e-6, name
-        slack.append(np.max(G @ f + margin))
-    assert max(slack) > -1e-4  # some facet is active: the cone really binds
-    lateral = sum(forces.values())[1]
-    assert abs(lateral) <= 0.05 * wbc.model.total_mass * 9.81 * 1.001 + 1e-6
+        f_n, f_t, distance = exact_cone_figures(
+            forces[name], contact_normal(icub_plant, rest, contact), mu
+        )
+        assert f_n > 0, name
+        assert distance >= margin - 1e-5, (name, where)
+        # How far inside the inscribed cone, beyond the margin, N (≤ 0: on the boundary).
+        inside_inscribed.append((mu_inscribed * f_n - f_t) / np.sqrt(1 + mu_inscribed**2) - margin)
+    assert min(inside_inscribed) <= 1e-4, where  # the cone really binds
+    tangential = sum(forces.values())[:2]
+    assert np.linalg.norm(tangential) <= 0.05 * wbc.model.total_mass * 9.81 * 1.001 + 1e-6
 
 
 def test_deactivated_task_stops_shaping_the_solution(icub_plant, standing_q):
@@ -472,10 +548,11 @@ def test_deactivated_contacts_carry_no_force(icub_plant, standing_q):
         np.testing.assert_allclose(forces[contact.get_name()], 0.0, atol=1e-6)
     right_total = sum(f for n, f in forces.items() if "Right" in n)
     assert right_total[2] > 0.5 * wbc.model.total_mass * 9.81
-    residual = eom_residual(wbc, context, dv, tau, forces)
+    tau_qp, floating_rows, _ = qp_torques(icub_plant, rest, dv, forces, wbc.contacts)
     # On one foot with the CoM between the feet the robot must tip: OSQP's
     # polish does not always succeed there, so its accuracy is eps-level.
-    assert np.abs(residual).max() < 1e-4
+    assert np.abs(floating_rows).max() < 1e-4
+    np.testing.assert_allclose(tau_qp, tau, rtol=0, atol=1e-4)
 
 
 def test_orientation_pd_pulls_toward_the_desired_rotation(icub_plant, standing_q):
