@@ -101,6 +101,51 @@ def test_a_cloned_simulation_context_gives_identical_torques(solver, standing_q)
     assert status.ticks >= 590 and status.total_failures == 0
 
 
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_each_context_warm_starts_from_its_own_state(solver, icub_plant, standing_q):
+    """Two Contexts of one controller, ticked in turn at different states, each start
+    their solve from their own previous solution: Context A, ticked between ticks of a
+    Context B far away, sends exactly what its clone C, never interleaved with B, sends
+    at the same state (C starts from A's state, cloned).
+
+    Broken by: the warm start (the previous solution or active set) kept in the system,
+    shared by every Context, instead of in each Context's state (A then starts from B's
+    solution and its iterations end elsewhere)."""
+    wbc = WholeBodyController(
+        plant=icub_plant, taskset=read_taskset(TASKSETS / "standing.xml"), solver=solver
+    )
+    rest = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
+
+    def started(x):
+        context = wbc.CreateDefaultContext()
+        wbc.GetInputPort("state").FixValue(context, rest)
+        wbc.ExecuteInitializationEvents(context)
+        return context
+
+    def tick(context, x):
+        wbc.GetInputPort("state").FixValue(context, x)
+        context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
+        context.SetTime(context.get_time() + wbc.controller.period)
+        status = wbc.GetOutputPort("status").Eval(context)
+        assert status.success, (solver, status.solver_result)
+        return wbc.GetOutputPort("torques").Eval(context).copy()
+
+    a, b = started(rest), started(rest)
+    states_a = [moving_state(icub_plant, standing_q, seed=20 + k) for k in range(4)]
+    for x in states_a[:2]:
+        tick(a, x)
+    c = a.Clone()
+    far = moving_state(icub_plant, standing_q, seed=99)
+    far[icub_plant.num_positions() :] *= 4  # a much faster state: another solution
+    tau_b = [tick(b, far) for _ in range(3)]
+    for x in states_a[2:]:
+        tau_a = tick(a, x)
+        tick(b, far)  # B's ticks in between
+        tau_c = tick(c, x)
+        np.testing.assert_array_equal(tau_a, tau_c, err_msg=solver)
+    assert np.abs(tau_b[-1] - tau_a).max() > 1.0  # B's solutions are really elsewhere
+
+
 def test_the_same_contact_on_two_frames_gives_the_same_rows(icub_plant, standing_q):
     """A sole point declared on l_sole and on its body l_ankle_2 (another origin)."""
     model = RobotModel(icub_plant)
