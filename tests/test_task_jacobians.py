@@ -183,3 +183,85 @@ def test_point_kinematics_match_finite_differences(model, standing_q, rng):
     # The frame's angular velocity is the rate of its rotation.
     w_fd = RotationMatrix(plus.R_WF @ minus.R_WF.T).ToAngleAxis()
     np.testing.assert_allclose(now.w_WF, w_fd.angle() * w_fd.axis() / (2 * H), atol=1e-6)
+
+
+# ----- the drift's sign in the objective, against the plant alone ----------------------------
+#: Tasks with a drift term, their gains zero: b = ξ̈_des − J̇ν = −J̇ν (the held reference has
+#: no acceleration), so b must be minus the rate of the task velocity along ν constant.
+DRIFT_TASKSET = (
+    "<tasks>"
+    '<task name="com" type="CoM"><params kp="0" kd="0" weight="1"/></task>'
+    '<task name="hand" type="Cartesian"><segment>l_hand</segment>'
+    '<offset x="0.05" y="0.01" z="-0.02"/><params kp="0" kd="0" weight="1"/></task>'
+    '<task name="torso" type="Orientation"><segment>torso</segment>'
+    '<params kp="0" kd="0" weight="1"/></task>'
+    '<task name="foot" type="Pose"><segment>r_sole</segment><offset x="0.03" y="0" z="0"/>'
+    '<params kp="0" kd="0" weight="1"/></task>'
+    '<task name="momentum" type="AngularMomentum"><params kp="0" weight="1"/></task>'
+    "</tasks>"
+)
+
+
+def plant_task_velocity(plant, name, q, v):
+    """The velocity of each task of :data:`DRIFT_TASKSET` at (q, ν), from Drake alone:
+    CoM velocity, a hand point's velocity, the torso's angular velocity, the foot
+    point's velocity and the sole's angular velocity, the centroidal angular momentum."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    context = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(context, np.concatenate([q, v]))
+    W, kv = plant.world_frame(), JacobianWrtVariable.kV
+
+    def point(frame, p):
+        F = plant.GetFrameByName(frame)
+        return plant.CalcJacobianTranslationalVelocity(context, kv, F, p, W, W) @ v
+
+    def angular(frame):
+        F = plant.GetFrameByName(frame)
+        return (plant.CalcJacobianSpatialVelocity(context, kv, F, np.zeros(3), W, W) @ v)[:3]
+
+    if name == "com":
+        return plant.CalcCenterOfMassTranslationalVelocityInWorld(context)
+    if name == "hand":
+        return point("l_hand", [0.05, 0.01, -0.02])
+    if name == "torso":
+        return angular("torso")
+    if name == "foot":
+        return np.concatenate([point("r_sole", [0.03, 0.0, 0.0]), angular("r_sole")])
+    com = plant.CalcCenterOfMassPositionInWorld(context)
+    return plant.CalcSpatialMomentumInWorldAboutPoint(context, com).rotational()
+
+
+@pytest.mark.parametrize("trial", range(2))
+def test_each_objective_subtracts_the_drift_the_plant_gives(trial, icub_plant, standing_q):
+    """b of each task with a drift (CoM, Cartesian, Orientation, Pose, AngularMomentum),
+    gains zero, equals −d/dt (J(q(t)) ν) along ν constant, the rate measured by central
+    differences of the task velocity computed by Drake alone (not by the library's
+    kinematics), and A ν the task velocity.
+
+    Broken by: the drift term's sign flipped in the objective (b = ξ̈_des + J̇ν), in the
+    acceleration tasks or the angular-momentum task."""
+    from ocra_drake.server import WholeBodyController
+    from ocra_drake.terms import DV
+
+    plant = icub_plant
+    wbc = WholeBodyController(plant=plant, taskset=parse_taskset_string(DRIFT_TASKSET))
+    q, v = random_state(plant, standing_q, np.random.default_rng(300 + trial))
+    context = wbc.CreateDefaultContext()
+    wbc.GetInputPort("state").FixValue(context, np.concatenate([q, v]))
+    wbc.ExecuteInitializationEvents(context)
+    h = 1e-6
+    q_plus = integrate_constant_velocity(plant, q, v, h)
+    q_minus = integrate_constant_velocity(plant, q, v, -h)
+    for name, task in wbc.tasks.items():
+        objective = task.objective_output.Eval(wbc.GetSubsystemContext(task, context))
+        rate = (
+            plant_task_velocity(plant, name, q_plus, v)
+            - plant_task_velocity(plant, name, q_minus, v)
+        ) / (2 * h)
+        scale = max(1.0, np.abs(rate).max())
+        np.testing.assert_allclose(objective.b, -rate, atol=1e-5 * scale, err_msg=name)
+        np.testing.assert_allclose(
+            objective.A[DV] @ v, plant_task_velocity(plant, name, q, v), atol=1e-9, err_msg=name
+        )
+        assert np.abs(rate).max() > 1e-2, name  # a real drift: the sign matters
