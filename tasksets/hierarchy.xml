@@ -30,6 +30,12 @@
      projected into the null space of `under`). -->
 <taskSet>
   <controller strategy="hocra"/>
+  <!-- The target is out of reach on purpose and the posture, on the hand's level,
+       gives way to it (measured after 3 s: the hand 24 cm short, the posture 1.9 rad
+       off): the simulation's verdict holds them to these errors instead of their
+       types' defaults (3 cm, 0.5 rad). -->
+  <tolerance task="LeftHandFarReach" error="0.3"/>
+  <tolerance task="FullPosture" error="2.5"/>
 
   <task name="FullPosture" type="FullPosture">
     <params kp="5.0" kd="4.5" weight="0.01" hierarchyLevel="1"/>

@@ -48,6 +48,9 @@ TORQUE_CHANGE_START = 0.5
 #: The falling rule looks at the last this many seconds of the run (or the whole
 #: run when it is shorter).
 FALLING_WINDOW = 0.2
+#: The task-error rule judges a task only when its samples after its settle time span
+#: at least this long, s (a run that ends at the settle time is not judged on one sample).
+MIN_SETTLED_SPAN = 0.1
 #: Standard gravity, m/s² (the capture point's ω = √(g / h)).
 GRAVITY = 9.81
 #: At most this many samples of the plotted series are kept (decimated by 2
@@ -172,6 +175,9 @@ class ErrorStats:
         self.min_after_settle = np.inf
         self.count_after_settle = 0
         self.count_above_tolerance = 0
+        #: The first and the last sample time after the settle time, s.
+        self.first_after_settle = np.inf
+        self.last_after_settle = -np.inf
 
     def add(self, t: float, error: float) -> None:
         if not math.isfinite(error):
@@ -182,6 +188,8 @@ class ErrorStats:
         self.min = min(self.min, error)
         self.final = error
         if t >= self.settle_time - 1e-12:
+            self.first_after_settle = min(self.first_after_settle, t)
+            self.last_after_settle = t
             self.count_after_settle += 1
             self.max_after_settle = max(self.max_after_settle, error)
             self.min_after_settle = min(self.min_after_settle, error)
@@ -191,8 +199,11 @@ class ErrorStats:
     @property
     def share_above_tolerance(self) -> float | None:
         """The fraction of the samples after the settle time whose error exceeded the
-        tolerance (None without samples after it or without a tolerance)."""
+        tolerance (None without a tolerance, or when the samples after the settle time
+        span less than :data:`MIN_SETTLED_SPAN`: too short a time to judge)."""
         if self.tolerance is None or self.count_after_settle == 0:
+            return None
+        if self.last_after_settle - self.first_after_settle < MIN_SETTLED_SPAN - 1e-9:
             return None
         return self.count_above_tolerance / self.count_after_settle
 

@@ -33,8 +33,10 @@ MAX_SHARE_ABOVE_TOLERANCE = 0.5
 PUSH_RECOVERY_TIME = 2.0
 #: Rule "chatter": a run fails when the median, over the windows of
 #: :data:`~ocra_drake.sim.monitor.CHATTER_WINDOW` s after 0.5 s, of the RMS
-#: tick-to-tick torque change exceeds this, N·m (standing iCub: 0.001-0.05).
-CHATTER_LIMIT_NM = 1.0
+#: tick-to-tick torque change exceeds this, N·m (measured: standing iCub 1e-5, with the
+#: robustness suite's sensor noise 0.09, after a 130 N push 0.005; posture kp 1e5 near
+#: its stability edge 1.3).
+CHATTER_LIMIT_NM = 0.5
 #: Rule "lost support": a loss of contact is a warning only when the support
 #: regained its contact before the end, within this time, s, and the task set
 #: does not ask for strict contact (``<verdict strictContact="true"/>``).
@@ -241,11 +243,14 @@ class SimReport:
     7. a task whose error exceeded its tolerance on more than half of the
        samples after its settle time (:data:`MAX_SHARE_ABOVE_TOLERANCE`;
        :func:`task_tolerances`; after a push or a solver outage, the settle time
-       is at least 2 s after its end, :data:`PUSH_RECOVERY_TIME`); a task that
-       ends above its tolerance on fewer is a warning;
+       is at least 2 s after its end, :data:`PUSH_RECOVERY_TIME`; a task whose
+       samples after it span less than 0.1 s is not judged,
+       :data:`~ocra_drake.sim.monitor.MIN_SETTLED_SPAN`); a task that ends above
+       its tolerance on fewer is a warning;
     8. chatter: the median over 0.1 s windows of the RMS tick-to-tick torque
-       change above 1 N·m (:data:`CHATTER_LIMIT_NM`), a command jumping far
-       more than a steady controller's (0.001-0.05 N·m for standing iCub).
+       change above 0.5 N·m (:data:`CHATTER_LIMIT_NM`), a command jumping far
+       more than a steady controller's (1e-5 N·m for standing iCub, 0.09 with
+       sensor noise).
 
     A body that is not a declared support touching the ground (e.g. the other
     foot of a task set with contacts on one sole) is a warning, not a fall.

@@ -226,7 +226,7 @@ class SimScenario:
         for i, push in enumerate(self.pushes):
             if (
                 len(push.force) != 3
-                or not np.all(np.isfinite(push.force))
+                or not np.all(np.abs(push.force) <= MAX_PUSH_FORCE)
                 or np.linalg.norm(push.force) > MAX_PUSH_FORCE
             ):
                 raise InvalidInputError(
