@@ -5,6 +5,8 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
+import pytest
+
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
@@ -49,8 +51,9 @@ def test_task_switch_jumps_the_torques_at_once_and_not_with_a_ramp():
     assert instant.off_step >= 10 * instant.steady_step
     assert instant.on_step >= 10 * instant.steady_step
     assert ramped.off_step <= instant.off_step / 3 and ramped.on_step <= instant.on_step / 3
-    # The same run up to the switch; then the hand is held again within a centimetre or two.
-    assert ramped.error_at_off == instant.error_at_off
+    # The same run up to the switch (to well under a micrometre: two simulations of the
+    # same physics); then the hand is held again within a centimetre or two.
+    assert ramped.error_at_off == pytest.approx(instant.error_at_off, abs=1e-7)
     assert max(instant.final_error, ramped.final_error) < 0.02
 
 

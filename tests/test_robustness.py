@@ -148,6 +148,13 @@ def test_a_130_n_side_push_is_survived_without_a_failed_qp():
     assert not row["fell"]
     assert row["qp_failures"] == 0
     report = row["report"]
+    # The verdict: OK, the right sole's short loss of contact (the robot tips onto the
+    # left sole's edge and comes back) a warning, as its recovery is.
+    assert row["ok"], row["problems"]
+    assert report["lost_support"] and all(loss["recovered"] for loss in report["lost_support"])
+    assert max(loss["duration_s"] for loss in report["lost_support"]) < 0.25
+    assert any("it regained it" in w for w in report["warnings"])
+    assert report["falling"]["capture_point_margin_end_m"] > 0.0  # back over the feet
     # Measured: every QP solves with the joint-limit rows, no joint past its limit.
     assert report["limit_relaxations"] == 0
     assert report["max_joint_limit_violation_rad"] < 1e-3
@@ -174,9 +181,23 @@ def test_the_filter_tames_sensor_noise_and_standing_stays_ok():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["delay 1", "delay 2", "friction 1 N·m", "impossible CoM"])
-def test_the_other_cases_send_sane_torques(name):
-    _sane(case(name))
+@pytest.mark.parametrize("name", ["delay 1", "delay 2", "friction 1 N·m"])
+def test_the_other_cases_send_sane_torques_and_stand(name):
+    """Sane torques, and the robot stands at the end: it did not fall, is not falling
+    (its capture point over the feet, from the simulated plant), and breaks no rule.
+
+    Broken by: anything that makes the robot fall in these cases (sane torques alone
+    would not notice)."""
+    row = case(name)
+    _sane(row)
+    assert not row["fell"], row["fall_reason"]
+    assert row["report"]["falling"]["capture_point_margin_end_m"] > 0.0
+    assert row["ok"], row["problems"]
+
+
+@pytest.mark.slow
+def test_the_impossible_com_case_sends_sane_torques():
+    _sane(case("impossible CoM"))
 
 
 @pytest.mark.slow

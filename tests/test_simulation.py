@@ -286,12 +286,28 @@ def test_the_verdict_excludes_deliberate_outages_and_tolerates_few_failures():
     assert judge(_report(max_foot_slip_m=5e-3)) == ([], [])
 
 
-def test_a_task_that_never_reached_its_target_is_a_warning_not_a_failure():
+def test_a_task_above_its_tolerance_most_of_the_settled_time_fails_the_run():
+    """More than half of the samples after the settle time above the tolerance: a broken
+    rule; fewer, but ending above it: a warning; the smallest error of the run (0 at the
+    start for a held target) does not matter."""
     from ocra_drake.sim.report import judge
 
-    problems, warnings = judge(_report(tasks={"ComTask": {"min_error": 0.2}}))
-    assert problems == []
-    assert "task 'ComTask' never reached its target" in warnings[0]
+    task = {
+        "min_error": 0.0,
+        "final_error": 0.04,
+        "tolerance": 0.02,
+        "unit": "m",
+        "settle_time_s": 1.0,
+        "min_error_after_settle": 0.039,
+        "max_error_after_settle": 0.04,
+        "share_above_tolerance": 1.0,
+    }
+    problems, _ = judge(_report(tasks={"ComTask": task}))
+    assert len(problems) == 1 and "task 'ComTask' did not hold its target" in problems[0]
+    assert "above its tolerance on 100% of the time after its settle time" in problems[0]
+    problems, warnings = judge(_report(tasks={"ComTask": {**task, "share_above_tolerance": 0.3}}))
+    assert problems == [] and "task 'ComTask' ended above its tolerance" in warnings[0]
+    assert judge(_report(tasks={"ComTask": {**task, "share_above_tolerance": None}})) == ([], [])
 
 
 def test_a_support_in_the_air_is_a_lost_support_and_the_run_exits_1(tmp_path, capsys):
