@@ -19,11 +19,13 @@ separate control plant without geometry, at ``--rate`` Hz. At the end it
 prints a summary table and warns (stderr) about what went wrong; ``--json``
 writes the same figures (see :class:`~ocra_drake.sim.report.SimReport`,
 which documents the verdict's rules and bounds). The exit status is 0 when
-the run completed, the robot did not fall and no rule of the verdict was
-broken (QP failures outside a deliberate outage on more than 1 % of the
-ticks, a non-finite torque, a torque over its limit, a support that lost its
-contact, a support slip over 5 mm), 1 otherwise, 2 on bad input (the message
-names the file, option or field).
+the run completed, the robot did not fall (nor is falling at the end) and no
+rule of the verdict was broken (QP failures, non-finite or over-limit torques,
+a support's contact lost and not regained, slip, task errors above their
+tolerances, chatter), 1 otherwise, 2 on bad input (the message names the
+file, option or field and the valid range): a task set the validator
+(``python -m ocra_drake.taskset``) refuses, a duration outside (0, 86400] s, a
+rate outside [10, 10000] Hz or faster than the plant's step.
 """
 
 from __future__ import annotations
@@ -53,8 +55,14 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "file", nargs="+", help="task-set XML file(s), or one scenario YAML file (diagrams/)"
     )
-    parser.add_argument("--duration", type=float, help="simulated time, s (default 5)")
-    parser.add_argument("--rate", type=float, help="control rate, Hz (default 1000)")
+    parser.add_argument(
+        "--duration", type=float, help="simulated time, s, in (0, 86400] (default 5)"
+    )
+    parser.add_argument(
+        "--rate",
+        type=float,
+        help="control rate, Hz, in [10, 10000] and at most the plant's step rate (default 1000)",
+    )
     parser.add_argument(
         "--solver",
         choices=SOLVERS,
