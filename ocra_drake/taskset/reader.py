@@ -115,6 +115,35 @@ it (``TYPE`` as above)::
   ``gaussianProcess``). Other attributes and elements are ignored with a
   warning.
 
+ocra_drake extension: settings for the simulation's verdict
+(:class:`ocra_drake.sim.SimReport`), top-level elements beside the tasks::
+
+    <tolerance task="LeftHandReach" error="0.05" settleTime="2.0"/>
+    <verdict strictContact="true"/>
+
+* ``<tolerance>``: the error (the norm of the task's error vector, in its unit:
+  m, rad, N, N·m; in (0, 1e6]) the task may keep after its settle time (s, in
+  [0, 86400]; optional, default the simulation's ``settle_time``), instead of
+  its type's default; one per task.
+* ``<verdict strictContact="true"/>``: a support that loses its contact, even
+  briefly, fails the run (by default a short loss the robot recovers from is a
+  warning).
+
+Every number has a physical range, refused beyond it with the element's line
+and the range (:mod:`ocra_drake.taskset.values`): offsets within ±10 m per
+coordinate, world positions within ±100 m, joint values within ±100, durations
+and times within a day (86400 s), gains by their unit (kp ≤ 1e8 1/s², kd ≤ 1e5
+1/s), weights ≤ 1e6, integers ≤ 1e6, anything else within ±1e9 (quaternion
+components only finite: they are normalized). The validator checks offsets and
+targets against the robot's own reach.
+
+Limits that keep the work bounded: a file of at most
+:data:`~ocra_drake.taskset.document.MAX_FILE_BYTES` (2 MiB, refused before it is
+parsed) and a task set of at most
+:data:`~ocra_drake.taskset.document.MAX_ENTRIES` (1000) entries over all its
+files, a contact set counting one per point (refused at the first entry
+beyond, with its line). Reading is linear in the number of entries.
+
 Sizes that depend on the robot (a task on every joint) are checked when the
 reader is given the robot's joint names, and again when the trajectory is
 built.
