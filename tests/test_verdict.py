@@ -282,6 +282,9 @@ def test_the_rate_range_ends_are_accepted_by_the_validator(capsys):
     assert validate([str(STANDING), "--rate", "10"]) == 1
     err = capsys.readouterr().err
     assert "unstable at the control period 0.1 s" in err and "control rate in" not in err
+    assert main([str(STANDING), "--rate", "10", "--no-progress"]) == 2  # the same refusal
+    err = capsys.readouterr().err
+    assert "unstable at the control period 0.1 s" in err and "control rate in" not in err
 
 
 # ----- bounded work --------------------------------------------------------------------------
