@@ -455,9 +455,10 @@ class _SetState:
         tasks = [
             spec.name for spec in self.tasks if registry.get(spec.type).kind is registry.Kind.TASK
         ]
+        known = set(tasks)  # linear in the entries and the settings
         out = {}
         for task, (error, settle, source) in self.tolerances.items():
-            if task not in tasks:
+            if task not in known:
                 raise TaskSetError(
                     f"<tolerance task={task!r}>: no task {task!r}; tasks: {', '.join(tasks)}",
                     file=source.file,
@@ -471,10 +472,11 @@ class _SetState:
         tasks = [
             spec.name for spec in self.tasks if registry.get(spec.type).kind is registry.Kind.TASK
         ]
+        known = set(tasks)  # linear in the entries and the settings
         out = {}
         for task, under, alpha, source in self.priorities:
             for name in (task, under):
-                if name not in tasks:
+                if name not in known:
                     raise TaskSetError(
                         f"<priority task={task!r} under={under!r}>: no task {name!r}; "
                         f"tasks: {', '.join(tasks)}",
