@@ -369,9 +369,7 @@ def strategy_class(name: str) -> type:
 #: constraints: a task or contact may not use them.
 CONTROLLER_SYSTEM_NAMES = (
     "robot_model",
-    "WeightedController",
-    "HierarchicalController",
-    "GhcController",
+    "QpController",
 )
 
 

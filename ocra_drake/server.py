@@ -182,8 +182,9 @@ class WholeBodyController(Diagram):
         tasks: Task name → task system.
         contacts: Contact name → contact system.
         constraints: Constraint name → constraint system (contacts excluded).
-        controller: The controller system (:class:`WeightedController`,
-            :class:`HierarchicalController` or :class:`GhcController`).
+        controller: The controller system
+            (:class:`~ocra_drake.controllers.controller.QpController`, with its
+            strategy object).
     """
 
     def __init__(

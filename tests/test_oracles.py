@@ -251,7 +251,7 @@ def alternating_lie(plant):
 def test_qp_mode_clips_a_solution_past_the_limits_to_the_scaled_limits(
     icub_plant, standing_q, overshooting_solver
 ):
-    """Broken by: no np.clip in the QP branch of WeightedController._tick; or the clip at
+    """Broken by: no np.clip in the QP branch of QpController._tick; or the clip at
     the unscaled limits (torque_lower/upper without torque_limit_scale)."""
     wbc = make_controller(icub_plant, torque_limit_scale=SCALE, formulation="full")
     lie, sign = alternating_lie(icub_plant)

@@ -289,7 +289,7 @@ class QpController(LeafSystem):
         self.solver_time_limit = make_backend(
             solver, solver_options, cones=cones, time_limit=solver_time_limit
         ).time_limit
-        self.set_name(f"QpController[{strategy}]")
+        self.set_name("QpController")
         self.model = model
         self.period = float(period)
         self.solver = solver

@@ -115,6 +115,35 @@ it (``TYPE`` as above)::
   ``gaussianProcess``). Other attributes and elements are ignored with a
   warning.
 
+ocra_drake extension: settings for the simulation's verdict
+(:class:`ocra_drake.sim.SimReport`), top-level elements beside the tasks::
+
+    <tolerance task="LeftHandReach" error="0.05" settleTime="2.0"/>
+    <verdict strictContact="true"/>
+
+* ``<tolerance>``: the error (the norm of the task's error vector, in its unit:
+  m, rad, N, N·m; in (0, 1e6]) the task may keep after its settle time (s, in
+  [0, 86400]; optional, default the simulation's ``settle_time``), instead of
+  its type's default; one per task.
+* ``<verdict strictContact="true"/>``: a support that loses its contact, even
+  briefly, fails the run (by default a short loss the robot recovers from is a
+  warning).
+
+Every number has a physical range, refused beyond it with the element's line
+and the range (:mod:`ocra_drake.taskset.values`): offsets within ±10 m per
+coordinate, world positions within ±100 m, joint values within ±100, durations
+and times within a day (86400 s), gains by their unit (kp ≤ 1e8 1/s², kd ≤ 1e5
+1/s), weights ≤ 1e6, integers ≤ 1e6, anything else within ±1e9 (quaternion
+components only finite: they are normalized). The validator checks offsets and
+targets against the robot's own reach.
+
+Limits that keep the work bounded: a file of at most
+:data:`~ocra_drake.taskset.document.MAX_FILE_BYTES` (2 MiB, refused before it is
+parsed) and a task set of at most
+:data:`~ocra_drake.taskset.document.MAX_ENTRIES` (1000) entries over all its
+files, a contact set counting one per point (refused at the first entry
+beyond, with its line). Reading is linear in the number of entries.
+
 Sizes that depend on the robot (a task on every joint) are checked when the
 reader is given the robot's joint names, and again when the trajectory is
 built.
@@ -148,10 +177,16 @@ from collections.abc import Collection, Sequence
 
 from ocra_drake import registry
 from ocra_drake.exceptions import InvalidInputError, TaskSetError
-from ocra_drake.taskset.document import _document_elements
+from ocra_drake.taskset.document import (
+    MAX_ENTRIES,
+    MAX_FILE_BYTES,
+    _document_elements,
+    check_size,
+)
 from ocra_drake.taskset.robot_check import _Lines, _Robot
-from ocra_drake.taskset.spec import SourceLocation, TaskSet, TaskSpec
+from ocra_drake.taskset.spec import MAX_DURATION_S, SourceLocation, TaskSet, TaskSpec
 from ocra_drake.taskset.task_element import _TaskReader
+from ocra_drake.taskset.values import _NUMBER_RE
 
 __all__ = [
     "parse_taskset_string",
@@ -192,7 +227,8 @@ def read_taskset(
     for path in paths:
         name = os.fspath(path)
         with open(name, "rb") as f:
-            data = f.read()
+            check_size(os.fstat(f.fileno()).st_size, name)
+            data = f.read(MAX_FILE_BYTES + 1)  # a file that grew since: refused below
         _read_document(data, name, state)
         files.append(name)
     return _taskset(state, files)
@@ -205,6 +241,8 @@ def _taskset(state: _SetState, files) -> TaskSet:
         files=tuple(files),
         priorities=state.finish(),
         strategy=None if state.strategy is None else state.strategy[0],
+        tolerances=state.finish_tolerances(),
+        strict_contact=state.strict_contact,
     )
 
 
@@ -300,6 +338,10 @@ class _SetState:
         self.strategy = None
         #: (task, under, alpha, where) of each <priority> element.
         self.priorities: list = []
+        #: task → (tolerance, settle time or None, where) of each <tolerance> element.
+        self.tolerances: dict = {}
+        #: <verdict strictContact="true"/>.
+        self.strict_contact = False
 
     def setting(self, element, file: str) -> None:
         """Reads a ``<controller strategy="..."/>`` or a ``<priority task under alpha/>``."""
@@ -313,7 +355,7 @@ class _SetState:
                 file=file,
                 line=line,
             )
-        missing = [a for a in allowed if a not in element.attrib]
+        missing = [a for a in allowed if a not in element.attrib and a not in _OPTIONAL[tag]]
         if missing:
             raise TaskSetError(
                 f"<{tag}> needs the attribute(s) {', '.join(missing)}", file=file, line=line
@@ -335,6 +377,19 @@ class _SetState:
                     line=line,
                 )
             self.strategy = (strategy, SourceLocation(file, line))
+            return
+        if tag == "tolerance":
+            self._tolerance(element, file)
+            return
+        if tag == "verdict":
+            word = element.get("strictContact", "false").strip().lower()
+            if word not in ("true", "false", "1", "0"):
+                raise TaskSetError(
+                    f"<verdict strictContact={word!r}>: expected true or false",
+                    file=file,
+                    line=line,
+                )
+            self.strict_contact = self.strict_contact or word in ("true", "1")
             return
         text = element.get("alpha").strip()
         try:
@@ -359,15 +414,69 @@ class _SetState:
             )
         self.priorities.append((task, under, alpha, SourceLocation(file, line)))
 
+    def _tolerance(self, element, file: str) -> None:
+        """Reads a ``<tolerance task="NAME" error="E" [settleTime="S"]/>``."""
+        line = element.sourceline
+        task = element.get("task").strip()
+        values = {}
+        for key, (low, high, unit, meaning) in _TOLERANCE_RANGES.items():
+            text = element.get(key)
+            if text is None:
+                continue
+            value = float("nan")
+            stripped = text.strip()
+            if _NUMBER_RE.match(stripped):
+                value = float(stripped)
+            if not (low < value <= high if key == "error" else low <= value <= high):
+                bracket = "(" if key == "error" else "["
+                raise TaskSetError(
+                    f"<tolerance {key}={text!r}>: expected {meaning}, a number in "
+                    f"{bracket}{low:g}, {high:g}] {unit}",
+                    file=file,
+                    line=line,
+                    task=task,
+                )
+            values[key] = value
+        if task in self.tolerances:
+            raise TaskSetError(
+                f"a second <tolerance> for task {task!r} (the first at {self.tolerances[task][2]})",
+                file=file,
+                line=line,
+                task=task,
+            )
+        self.tolerances[task] = (
+            values["error"],
+            values.get("settleTime"),
+            SourceLocation(file, line),
+        )
+
+    def finish_tolerances(self) -> dict:
+        """The tolerances, checked against the tasks read (of every file)."""
+        tasks = [
+            spec.name for spec in self.tasks if registry.get(spec.type).kind is registry.Kind.TASK
+        ]
+        known = set(tasks)  # linear in the entries and the settings
+        out = {}
+        for task, (error, settle, source) in self.tolerances.items():
+            if task not in known:
+                raise TaskSetError(
+                    f"<tolerance task={task!r}>: no task {task!r}; tasks: {', '.join(tasks)}",
+                    file=source.file,
+                    line=source.line,
+                )
+            out[task] = (error, settle)
+        return out
+
     def finish(self) -> dict:
         """The priorities, checked against the tasks read (of every file)."""
         tasks = [
             spec.name for spec in self.tasks if registry.get(spec.type).kind is registry.Kind.TASK
         ]
+        known = set(tasks)  # linear in the entries and the settings
         out = {}
         for task, under, alpha, source in self.priorities:
             for name in (task, under):
-                if name not in tasks:
+                if name not in known:
                     raise TaskSetError(
                         f"<priority task={task!r} under={under!r}>: no task {name!r}; "
                         f"tasks: {', '.join(tasks)}",
@@ -399,6 +508,15 @@ class _SetState:
                 line=spec.source.line,
                 task=spec.name,
             )
+        if len(self.tasks) >= MAX_ENTRIES:
+            raise TaskSetError(
+                f"too many entries: this is entry {len(self.tasks) + 1}, and a task set holds "
+                f"at most {MAX_ENTRIES} (tasks, contacts and constraints of every file, a "
+                "contact set counting one per point)",
+                file=spec.source.file,
+                line=spec.source.line,
+                task=spec.name,
+            )
         self.robot.check(spec, lines, written_name)
         if self.check_values:
             self.configs.append(info.config.from_spec(spec))
@@ -415,4 +533,31 @@ def _read_document(text: str | bytes, file: str, state: _SetState) -> None:
         state.setting(element, file)
 
 
-_SETTING_ATTRIBUTES = {"controller": ("strategy",), "priority": ("task", "under", "alpha")}
+_SETTING_ATTRIBUTES = {
+    "controller": ("strategy",),
+    "priority": ("task", "under", "alpha"),
+    "tolerance": ("task", "error", "settleTime"),
+    "verdict": ("strictContact",),
+}
+#: The attributes of each setting element that may be left out.
+_OPTIONAL = {
+    "controller": (),
+    "priority": (),
+    "tolerance": ("settleTime",),
+    "verdict": ("strictContact",),
+}
+#: The numbers of a ``<tolerance>``: (low, high, unit, meaning); ``error`` > low.
+_TOLERANCE_RANGES = {
+    "error": (
+        0.0,
+        1e6,
+        "(the unit of the task's error: m, rad, N, N·m)",
+        "the error the task may keep after its settle time",
+    ),
+    "settleTime": (
+        0.0,
+        MAX_DURATION_S,
+        "s",
+        "the time from the start after which the error counts",
+    ),
+}
