@@ -21,7 +21,7 @@ from ocra_drake.sim.monitor import CONTACT_SETTLE_TIME, FALL_HEIGHT_FRACTION, Ru
 from ocra_drake.sim.plot import plot_series
 from ocra_drake.sim.report import SimReport, SimSeries, TaskReport, format_summary, judge
 from ocra_drake.sim.run import build_simulation, floating_contact_warnings, run_simulation
-from ocra_drake.sim.scenario import Push, SimScenario, load_scenario
+from ocra_drake.sim.scenario import Push, SimScenario, load_scenario, scenario_from_dict
 
 __all__ = [
     "CONTACT_SETTLE_TIME",
@@ -40,4 +40,5 @@ __all__ = [
     "main",
     "plot_series",
     "run_simulation",
+    "scenario_from_dict",
 ]

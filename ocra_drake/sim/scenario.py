@@ -266,6 +266,10 @@ class SimScenario:
 def load_scenario(path: str | Path) -> SimScenario:
     """Reads a scenario YAML file into a :class:`SimScenario` (paths made absolute).
 
+    A ``sweep:`` section (a study of many runs, read by
+    ``python -m ocra_drake.sweep``: see :mod:`ocra_drake.sweep`) is not part of
+    the scenario: this reads the scenario without it.
+
     Raises:
         FileNotFoundError: for a missing file.
         InvalidInputError: naming the file, the bad field and the valid fields.
@@ -273,22 +277,42 @@ def load_scenario(path: str | Path) -> SimScenario:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"scenario file not found: {path}")
-    fields = [f.name for f in dataclasses.fields(SimScenario)]
     try:
         raw = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as e:
+        raise InvalidInputError(f"{path}: {e}") from None
+    if isinstance(raw, dict):
+        raw.pop("sweep", None)
+    return scenario_from_dict(raw, base_dir=path.parent, source=str(path))
+
+
+def scenario_from_dict(raw, *, base_dir: str | Path = ".", source: str = "<scenario>"):
+    """A :class:`SimScenario` from the mapping a scenario file holds (paths made absolute).
+
+    Args:
+        raw: The fields, as ``yaml.safe_load`` reads them.
+        base_dir: The folder relative ``taskset`` and ``robot`` paths start from.
+        source: The file's name, for messages.
+
+    Raises:
+        InvalidInputError: naming the source, the bad field and the valid fields.
+    """
+    base_dir = Path(base_dir)
+    fields = [f.name for f in dataclasses.fields(SimScenario)]
+    try:
         if not isinstance(raw, dict):
             raise InvalidInputError(f"expected a mapping of fields, got {raw!r}")
+        raw = dict(raw)
         # One task set may be written as a plain string (the schema's loader
         # would otherwise read it one character at a time).
         if isinstance(raw.get("taskset"), str):
             raw["taskset"] = [raw["taskset"]]
         scenario = yaml_load_typed(schema=SimScenario, data=yaml.safe_dump(raw))
     except (RuntimeError, ValueError, TypeError, KeyError, yaml.YAMLError) as e:
-        raise InvalidInputError(f"{path}: {e} (fields: {fields})") from None
+        raise InvalidInputError(f"{source}: {e} (fields: {fields})") from None
     scenario.taskset = [
-        str((path.parent / p).resolve()) if not Path(p).is_absolute() else p
-        for p in scenario.taskset
+        str((base_dir / p).resolve()) if not Path(p).is_absolute() else p for p in scenario.taskset
     ]
     if scenario.robot and not Path(scenario.robot).is_absolute():
-        scenario.robot = str((path.parent / scenario.robot).resolve())
+        scenario.robot = str((base_dir / scenario.robot).resolve())
     return scenario

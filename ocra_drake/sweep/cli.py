@@ -1,0 +1,130 @@
+"""Run a study of many simulations of one scenario: a grid or random sample of its parameters.
+
+Usage::
+
+    python -m ocra_drake.sweep SWEEP.yaml [--out DIR] [--workers N] [--ray [ADDRESS]]
+        [--duration S] [--figure NAME] [--x PARAMETER] [--retry-failed] [--fail-on-error]
+        [--dry-run] [--no-progress]
+
+SWEEP.yaml is a scenario file (``diagrams/*.yaml``, fields of
+:class:`~ocra_drake.sim.SimScenario`) with a ``sweep:`` section naming the
+parameters to vary (:mod:`ocra_drake.sweep.spec`): scenario fields
+(``solver``, ``controller``, ``mass_scale``, ``pushes[0].force``) and task-set
+entries (``task.ComTask.kp``, ``task.*Sole*.mu``). Each run is a whole
+simulation with its JSON report in the study folder (``--out``, default
+``SWEEP.sweep/`` beside the working directory); the table (``table.csv``)
+has one row per run, and ``plot.png`` the figure of ``plot:`` (or
+``--figure``) against a parameter.
+
+The runs execute in a local process pool, one worker per core (``--workers
+N``; 1 runs them one after the other in this process), or on Ray (``--ray``:
+a local Ray instance, or the cluster ``ray start`` made; ``--ray ADDRESS``:
+that cluster; ``pip install 'ocra_drake[ray]'``). All give the same table.
+A study started again runs only the runs without a result. A run that
+raises is a row with its error; the exit status is 0 when the study went
+through (whatever the runs measured), 1 with ``--fail-on-error`` when a run
+raised, stopped on an error or was lost, 2 on bad input (the message names
+the file, the parameter path or the figure, and the valid choices), 130
+when interrupted (the results so far are kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+from ocra_drake.cli import check_output_path
+from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
+from ocra_drake.executors import add_executor_arguments, executor_from_args
+from ocra_drake.sweep.spec import PlotSpec
+from ocra_drake.sweep.study import load_study, run_study, summary
+from ocra_drake.sweep.table import check_figure
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m ocra_drake.sweep",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("sweep", help="a scenario YAML file with a sweep: section")
+    parser.add_argument("--out", metavar="DIR", help="the study folder (default: SWEEP.sweep)")
+    add_executor_arguments(parser)
+    parser.add_argument(
+        "--duration", type=float, metavar="S", help="simulated time of every run, s"
+    )
+    parser.add_argument(
+        "--figure", metavar="NAME", help="plot this figure (e.g. tasks.ComTask.rms_error)"
+    )
+    parser.add_argument("--x", metavar="PARAMETER", help="the plot's x axis (a parameter)")
+    parser.add_argument(
+        "--retry-failed", action="store_true", help="run again the runs that raised before"
+    )
+    parser.add_argument(
+        "--fail-on-error",
+        action="store_true",
+        help="exit 1 when a run raised, stopped on an error or was lost",
+    )
+    parser.add_argument("--dry-run", action="store_true", help="list the runs, run none")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def main(argv=None) -> int:
+    """Runs the command line; returns the exit status."""
+    args = _parser().parse_args(argv)
+    try:
+        if args.duration is not None and not args.duration > 0:
+            raise InvalidInputError(f"--duration {args.duration!r}: expected > 0 s")
+        study = load_study(args.sweep, duration=args.duration)
+        if args.figure or args.x:
+            plot = study.spec.plot
+            figure = args.figure or (plot.figure if plot else None)
+            if figure is None:
+                raise InvalidInputError("--x: give the figure to plot too (--figure NAME)")
+            check_figure(figure, study.task_names)
+            x = args.x or (plot.x if plot and not args.figure else "")
+            if x and x not in study.spec.parameters:
+                raise InvalidInputError(
+                    f"--x {x!r}: not a parameter of the sweep; parameters: "
+                    f"{', '.join(study.spec.parameters)}"
+                )
+            study = dataclasses.replace(
+                study, spec=dataclasses.replace(study.spec, plot=PlotSpec(figure, x))
+            )
+        out = Path(args.out) if args.out else Path(Path(args.sweep).stem + ".sweep")
+        if out.exists() and not out.is_dir():
+            raise InvalidInputError(f"--out {out}: is a file, expected a folder")
+        check_output_path("--out", out / "table.csv") if out.is_dir() else None
+        if args.dry_run:
+            for run in study.runs:
+                print(run.key, " ".join(f"{k}={v!r}" for k, v in run.params.items()))
+            print(f"{len(study.runs)} runs (study folder {out})")
+            return 0
+        executor = executor_from_args(args)
+    except (OcraDrakeError, ValueError, OSError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(f"{len(study.runs)} runs on {executor.description}", file=sys.stderr)
+    try:
+        with executor:
+            result = run_study(
+                study,
+                out,
+                executor=executor,
+                progress=not args.no_progress,
+                retry_failed=args.retry_failed,
+            )
+    except KeyboardInterrupt:
+        print(
+            f"interrupted: the results so far are in {out}; the same command resumes the study",
+            file=sys.stderr,
+        )
+        return 130
+    except (OcraDrakeError, OSError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(summary(study, result))
+    return 1 if args.fail_on_error and result.errors else 0
