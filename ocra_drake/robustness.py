@@ -3,7 +3,7 @@
 Usage::
 
     python -m ocra_drake.robustness TASKSET [--json FILE] [--short] [--cases NAME,...]
-        [--duration S]
+        [--duration S] [--workers N] [--ray [ADDRESS]]
 
 Every case is one :func:`ocra_drake.sim.run_simulation` of iCub standing
 under ``TASKSET`` (each ``duration`` s, 2.5 by default, 2.0 with ``--short``):
@@ -33,6 +33,11 @@ under ``TASKSET`` (each ``duration`` s, 2.5 by default, 2.0 with ``--short``):
   :data:`IMPOSSIBLE_COM_Y` m to the left of the start (about 20 cm outside
   the left sole's outer edge, at y ≈ 0.11 m).
 
+The cases are independent runs: they execute in a local process pool, one
+worker per core (``--workers N``; 1 runs them one after the other in this
+process), or on Ray (``--ray [ADDRESS]``, see :mod:`ocra_drake.executors`),
+with the same results.
+
 The solves have no wall-clock budget by default (iteration limits only), so
 the results do not depend on the machine's load; ``--solver-time-limit S``
 gives every solve a real-time budget of S seconds instead (the table then
@@ -57,6 +62,12 @@ from pathlib import Path
 
 from ocra_drake.cli import check_output_path
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
+from ocra_drake.executors import (
+    Executor,
+    add_executor_arguments,
+    executor_from_args,
+    make_executor,
+)
 
 #: Push directions (world axes; iCub faces +x) and their meaning.
 PUSH_DIRECTIONS = {
@@ -221,6 +232,20 @@ def run_case(
         return run_simulation(scenario, progress=False)
 
 
+def run_case_job(job) -> dict:
+    """Runs one case in a worker: ``job`` is (case, taskset, duration, solver_time_limit).
+
+    Returns:
+        The case's row: :func:`summarize`, its ``group`` and its whole ``report``.
+    """
+    case, taskset, duration, solver_time_limit = job
+    report = run_case(case, taskset, duration=duration, solver_time_limit=solver_time_limit)
+    row = summarize(report)
+    row["group"] = case.group
+    row["report"] = json.loads(report.to_json())
+    return row
+
+
 def run_suite(
     taskset: str | Path,
     *,
@@ -229,8 +254,13 @@ def run_suite(
     duration: float | None = None,
     solver_time_limit: float = 0.0,
     log=None,
+    executor: Executor | None = None,
 ) -> dict:
     """Runs the suite (or the cases named) and returns every figure (the ``--json`` content).
+
+    The cases are independent runs: they execute through ``executor``
+    (:mod:`ocra_drake.executors`), and the results are the same whichever
+    executes them; the table keeps the cases' order.
 
     Args:
         taskset: The task-set file.
@@ -240,10 +270,15 @@ def run_suite(
         solver_time_limit: 0 for no wall-clock budget (the default: results
             independent of the machine's load), else this budget per solve, s
             (a real-time controller's).
-        log: Called with a line after each case (progress), or None.
+        log: Called with a line after each case (progress, in the order
+            they finish), or None.
+        executor: Where the cases run; None for the local process pool, one
+            worker per core (:func:`~ocra_drake.executors.make_executor`).
 
     Raises:
         InvalidInputError: for an unknown case name.
+        OcraDrakeError: naming the first case that raised (e.g. a bad task
+            set); the cases not started are cancelled.
     """
     duration = duration or (SHORT_DURATION if short else DURATION)
     selected = cases(short=short)
@@ -266,15 +301,23 @@ def run_suite(
                 f"unknown case {name!r}; cases: {', '.join(known)} (or 'push DIR FORCE N')"
             )
         selected = chosen
-    results = {}
-    for case in selected:
-        report = run_case(case, taskset, duration=duration, solver_time_limit=solver_time_limit)
-        row = summarize(report)
-        row["group"] = case.group
-        row["report"] = json.loads(report.to_json())
-        results[case.name] = row
-        if log is not None:
-            log(f"{case.name}: {'fell' if report.fell else 'OK' if report.ok else 'stood'}")
+    jobs = [(case, str(taskset), duration, solver_time_limit) for case in selected]
+    rows: list = [None] * len(jobs)
+    own = executor is None
+    executor = make_executor() if own else executor
+    try:
+        for i, outcome in executor.run(run_case_job, jobs):
+            case = selected[i]
+            if not outcome.ok:
+                raise OcraDrakeError(f"case {case.name!r}: {outcome.error}")
+            rows[i] = outcome.value
+            if log is not None:
+                verdict = "fell" if rows[i]["fell"] else "OK" if rows[i]["ok"] else "stood"
+                log(f"{case.name}: {verdict}")
+    finally:
+        if own:
+            executor.close()
+    results = {case.name: row for case, row in zip(selected, rows, strict=True)}
     scan = {}
     for direction, (_, meaning) in PUSH_DIRECTIONS.items():
         rows = {
@@ -364,8 +407,10 @@ def main(argv=None) -> int:
         metavar="S",
         help="a wall-clock budget per solve, s (default 0: none, iteration limits only)",
     )
+    add_executor_arguments(parser)
     args = parser.parse_args(argv)
     try:
+        executor = executor_from_args(args)
         if not Path(args.taskset).is_file():
             raise FileNotFoundError(f"task-set file not found: {args.taskset}")
         if args.json is not None:
@@ -373,14 +418,16 @@ def main(argv=None) -> int:
         if args.duration is not None and not args.duration > 0:
             raise InvalidInputError(f"--duration {args.duration!r}: expected > 0 s")
         names = [n.strip() for n in args.cases.split(",")] if args.cases else None
-        results = run_suite(
-            args.taskset,
-            short=args.short,
-            names=names,
-            duration=args.duration,
-            solver_time_limit=args.solver_time_limit,
-            log=lambda line: print(line, file=sys.stderr, flush=True),
-        )
+        with executor:
+            results = run_suite(
+                args.taskset,
+                short=args.short,
+                names=names,
+                duration=args.duration,
+                solver_time_limit=args.solver_time_limit,
+                log=lambda line: print(line, file=sys.stderr, flush=True),
+                executor=executor,
+            )
     except (OcraDrakeError, ValueError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -401,6 +448,7 @@ __all__ = [
     "impossible_com_taskset",
     "main",
     "run_case",
+    "run_case_job",
     "run_suite",
     "summarize",
 ]
