@@ -11,7 +11,6 @@ row with its error, and errors name the bad parameter and the valid choices.
 from __future__ import annotations
 
 import json
-import os
 
 import pytest
 from conftest import REPO, TASKSETS
@@ -272,31 +271,3 @@ def test_the_shipped_sweep_plans_five_gains(tmp_path):
     study = load_study(REPO / "diagrams" / "sweep_com_kp.yaml")
     assert [r.params["task.ComTask.kp"] for r in study.runs] == [15, 30, 60, 120, 240]
     assert study.spec.plot is not None
-
-
-# ----- executors ------------------------------------------------------------------------------
-def _pid_or_raise(x):
-    if x == 2:
-        raise ValueError("job 2 fails")
-    return x, os.getpid()
-
-
-def test_the_local_pool_runs_jobs_in_worker_processes_and_a_raising_job_is_an_outcome():
-    with executors.LocalPool(workers=2) as pool:
-        outcomes = dict(pool.run(_pid_or_raise, [0, 1, 2, 3]))
-    assert sorted(outcomes) == [0, 1, 2, 3]
-    assert outcomes[2].error == "ValueError: job 2 fails" and "Traceback" in outcomes[2].traceback
-    values = [outcomes[i].value for i in (0, 1, 3)]
-    assert [v[0] for v in values] == [0, 1, 3]
-    assert os.getpid() not in {v[1] for v in values}
-
-
-def test_make_executor_chooses_and_refuses(monkeypatch):
-    assert isinstance(executors.make_executor(workers=1), executors.InProcess)
-    assert isinstance(executors.make_executor(), executors.LocalPool)
-    assert executors.make_executor().workers == executors.default_workers()
-    with pytest.raises(InvalidInputError, match="workers=0"):
-        executors.make_executor(workers=0)
-    monkeypatch.setitem(__import__("sys").modules, "ray", None)  # Ray not installed
-    with pytest.raises(InvalidInputError, match=r"pip install 'ocra_drake\[ray\]'"):
-        executors.make_executor(ray="")

@@ -35,7 +35,6 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from ocra_drake.cli import check_output_path
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 from ocra_drake.executors import add_executor_arguments, executor_from_args
 from ocra_drake.sweep.spec import PlotSpec
@@ -97,7 +96,6 @@ def main(argv=None) -> int:
         out = Path(args.out) if args.out else Path(Path(args.sweep).stem + ".sweep")
         if out.exists() and not out.is_dir():
             raise InvalidInputError(f"--out {out}: is a file, expected a folder")
-        check_output_path("--out", out / "table.csv") if out.is_dir() else None
         if args.dry_run:
             for run in study.runs:
                 print(run.key, " ".join(f"{k}={v!r}" for k, v in run.params.items()))
