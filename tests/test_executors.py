@@ -91,3 +91,20 @@ def test_the_robustness_suite_gives_the_same_figures_in_the_pool_as_in_process()
     assert _deterministic(pooled) == _deterministic(alone)
     # The runs measured something: the heavier robot sags.
     assert pooled["cases"]["mass +20%"]["com_sag_m"] > 1e-3
+
+
+def _die_on_one(x):
+    if x == 1:
+        os._exit(3)  # the worker process dies (a crash, an out-of-memory kill)
+    return x
+
+
+def test_a_dead_worker_makes_lost_outcomes_and_the_pool_starts_anew():
+    with executors.LocalPool(workers=2) as pool:
+        outcomes = dict(pool.run(_die_on_one, [0, 1, 2, 3]))
+        assert sorted(outcomes) == [0, 1, 2, 3]
+        assert outcomes[1].lost and "worker process died" in outcomes[1].error
+        for i in (0, 2, 3):  # finished before the crash, or lost with it
+            assert outcomes[i].value == i or outcomes[i].lost
+        # The broken pool was dropped: the next jobs get fresh workers.
+        assert [o.value for _, o in sorted(pool.run(_die_on_one, [0, 2]))] == [0, 2]

@@ -145,6 +145,35 @@ def test_a_study_killed_halfway_runs_only_the_missing_runs_when_started_again(
     assert calls == []
 
 
+@pytest.mark.slow
+def test_a_sweep_command_killed_with_sigkill_resumes_with_the_missing_runs(tmp_path, capsys):
+    """The command itself, killed (SIGKILL: no clean-up) once two runs are done."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    sweep = write_sweep(
+        tmp_path,
+        "sweep:\n  grid:\n    task.ToolReach.kp: [10, 20, 40, 80, 160, 320]\n",
+        ARM_BASE.replace("duration: 0.3", "duration: 0.5"),
+    )
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "ocra_drake.sweep", str(sweep), "--out", str(out)]
+    process = subprocess.Popen([*command, "--workers", "1", "--no-progress"])
+    try:
+        while len(list(out.glob("runs/*/report.json"))) < 2 and process.poll() is None:
+            time.sleep(0.01)  # polling only: what is checked is counted from the files
+    finally:
+        process.send_signal(signal.SIGKILL)
+        process.wait()
+    done = len(list(out.glob("runs/*/report.json")))
+    assert 2 <= done < 6
+    assert cli.main([str(sweep), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    assert f"6 runs: {6 - done} run now, {done} reused" in capsys.readouterr().out
+    assert len(list(out.glob("runs/*/report.json"))) == 6
+
+
 def test_run_keys_follow_what_the_run_is_not_where_it_is_listed(tmp_path):
     grid = "sweep:\n  grid:\n    task.ToolReach.kp: [20, 40]\n"
     two = load_study(write_sweep(tmp_path, grid))
