@@ -17,6 +17,7 @@ from conftest import REPO, TASKSETS
 
 from ocra_drake import executors
 from ocra_drake.exceptions import InvalidInputError
+from ocra_drake.sim import load_scenario
 from ocra_drake.sweep import cli
 from ocra_drake.sweep import study as study_module
 from ocra_drake.sweep.params import apply_taskset, parse_parameter
@@ -296,7 +297,11 @@ def test_random_draws_follow_the_seed():
     assert all(0.8 <= p["mass_scale"] <= 1.2 and p["solver"] in ("osqp", "daqp") for p in points)
 
 
-def test_the_shipped_sweep_plans_five_gains(tmp_path):
-    study = load_study(REPO / "diagrams" / "sweep_com_kp.yaml")
+def test_the_shipped_sweep_plans_five_gains_and_is_a_scenario_for_the_sim_command():
+    path = REPO / "diagrams" / "sweep_com_kp.yaml"
+    study = load_study(path)
     assert [r.params["task.ComTask.kp"] for r in study.runs] == [15, 30, 60, 120, 240]
-    assert study.spec.plot is not None
+    assert study.spec.plot.figure == "com_offset_xy_max_m"
+    # ocra_drake.sim reads the same file without its sweep: section.
+    scenario = load_scenario(path)
+    assert scenario.pushes[0].force == [0.0, 100.0, 0.0] and scenario.duration == 2.5

@@ -84,7 +84,7 @@ def main(argv=None) -> int:
             if figure is None:
                 raise InvalidInputError("--x: give the figure to plot too (--figure NAME)")
             check_figure(figure, study.task_names)
-            x = args.x or (plot.x if plot and not args.figure else "")
+            x = args.x or (plot.x if plot else "")
             if x and x not in study.spec.parameters:
                 raise InvalidInputError(
                     f"--x {x!r}: not a parameter of the sweep; parameters: "
