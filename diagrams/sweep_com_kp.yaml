@@ -1,4 +1,4 @@
-# A study: iCub stands and takes a 100 N side push (0.1 s at t = 1 s) under five
+# A study: iCub stands and takes a 100 N push from behind (0.1 s at t = 1 s) under five
 # stiffnesses of its CoM task (python -m ocra_drake.sweep diagrams/sweep_com_kp.yaml;
 # the scenario alone: python -m ocra_drake.sim diagrams/sweep_com_kp.yaml).
 # Fields: see ocra_drake.sim.SimScenario; the sweep: ocra_drake.sweep. Paths are
@@ -8,7 +8,7 @@ duration: 2.5
 settle_time: 2.0
 solver: osqp
 pushes:
-  - {force: [0.0, 100.0, 0.0], start: 1.0, duration: 0.1}
+  - {force: [100.0, 0.0, 0.0], start: 1.0, duration: 0.1}
 sweep:
   grid:
     # kd is absent from standing.xml's CoM task: it follows, 2 sqrt(kp).

@@ -84,7 +84,8 @@ def test_the_eight_run_sweep_in_process_has_a_row_per_run_with_its_figures(eight
     # Each run's folder reproduces it with the ordinary command's input.
     run_dir = result.folder / "runs" / result.rows[0]["run"]
     assert 'kp="20"' in (run_dir / "arm_reach.xml").read_text()
-    assert json.loads((run_dir / "report.json").read_text())["ok"] is True
+    report = json.loads((run_dir / "report.json").read_text())
+    assert report["ok"] is True and report["taskset"] == ["arm_reach.xml"]
 
 
 def test_the_local_pool_gives_the_same_table_from_worker_processes(eight, tmp_path):
@@ -304,4 +305,4 @@ def test_the_shipped_sweep_plans_five_gains_and_is_a_scenario_for_the_sim_comman
     assert study.spec.plot.figure == "com_offset_xy_max_m"
     # ocra_drake.sim reads the same file without its sweep: section.
     scenario = load_scenario(path)
-    assert scenario.pushes[0].force == [0.0, 100.0, 0.0] and scenario.duration == 2.5
+    assert scenario.pushes[0].force == [100.0, 0.0, 0.0] and scenario.duration == 2.5

@@ -22,7 +22,8 @@ def plot_study(
     """Writes a PNG of ``figure`` against the parameter ``x``.
 
     One series per combination of the other parameters (a line through a
-    grid's points, dots for random draws); runs whose verdict is not OK are
+    grid's points, dots for random draws); an x spanning a decade or more
+    is drawn on a log axis; runs whose verdict is not OK are
     drawn with a cross, runs without the figure (errors) are left out and
     counted in the title.
 
@@ -71,6 +72,13 @@ def plot_study(
             )
     if not numeric_x:
         ax.set_xticks(range(len(categories)), categories)
+    elif min(xs_all) > 0 and max(xs_all) >= 10 * min(xs_all):
+        # Values over a decade or more (gains, weights): a log axis, ticks at the values.
+        ax.set_xscale("log")
+        ticks = sorted(set(xs_all))
+        if len(ticks) <= 12:
+            ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+            ax.minorticks_off()
     ax.set_xlabel(x)
     ax.set_ylabel(figure)
     ax.grid(True, alpha=0.3)

@@ -293,7 +293,7 @@ def execute_run(job: RunJob) -> dict:
     """Makes one run in a worker; returns its JSON report as a dict.
 
     The run's files are written to a temporary folder (a worker need not see
-    the study folder), Python's and numpy's global generators are seeded with
+    the study folder; the report names them without it), Python's and numpy's global generators are seeded with
     ``job.seed``, and the simulation runs without a progress bar.
     """
     import random
@@ -312,7 +312,9 @@ def execute_run(job: RunJob) -> dict:
         random.seed(job.seed)
         np.random.seed(job.seed)
         report = run_simulation(scenario, progress=False)
-    return json.loads(report.to_json())
+        # The report names the run's files as its folder does, not the temporary copies.
+        text = report.to_json().replace(str(Path(tmp).resolve()) + os.sep, "")
+    return json.loads(text)
 
 
 def _write_atomic(path: Path, text: str) -> None:
