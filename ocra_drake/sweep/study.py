@@ -293,8 +293,9 @@ def execute_run(job: RunJob) -> dict:
     """Makes one run in a worker; returns its JSON report as a dict.
 
     The run's files are written to a temporary folder (a worker need not see
-    the study folder; the report names them without it), Python's and numpy's global generators are seeded with
-    ``job.seed``, and the simulation runs without a progress bar.
+    the study folder; the report names them without it), Python's and
+    numpy's global generators are seeded with ``job.seed``, and the
+    simulation runs without a progress bar.
     """
     import random
     import tempfile
