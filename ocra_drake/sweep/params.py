@@ -12,9 +12,10 @@ Two kinds of paths:
   ``<task>`` (or ``<constraint>``) called NAME, as the file writes it:
   ``task.ComTask.kp``, ``task.ComTask.weight``,
   ``task.TorsoOrientationTask.hierarchyLevel``, ``task.LeftSole_Toe_Inner.mu``,
-  ``task.TorqueLimits.scale``. NAME may hold shell wildcards (``*``, ``?``,
-  ``[...]``): ``task.*Sole*.mu`` sets every sole contact's μ. PARAM is
-  checked against the parameters the entry's type accepts
+  ``task.TorqueLimits.scale`` (when the file has that ``<constraint>``).
+  NAME may hold shell wildcards (``*``, ``?``, ``[...]``):
+  ``task.*Sole*.mu`` sets every sole contact's μ. PARAM is checked against
+  the parameters the entry's type accepts
   (:mod:`ocra_drake.registry`).
 
 How task-set parameters are applied: each run gets a copy of its task-set
