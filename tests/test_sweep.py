@@ -298,6 +298,29 @@ def test_random_draws_follow_the_seed():
     assert all(0.8 <= p["mass_scale"] <= 1.2 and p["solver"] in ("osqp", "daqp") for p in points)
 
 
+def test_each_run_seeds_the_global_generators_from_its_key(tmp_path, monkeypatch):
+    """A run that draws from numpy's or Python's global generator draws the same
+    numbers whichever worker runs it, after whichever other run."""
+    import random
+
+    import numpy as np
+
+    import ocra_drake.sim
+
+    class Drawn:
+        def to_json(self):
+            return json.dumps({"numpy": float(np.random.random()), "python": random.random()})
+
+    monkeypatch.setattr(ocra_drake.sim, "run_simulation", lambda scenario, progress: Drawn())
+    (run,) = load_study(write_sweep(tmp_path, "sweep:\n  grid:\n    solver: [osqp]\n")).runs
+    job = study_module.RunJob(run.key, run.scenario_yaml(), run.files, run.seed)
+    first = study_module.execute_run(job)
+    np.random.random(), random.random()  # another run's draws in between
+    assert study_module.execute_run(job) == first
+    other = study_module.execute_run(study_module.RunJob(run.key, job.scenario_yaml, job.files, 7))
+    assert other["numpy"] != first["numpy"] and other["python"] != first["python"]
+
+
 def test_the_shipped_sweep_plans_five_gains_and_is_a_scenario_for_the_sim_command():
     path = REPO / "diagrams" / "sweep_com_kp.yaml"
     study = load_study(path)
