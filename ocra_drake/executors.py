@@ -144,7 +144,9 @@ class LocalPool(Executor):
     """A pool of worker processes on this machine (``spawn`` start method).
 
     With one worker, or one job, the jobs run in this process instead (a
-    pool would only add a process start).
+    pool would only add a process start). As with any ``spawn`` pool, a
+    script that uses it keeps its own work under ``if __name__ ==
+    "__main__":`` (each worker imports the main module).
 
     Args:
         workers: Worker processes; None for :func:`default_workers`. The pool
