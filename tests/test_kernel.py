@@ -37,11 +37,11 @@ COMPILED = {
 }
 SOLES = (
     '<task name="KLeft" type="PlanarContact"><segment>l_sole</segment>'
-    '<params mu="0.8" margin="0.05" length="0.1" width="0.05" kd="5"/>'
+    '<params mu="0.8" margin="0.05" length="0.1" width="0.05" kd="5" kp="50"/>'
     '<offset x="0.02" y="0" z="0"/></task>'
     '<task name="KRight" type="PointContact"><segment>r_sole</segment>'
-    '<params mu="1" margin="0.05"/><offset x="0.06" y="0.02" z="0" qw="0" qx="0.707107" '
-    'qy="0.707107" qz="0"/></task>'
+    '<params mu="1" margin="0.05" kd="10" kp="100"/>'
+    '<offset x="0.06" y="0.02" z="0" qw="0" qx="0.707107" qy="0.707107" qz="0"/></task>'
 )
 POSTURE = '<task name="KPosture" type="FullPosture"><params kp="5" weight="0.001"/></task>'
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import EventStatus
 
 from ocra_drake.config import EntryConfig
 from ocra_drake.constraints.base import ConstraintSystem, ConstraintTerm
@@ -37,7 +38,7 @@ from ocra_drake.parameters import (
     check_nonnegative,
     check_positive,
 )
-from ocra_drake.registry import ParamKind, XmlParam
+from ocra_drake.registry import DEFAULT_PERIOD, ParamKind, XmlParam
 from ocra_drake.rotations import quaternion_to_matrix
 from ocra_drake.terms import ContactJacobian, KernelEntry, force_block
 
@@ -58,6 +59,7 @@ CONTACT_PARAMS = {
     "transitionTime": XmlParam(ParamKind.NONNEGATIVE, field="transition_time", unit="s"),
     "maxNormalForce": XmlParam(ParamKind.POSITIVE, field="max_normal_force", unit="N"),
     "kd": XmlParam(ParamKind.NONNEGATIVE, unit="1/s"),
+    "kp": XmlParam(ParamKind.NONNEGATIVE, unit="1/s²"),
     # An ocra_drake extension: false starts the contact off (a client activates it).
     "active": XmlParam(ParamKind.BOOL),
 }
@@ -96,6 +98,14 @@ class ContactConfig(EntryConfig):
             is brought to rest rather than kept moving at its velocity in the
             controller's model (TSID's contact tasks do the same with their Kd).
             0 (the default): OCRA's zero acceleration.
+        kp: Position feedback of the no-motion rows, 1/s²: they also ask for
+            kp × (the contact's anchor − its pose), the anchor being where the
+            contact frame was when it last became a support (latched at the
+            start and at each activation). A support that a disturbance lifts or
+            tilts (the other sole, when a push tips the robot onto one sole's
+            edge) is then brought back to the ground it left, rather than only
+            brought to rest wherever it is; with kd it is a PD toward the anchor
+            (kd = 2√kp: critically damped). 0 (the default): velocity feedback only.
     """
 
     frame: str = ""
@@ -109,6 +119,7 @@ class ContactConfig(EntryConfig):
     transition_time: float = DEFAULT_TRANSITION_TIME
     max_normal_force: float | None = None
     kd: float = 0.0
+    kp: float = 0.0
 
     def validate(self) -> None:
         super().validate()
@@ -117,6 +128,9 @@ class ContactConfig(EntryConfig):
         self.normalize_rows("kd", maximum=1000.0, unit="1/s")
         if np.ndim(self.kd):
             raise self.fail("kd", "kd is a scalar")
+        self.normalize_rows("kp", maximum=1e5, unit="1/s²")
+        if np.ndim(self.kp):
+            raise self.fail("kp", "kp is a scalar")
         self.normalize_rows("transition_time", maximum=60.0, unit="s")
         self.normalize_rows("max_normal_force", strict=True, allow_none=True, unit="N")
         self.normalize_vector("p_FC", 3)
@@ -175,6 +189,9 @@ class ContactTerm(ConstraintTerm):
         #: Whether (de)activation ramps through a normal-force cap row.
         self.ramped = config.transition_time > 0
         self._kd = float(config.kd)
+        self._kp = float(config.kp)
+        #: Whether the no-motion rows feed back the pose toward the anchor (kp > 0).
+        self.anchored = self._kp > 0.0
         if config.max_normal_force is not None:
             self.max_normal_force = float(config.max_normal_force)
         else:  # the robot's weight (no model: a term made alone, for its geometry)
@@ -201,6 +218,19 @@ class ContactTerm(ConstraintTerm):
     def jacobian(self, state) -> ContactJacobian:
         """How this contact's forces enter the equation of motion, this tick."""
         raise NotImplementedError
+
+    #: Size of the anchor (the contact frame's pose the position feedback holds to).
+    anchor_size: int = 3
+
+    def current_anchor(self, state) -> np.ndarray:
+        """The anchor that holds the contact where it is now (``anchor_size`` values)."""
+        raise NotImplementedError
+
+    def anchor_of(self, state, params) -> np.ndarray:
+        """This tick's anchor: the command's (``params["anchor"]``, latched by the
+        system), or where the contact is now when none is given (no position feedback)."""
+        anchor = params.get("anchor") if self.anchored else None
+        return self.current_anchor(state) if anchor is None else anchor
 
     def cap_row_block(self):
         """The declared shape of the normal-force cap (when (de)activation ramps)."""
@@ -230,20 +260,27 @@ class ContactTerm(ConstraintTerm):
         if self.exact_cone:
             return None
 
+        anchored = self.anchored
+        anchor_of = self.anchor_of
+
         def pack_all(state, params, views):
             views["active"][0] = params["active"][0]
             views["mu"][0] = params["mu"][0]
             views["margin"][0] = params["margin"][0]
+            if anchored:
+                views["anchor"][:] = anchor_of(state, params)
             pack(state, views)
 
         roles = ["cone", "zero", "no_motion"] + (["cap"] if self.ramped else [])
+        anchor = {"anchor": self.anchor_size} if anchored else {}
         return KernelEntry(
             kind,
-            {**inputs, "active": 1, "mu": 1, "margin": 1},
+            {**inputs, "active": 1, "mu": 1, "margin": 1, **anchor},
             {
                 **fields,
                 "facets": int(self.config.num_facets),
                 "kd": float(self._kd),
+                "kp": float(self._kp),
                 "ramped": bool(self.ramped),
                 "max_normal": float(self.max_normal_force),
                 "R_FC": self.R_FC.ravel().tolist(),
@@ -274,6 +311,13 @@ class ContactSystem(ConstraintSystem):
 
     ``active`` (1: support, 0: no force) overrides the parameter of the
     same name when connected.
+
+    **Anchor** (only with position feedback, ``kp`` > 0): discrete state
+    [latched; the contact frame's pose], latched by an initialization event and
+    by a periodic event (every control period) at the first tick the contact is
+    active after having been inactive; the event clears it while the contact is
+    inactive. The ``command`` then carries it as ``"anchor"`` (or, before the
+    event latched it, the pose now: no position feedback on that tick).
     """
 
     def __init__(self, *, model, config=None, build=None, **fields):
@@ -288,6 +332,53 @@ class ContactSystem(ConstraintSystem):
             ),
             calc=self._calc_jacobian,
         )
+        self._anchor_index = None
+        if term.anchored:
+            period = DEFAULT_PERIOD if build is None else build.period
+            self._anchor_index = self.DeclareDiscreteState(1 + term.anchor_size)
+            self.DeclareInitializationDiscreteUpdateEvent(self._latch_anchor)
+            self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update_anchor)
+
+    # ----- the anchor (position feedback) -----------------------------------------------------
+    def _latch_anchor(self, context, discrete_state) -> EventStatus:
+        state = self.robot_state_input.Eval(context)
+        value = np.concatenate([[1.0], self.term.current_anchor(state)])
+        discrete_state.get_mutable_vector(self._anchor_index).SetFromVector(value)
+        return EventStatus.Succeeded()
+
+    def _update_anchor(self, context, discrete_state) -> EventStatus:
+        latched = context.get_discrete_state(self._anchor_index).get_value()[0] > 0.0
+        active = self.is_active(context)
+        if active and not latched:
+            return self._latch_anchor(context, discrete_state)
+        if latched and not active:
+            discrete_state.get_mutable_value(self._anchor_index)[0] = 0.0
+        return EventStatus.Succeeded()
+
+    def anchor(self, context) -> np.ndarray | None:
+        """The latched anchor (the contact frame's pose the position feedback holds to:
+        p (3) for a point, [p_WC (3); R_WC (9, row-major)] for a planar contact), or None
+        when none is latched (or the contact has no position feedback)."""
+        if self._anchor_index is None:
+            return None
+        value = context.get_discrete_state(self._anchor_index).get_value()
+        return value[1:].copy() if value[0] > 0.0 else None
+
+    def release_anchor(self, context) -> None:
+        """Forgets the anchor: the next periodic event latches the pose the contact has
+        then (e.g. after a client moved the support on purpose)."""
+        if self._anchor_index is not None:
+            context.get_mutable_discrete_state(self._anchor_index).get_mutable_value()[0] = 0.0
+
+    def _calc_command(self, context, output) -> None:
+        params = self._params(context)
+        if self._anchor_index is not None:
+            value = context.get_discrete_state(self._anchor_index).get_value()
+            if value[0] > 0.0:
+                anchor = value[1:].copy()
+                anchor.setflags(write=False)
+                params["anchor"] = anchor
+        output.set_value(params)
 
     @property
     def frame_name(self) -> str:

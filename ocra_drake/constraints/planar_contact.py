@@ -13,7 +13,10 @@ Jacobian (equal, row block by row block, to the corner points' Jacobians).
 While active the body may not move: its spatial acceleration is zero, 6
 rows J_C ν̇ = [−J̇_ω ν; ω × v_Co − J̇_v ν] instead of the 12 rows of four
 point contacts (the same condition: for a rigid body those 12 rows have
-rank 6). Inactive: zero forces (bounds), free motion.
+rank 6), with the contact's velocity feedback (− kd [ω; v_Co]) and position
+feedback (+ kp [log(R_anchor R_WCᵀ); p_anchor − p_WCo], toward the pose it
+had when it became a support) when they are set. Inactive: zero forces
+(bounds), free motion.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from ocra_drake.constraints.contact import CONTACT_PARAMS, ContactConfig, Contac
 from ocra_drake.constraints.friction_cone import cone_rows, exact_cone_map
 from ocra_drake.model import Requirements
 from ocra_drake.registry import Kind, ParamKind, XmlParam, XmlRules
-from ocra_drake.rotations import cross, skew
+from ocra_drake.rotations import cross, rotation_error, skew
 from ocra_drake.terms import (
     DV,
     ConeConstraint,
@@ -206,12 +209,27 @@ class PlanarContactTerm(ContactTerm):
         """G (6 × 12): the corner forces → the wrench at Co, for this orientation of C."""
         return corner_wrench_map(self.p_CoCi_C @ R_WC.T)
 
-    def no_motion_target(self, kin: ContactFrameKinematics) -> np.ndarray:
+    #: The anchor: [p_WCo (3, m); R_WC (9, row-major)].
+    anchor_size = 12
+
+    def current_anchor(self, state) -> np.ndarray:
+        """[p_WCo; R_WC row-major] now: the anchor that holds the rectangle where it is."""
+        kin = self.contact_kinematics(state)
+        return np.concatenate([kin.p_WC, kin.R_WC.ravel()])
+
+    def no_motion_target(self, kin: ContactFrameKinematics, anchor=None) -> np.ndarray:
         """[−J̇_ω ν; ω × v_Co − J̇_v ν]: J_C ν̇ that keeps the body's spatial acceleration
-        zero, minus kd × [ω; v_Co] (the contact's velocity feedback, when kd > 0)."""
+        zero, minus kd × [ω; v_Co] (the contact's velocity feedback, when kd > 0), plus
+        kp × [log(R_anchor R_WCᵀ); p_anchor − p_WCo] (its position feedback toward the
+        anchor, when kp > 0 and an anchor is given)."""
         target = np.concatenate([-kin.Jdot_v[:3], cross(kin.w_WC, kin.v_WC) - kin.Jdot_v[3:]])
         if self._kd:
             target -= self._kd * np.concatenate([kin.w_WC, kin.v_WC])
+        if self.anchored and anchor is not None:
+            anchor = np.asarray(anchor)
+            R_anchor = anchor[3:].reshape(3, 3)
+            target[:3] += self._kp * rotation_error(R_anchor, kin.R_WC)
+            target[3:] += self._kp * (anchor[:3] - kin.p_WC)
         return target
 
     def jacobian(self, state) -> ContactJacobian:
@@ -258,7 +276,7 @@ class PlanarContactTerm(ContactTerm):
         extra = [self.normal_force_cap(kin.R_WC, activity)] if self.ramped else []
         if active:
             zero = LinearConstraint(f"{name}/inactive_force", {fb: self._eye}, *self._free)
-            target = self.no_motion_target(kin)
+            target = self.no_motion_target(kin, self.anchor_of(state, params))
             no_motion = LinearConstraint(f"{name}/no_motion", {DV: kin.J}, target, target)
         else:
             zero = LinearConstraint(

@@ -11,7 +11,7 @@ from ocra_drake.constraints.contact import CONTACT_PARAMS, ContactConfig, Contac
 from ocra_drake.constraints.friction_cone import cone_rows, exact_cone_map
 from ocra_drake.model import Requirements
 from ocra_drake.registry import Kind, XmlRules
-from ocra_drake.rotations import cross
+from ocra_drake.rotations import cross, rotation_error
 from ocra_drake.terms import (
     DV,
     ConeConstraint,
@@ -37,7 +37,9 @@ class PointContactTerm(ContactTerm):
 
     When active: f_C in the friction cone (linearized, ``num_facets`` unit
     rows, G f ≤ −margin; or exact), and no motion of C,
-    J_C ν̇ = ω_F × v_C − J̇_C ν. When inactive: f_C = 0 and C may move.
+    J_C ν̇ = ω_F × v_C − J̇_C ν (− kd v_C with the contact's velocity feedback,
+    + the frame's acceleration toward its anchor with its position feedback: see
+    :meth:`no_motion_target`). When inactive: f_C = 0 and C may move.
     """
 
     force_size = 3
@@ -59,6 +61,7 @@ class PointContactTerm(ContactTerm):
         if self.ramped:
             shape.insert(len(shape) - int(self.exact_cone), self.cap_row_block())
         self.shape = tuple(shape)
+        self._p_FC = np.asarray(config.p_FC, dtype=float)
         self._eye3 = np.eye(3)
         self._zero3 = np.zeros(3)
         self._free3 = (np.full(3, -_INF), np.full(3, _INF))
@@ -71,12 +74,35 @@ class PointContactTerm(ContactTerm):
         """Orientation of the contact frame in the world this tick."""
         return state.point(self.point_key).R_WF @ self.R_FC
 
-    def no_motion_target(self, state) -> np.ndarray:
-        """ω_F × v_C − J̇_C ν − kd v_C: the acceleration of C that keeps its body's
-        spatial acceleration zero (frame independent), with the contact's velocity
-        feedback kd (0 by default)."""
+    #: The anchor: the pose of the frame F, [p_WF (3, m); R_WF (9, row-major)].
+    anchor_size = 12
+
+    def current_anchor(self, state) -> np.ndarray:
+        """[p_WF; R_WF row-major] now: the anchor that holds the point where it is."""
         point = state.point(self.point_key)
-        return cross(point.w_WF, point.v_WP) - point.Jdot_v - self._kd * point.v_WP
+        p_WF = point.p_WP - point.R_WF @ self._p_FC
+        return np.concatenate([p_WF, point.R_WF.ravel()])
+
+    def no_motion_target(self, state, anchor=None) -> np.ndarray:
+        """ω_F × v_C − J̇_C ν − kd v_C + kp (θ × (p_WC − p_WF) + p_WFa − p_WF): the
+        acceleration of C that keeps its body's spatial acceleration zero (frame
+        independent), with the contact's velocity feedback kd and position feedback kp
+        toward the frame pose ``anchor`` (p_WFa, R_WFa), θ = log(R_WFa R_WFᵀ) (both 0 by
+        default; no anchor: no position feedback).
+
+        The position feedback is the acceleration at C of the frame's motion toward its
+        anchor (angular kp θ, linear kp (p_WFa − p_WF) at its origin), so that the
+        points of one frame latched together (a sole's corners) are asked for one
+        rigid-body acceleration: their no-motion rows stay consistent however the sole
+        is tilted."""
+        point = state.point(self.point_key)
+        target = cross(point.w_WF, point.v_WP) - point.Jdot_v - self._kd * point.v_WP
+        if self.anchored and anchor is not None:
+            anchor = np.asarray(anchor)
+            p_WF = point.p_WP - point.R_WF @ self._p_FC
+            theta = rotation_error(anchor[3:].reshape(3, 3), point.R_WF)
+            target = target + self._kp * (cross(theta, point.p_WP - p_WF) + anchor[:3] - p_WF)
+        return target
 
     def jacobian(self, state) -> ContactJacobian:
         return ContactJacobian(self.force_block, state.point(self.point_key).J_WP)
@@ -85,6 +111,8 @@ class PointContactTerm(ContactTerm):
         """The kernel's "point_contact": the point's J, J̇ν, ω × v inputs."""
         nv, key = self.model.nv, self.point_key
 
+        anchored = self.anchored
+
         def pack(state, views):
             point = state.point(key)
             views["R"][...] = point.R_WF
@@ -92,9 +120,15 @@ class PointContactTerm(ContactTerm):
             views["jd"][:] = point.Jdot_v
             views["w"][:] = point.w_WF
             views["v"][:] = point.v_WP
+            if anchored:
+                views["p"][:] = point.p_WP
 
         inputs = {"R": (3, 3), "J": (3, nv), "jd": 3, "w": 3, "v": 3}
-        return self.kernel_contact("point_contact", inputs, {}, pack)
+        fields = {}
+        if anchored:
+            inputs["p"] = 3
+            fields["p_FC"] = self._p_FC.tolist()
+        return self.kernel_contact("point_contact", inputs, fields, pack)
 
     def constraints(self, state, params) -> ConstraintSet:
         name, fb = self.config.name, self.force_block
@@ -111,7 +145,7 @@ class PointContactTerm(ContactTerm):
         extra = [self.normal_force_cap(R_WC, activity)] if self.ramped else []
         if active:
             zero = LinearConstraint(zero_name, {fb: self._eye3}, *self._free3)
-            target = self.no_motion_target(state)
+            target = self.no_motion_target(state, self.anchor_of(state, params))
             no_motion = LinearConstraint(no_motion_name, {DV: point.J_WP}, target, target)
         else:
             zero = LinearConstraint(zero_name, {fb: self._eye3}, self._zero3, self._zero3)

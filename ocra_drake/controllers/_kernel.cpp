@@ -483,6 +483,14 @@ struct JointVelocityLimits : Term, JointLimitsCommon {
 Mat3 mat3(const double* p) { return Eigen::Map<const Mat3>(p); }
 Vec3 vec3(const double* p) { return Eigen::Map<const Vec3>(p); }
 
+// Log map of a rotation matrix: the rotation vector (angle · axis), as Drake's
+// RotationMatrix::ToAngleAxis (Eigen's AngleAxis of the matrix).
+Vec3 rotation_vector(const Mat3& R) {
+  const Eigen::Matrix3d matrix = R;
+  const Eigen::AngleAxisd aa(matrix);
+  return aa.angle() * aa.axis();
+}
+
 // Rows G_C (facets × 3, unit) of the inscribed linearized cone in contact axes.
 RowMatrix cone_rows(double mu, int facets) {
   RowMatrix G(facets, 3);
@@ -501,7 +509,8 @@ struct ContactCommon {
   Placement cone, zero, no_motion, cap;
   bool ramped = false;
   int facets = 4, block = 0, in_active = 0, in_mu = 0, in_margin = 0;
-  double kd = 0.0, max_normal = kInf;
+  double kd = 0.0, kp = 0.0, max_normal = kInf;
+  int in_anchor = -1;  // the anchor's inputs (position feedback, kp > 0)
   Mat3 R_FC = Mat3::Identity();
   int points = 1;  // corners carrying the force block's 3-vectors
 
@@ -539,7 +548,8 @@ struct ContactCommon {
 };
 
 struct PointContact : Term, ContactCommon {
-  int in_R = 0, in_J = 0, in_jd = 0, in_w = 0, in_v = 0;
+  int in_R = 0, in_J = 0, in_jd = 0, in_w = 0, in_v = 0, in_p = -1;
+  Vec3 p_FC = Vec3::Zero();
   void kinematics(Kernel& k) override {
     k.jacobians[block] = MapCM(k.in() + in_J, 3, k.nv);
   }
@@ -555,7 +565,16 @@ struct PointContact : Term, ContactCommon {
     Eigen::VectorXd lo(3), up(3);
     if (active) {
       const Vec3 w = vec3(k.in() + in_w), v = vec3(k.in() + in_v), jd = vec3(k.in() + in_jd);
-      const Vec3 target = w.cross(v) - jd - kd * v;
+      Vec3 target = w.cross(v) - jd - kd * v;
+      if (kp != 0.0) {
+        // The frame's acceleration toward its anchor [p_WF; R_WF row-major], at C.
+        const double* anchor = k.in() + in_anchor;
+        const Mat3 R_WF = mat3(k.in() + in_R);
+        const Vec3 p_WC = vec3(k.in() + in_p);
+        const Vec3 p_WF = p_WC - R_WF * p_FC;
+        const Vec3 theta = rotation_vector(mat3(anchor + 3) * R_WF.transpose());
+        target += kp * (theta.cross(p_WC - p_WF) + vec3(anchor) - p_WF);
+      }
       lo = target - shift;
       up = lo;
     } else {
@@ -572,7 +591,7 @@ struct PlanarContact : Term, ContactCommon {
   RowMatrix corners_C;  // 4 × 3, relative to Co in C
   // This tick's contact-frame kinematics.
   RowMatrix J_C;  // 6 × nv spatial Jacobian at Co
-  Vec3 w_C, v_C, ab_w, ab_v;
+  Vec3 w_C, v_C, ab_w, ab_v, p_C;
   Mat3 R_WC;
   void kinematics(Kernel& k) override {
     const Mat3 R_WF = mat3(k.in() + in_R);
@@ -588,6 +607,7 @@ struct PlanarContact : Term, ContactCommon {
     ab_w = Vec3(jd[0], jd[1], jd[2]);
     ab_v = Vec3(jd[3], jd[4], jd[5]) + ab_w.cross(p_FoCo_W) + w.cross(w.cross(p_FoCo_W));
     R_WC = R_WF * R_FC;
+    p_C = vec3(k.in() + in_p) + p_FoCo_W;
     w_C = w;
     v_C = vec3(k.in() + in_v) + w.cross(p_FoCo_W);
     // Gᵀ J_C: the stacked corner Jacobians J_v − [r_i]× J_ω.
@@ -615,6 +635,12 @@ struct PlanarContact : Term, ContactCommon {
       if (kd != 0.0) {
         target.head<3>() -= kd * w_C;
         target.tail<3>() -= kd * v_C;
+      }
+      if (kp != 0.0) {
+        // Toward the anchor [p_WCo; R_WC row-major]: kp [log(R_anchor R_WCᵀ); p_anchor − p].
+        const double* anchor = k.in() + in_anchor;
+        target.head<3>() += kp * rotation_vector(mat3(anchor + 3) * R_WC.transpose());
+        target.tail<3>() += kp * (vec3(anchor) - p_C);
       }
       lo = target - shift;
       up = lo;
@@ -665,14 +691,6 @@ struct AccelTask : Term {
     }
   }
 };
-
-// Log map of a rotation matrix: the rotation vector (angle · axis), as Drake's
-// RotationMatrix::ToAngleAxis (Eigen's AngleAxis of the matrix).
-Vec3 rotation_vector(const Mat3& R) {
-  const Eigen::Matrix3d matrix = R;
-  const Eigen::AngleAxisd aa(matrix);
-  return aa.angle() * aa.axis();
-}
 
 Mat3 quaternion_matrix(const double* wxyz) {
   Eigen::Quaterniond q(wxyz[0], wxyz[1], wxyz[2], wxyz[3]);
@@ -900,6 +918,8 @@ std::unique_ptr<Term> make_term(Kernel& k, const py::dict& d) {
     c.in_mu = integer(d, "mu");
     c.in_margin = integer(d, "margin");
     c.kd = real(d, "kd");
+    c.kp = real(d, "kp");
+    if (c.kp != 0.0) c.in_anchor = integer(d, "anchor");
     c.max_normal = real(d, "max_normal");
     c.R_FC = Eigen::Map<const Mat3>(reals(d, "R_FC").data());
   };
@@ -962,6 +982,10 @@ std::unique_ptr<Term> make_term(Kernel& k, const py::dict& d) {
     t->in_jd = integer(d, "jd");
     t->in_w = integer(d, "w");
     t->in_v = integer(d, "v");
+    if (t->kp != 0.0) {
+      t->in_p = integer(d, "p");
+      t->p_FC = Eigen::Map<const Vec3>(reals(d, "p_FC").data());
+    }
     t->points = 1;
     return t;
   }
