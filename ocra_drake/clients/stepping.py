@@ -204,7 +204,35 @@ _FOOT0 = slice(10, 17)  # the swing foot's pose when released: p (3), quaternion
 _LEFT = slice(17, 24)  # each foot's pose reference when held (p, quaternion)
 _RIGHT = slice(24, 31)
 _EVENTS = 31  # touch-downs so far
-_SIZE = 32
+_TARGET = slice(32, 34)  # the swing's horizontal displacement (world x, y), m
+_SIZE = 34
+
+
+@dataclass(frozen=True)
+class SwingTiming:
+    """The timing and heights of one swing (m, s, m/s): a step's
+    :class:`SteppingConfig` values, or another client's for its own steps
+    (:meth:`SteppingClient.swing_timing`)."""
+
+    release_time: float
+    swing_time: float
+    step_height: float
+    approach_height: float
+    approach_speed: float
+    press_depth: float
+    touchdown_timeout: float
+
+    @classmethod
+    def of(cls, config) -> "SwingTiming":
+        return cls(
+            release_time=config.release_time,
+            swing_time=config.swing_time,
+            step_height=config.step_height,
+            approach_height=config.approach_height,
+            approach_speed=config.approach_speed,
+            press_depth=config.press_depth,
+            touchdown_timeout=config.touchdown_timeout,
+        )
 
 
 class SteppingClient(LeafSystem):
@@ -245,6 +273,9 @@ class SteppingClient(LeafSystem):
         InvalidInputError: for a foot frame the plant lacks.
     """
 
+    #: Size of the discrete state (a subclass may keep more after the client's own).
+    state_size: int = _SIZE
+
     def __init__(self, *, plant, config: SteppingConfig, period: float = 1e-3):
         super().__init__()
         if not (np.isfinite(period) and period > 0):
@@ -262,6 +293,7 @@ class SteppingClient(LeafSystem):
                 )
             self._frames.append(plant.GetFrameByName(foot.frame))
         self._offset = np.asarray(config.support_offset, dtype=float)
+        self._timing = SwingTiming.of(config)
         self.state_input = self.DeclareVectorInputPort(
             "state", plant.num_positions() + plant.num_velocities()
         )
@@ -269,7 +301,7 @@ class SteppingClient(LeafSystem):
             self.DeclareVectorInputPort("left_force", 3),
             self.DeclareVectorInputPort("right_force", 3),
         ]
-        self._state_index = self.DeclareDiscreteState(_SIZE)
+        self._state_index = self.DeclareDiscreteState(self.state_size)
         self._plant_context = self.DeclareCacheEntry(
             "plant_context",
             ValueProducer(
@@ -343,7 +375,7 @@ class SteppingClient(LeafSystem):
     # ----- events ----------------------------------------------------------------------------
     def _initialize(self, context, discrete_state) -> EventStatus:
         com, (left, right) = self._measure(context)
-        x = np.zeros(_SIZE)
+        x = np.zeros(self.state_size)
         x[_PHASE] = StepPhase.SETTLE
         x[_STEP] = 0
         x[_SWING] = 0 if self.config.first_swing == "left" else 1
@@ -356,9 +388,21 @@ class SteppingClient(LeafSystem):
         discrete_state.get_mutable_vector(self._state_index).SetFromVector(x)
         return EventStatus.Succeeded()
 
+    def swing_timing(self, x) -> SwingTiming:
+        """The timing of the swing the state ``x`` plans (the configuration's here; a
+        subclass may give its own steps their own)."""
+        return self._timing
+
     def _update(self, context, discrete_state) -> EventStatus:
-        c = self.config
         x = context.get_discrete_state(self._state_index).get_value().copy()
+        self._transitions(context, x)
+        discrete_state.get_mutable_vector(self._state_index).SetFromVector(x)
+        return EventStatus.Succeeded()
+
+    def _transitions(self, context, x) -> None:
+        """The phase transitions of one period, applied to the state ``x`` in place."""
+        c = self.config
+        timing = self.swing_timing(x)
         t = context.get_time()
         phase = StepPhase(int(x[_PHASE]))
         elapsed = t - x[_T0]
@@ -385,12 +429,13 @@ class SteppingClient(LeafSystem):
                 _, poses = self._measure(context)
                 x[_FOOT0] = poses[swing]
                 x[feet[swing]] = poses[swing]
+                x[_TARGET] = [c.step_length, 0.0]
                 start(StepPhase.RELEASE)
-        elif phase is StepPhase.RELEASE and elapsed >= c.release_time:
+        elif phase is StepPhase.RELEASE and elapsed >= timing.release_time:
             start(StepPhase.SWING)
         elif phase in (StepPhase.SWING, StepPhase.TOUCHDOWN):
             force = self.force_inputs[swing].Eval(context)[2]
-            late = phase is StepPhase.TOUCHDOWN or elapsed >= 0.75 * c.swing_time
+            late = phase is StepPhase.TOUCHDOWN or elapsed >= 0.75 * timing.swing_time
             if late and force > c.touchdown_force:
                 _, poses = self._measure(context)
                 x[feet[swing]] = poses[swing]
@@ -398,15 +443,13 @@ class SteppingClient(LeafSystem):
                 x[_STEP] += 1
                 x[_SWING] = stance
                 start(StepPhase.SETTLE)
-            elif phase is StepPhase.SWING and elapsed >= c.swing_time:
+            elif phase is StepPhase.SWING and elapsed >= timing.swing_time:
                 # The approach goes on from the swing's end (its clock runs on exactly).
                 x[_PHASE] = StepPhase.TOUCHDOWN
-                x[_T0] += c.swing_time
-            elif phase is StepPhase.TOUCHDOWN and elapsed >= c.touchdown_timeout:
-                x[feet[swing]] = self._swing_pose(x, c.swing_time + elapsed)[0]
+                x[_T0] += timing.swing_time
+            elif phase is StepPhase.TOUCHDOWN and elapsed >= timing.touchdown_timeout:
+                x[feet[swing]] = self._swing_pose(x, timing.swing_time + elapsed)[0]
                 start(StepPhase.FAILED)
-        discrete_state.get_mutable_vector(self._state_index).SetFromVector(x)
-        return EventStatus.Succeeded()
 
     # ----- outputs ---------------------------------------------------------------------------
     def _state(self, context) -> np.ndarray:
@@ -423,12 +466,13 @@ class SteppingClient(LeafSystem):
         )
         return 0.0 if swinging and int(x[_SWING]) == foot else 1.0
 
-    def _calc_com(self, context, output) -> None:
-        x = self._state(context)
+    def com_reference(self, x, t: float) -> np.ndarray:
+        """The CoM reference [p; v; a] (9) the state ``x`` gives at time ``t``: along the
+        shift's minimum-jerk path during a shift, else held at its target."""
         out = np.zeros(9)
         if int(x[_PHASE]) == StepPhase.SHIFT:
             T = self.config.shift_time
-            s = min(max((context.get_time() - x[_T0]) / T, 0.0), 1.0)
+            s = min(max((t - x[_T0]) / T, 0.0), 1.0)
             sigma, dsigma, ddsigma = minimum_jerk_profile(s)
             d = x[_COM1] - x[_COM0]
             out[:3] = x[_COM0] + sigma * d
@@ -436,14 +480,17 @@ class SteppingClient(LeafSystem):
             out[6:] = ddsigma * d / T**2
         else:
             out[:3] = x[_COM1]
-        output.SetFromVector(out)
+        return out
+
+    def _calc_com(self, context, output) -> None:
+        output.SetFromVector(self.com_reference(self._state(context), context.get_time()))
 
     def _swing_pose(self, x, t: float):
         """The swing foot's reference t seconds after the swing began (the approach
         after ``swing_time``): (pose (7), velocity (3), acceleration (3)).
 
         Vertically (z, from the start height z₀; T = swing_time, h = step_height,
-        c = approach_height, v = approach_speed):
+        c = approach_height, v = approach_speed, from :meth:`swing_timing`):
 
         - rise, t ∈ [0, T/2]: z₀ + h σ(u), u = 2t/T (minimum jerk, rest to rest);
         - descent, t ∈ [T/2, T]: from z₀ + h at rest to z₀ + c at velocity −v and
@@ -452,24 +499,21 @@ class SteppingClient(LeafSystem):
         - approach, t > T: z₀ + c − v (t − T) at velocity −v, down to
           z₀ − ``press_depth``, then at rest there.
 
-        Forward by ``step_length`` over the middle 80 % of the swing (minimum jerk):
-        the foot leaves the ground and comes down vertically.
+        Horizontally (:meth:`swing_displacement`): the step's displacement (world x,
+        y; ``step_length`` forward for a planned step) over the middle 80 % of the
+        swing (minimum jerk): the foot leaves the ground and comes down vertically.
         """
-        c = self.config
+        c = self.swing_timing(x)
         T = c.swing_time
         s = t / T
         start = x[_FOOT0]
         pose = start.copy()
         velocity = np.zeros(3)
         acceleration = np.zeros(3)
-        # forward
-        u = min(max((s - 0.1) / 0.8, 0.0), 1.0)
-        sigma, dsigma, ddsigma = minimum_jerk_profile(u)
-        inside = 0.0 < u < 1.0
-        span = 0.8 * T
-        pose[0] += sigma * c.step_length
-        velocity[0] = dsigma * c.step_length / span if inside else 0.0
-        acceleration[0] = ddsigma * c.step_length / span**2 if inside else 0.0
+        offset, rate, accel = self.swing_displacement(x, t)
+        pose[:2] += offset
+        velocity[:2] = rate
+        acceleration[:2] = accel
         # up, down to the approach height, then the approach
         half = 0.5 * T
         if s < 0.5:
@@ -495,6 +539,21 @@ class SteppingClient(LeafSystem):
             velocity[2] = -c.approach_speed if z > lowest else 0.0
         return pose, velocity, acceleration
 
+    def swing_displacement(self, x, t: float):
+        """The swing foot's horizontal displacement from where it was released, t seconds
+        into the swing: (offset (2), velocity (2), acceleration (2)), world x, y, m: the
+        step's displacement ``x[_TARGET]`` along a minimum-jerk profile over the middle
+        80 % of the swing."""
+        T = self.swing_timing(x).swing_time
+        u = min(max((t / T - 0.1) / 0.8, 0.0), 1.0)
+        sigma, dsigma, ddsigma = minimum_jerk_profile(u)
+        inside = 0.0 < u < 1.0
+        span = 0.8 * T
+        target = x[_TARGET]
+        rate = dsigma * target / span if inside else np.zeros(2)
+        accel = ddsigma * target / span**2 if inside else np.zeros(2)
+        return sigma * target, rate, accel
+
     def _calc_foot(self, context, output, foot: int) -> None:
         x = self._state(context)
         phase = StepPhase(int(x[_PHASE]))
@@ -503,7 +562,7 @@ class SteppingClient(LeafSystem):
         if moving and int(x[_SWING]) == foot:
             t = context.get_time() - x[_T0]
             if phase is StepPhase.TOUCHDOWN:
-                t += self.config.swing_time
+                t += self.swing_timing(x).swing_time
             pose, v, a = self._swing_pose(x, max(t, 0.0))
             out[:7] = pose
             out[7:10] = v
@@ -521,10 +580,15 @@ class SteppingClient(LeafSystem):
         return StepPhase(int(self._state(context)[_PHASE]))
 
 
-def add_stepping(builder, *, controller, plant, model_instance, control_plant, config, period):
+def add_stepping(
+    builder, *, controller, plant, model_instance, control_plant, config, period, make_client=None
+):
     """Adds a :class:`SteppingClient` and its two foot sensors to ``builder`` and wires
     them to ``controller`` (a :class:`~ocra_drake.server.WholeBodyController`) and to the
     simulated ``plant``.
+
+    ``make_client(control_plant, config, period)``, when given, makes the client instead
+    (a subclass with the same ports, e.g. the push-recovery client).
 
     Raises:
         InvalidInputError: naming a task or contact the controller does not have.
@@ -543,7 +607,11 @@ def add_stepping(builder, *, controller, plant, model_instance, control_plant, c
                 )
     if config.com_task not in controller.tasks:
         raise InvalidInputError(f"stepping: no task {config.com_task!r}; tasks: {names['task']}")
-    client = builder.AddSystem(SteppingClient(plant=control_plant, config=config, period=period))
+    if make_client is None:
+        client = SteppingClient(plant=control_plant, config=config, period=period)
+    else:
+        client = make_client(control_plant, config, period)
+    client = builder.AddSystem(client)
     builder.Connect(plant.get_state_output_port(model_instance), client.state_input)
     for i, foot in enumerate((config.left, config.right)):
         sensor = builder.AddNamedSystem(

@@ -13,7 +13,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import DiscreteTimeDelay
 from pydrake.visualization import ApplyVisualizationConfig
 
-from ocra_drake.clients.stepping import add_stepping
+from ocra_drake.clients.push_recovery import add_push_recovery
+from ocra_drake.clients.stepping import SteppingConfig, add_stepping
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 from ocra_drake.filters import VelocityFilter
 from ocra_drake.robots.generic import add_robot_simulation, make_control_plant
@@ -119,7 +120,18 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
             )
             sensor.connect(builder, plant)
             builder.Connect(sensor.wrench_output, controller.GetInputPort(f"measured_{name}"))
-    if scenario.stepping is not None:
+    if scenario.push_recovery is not None:
+        add_push_recovery(
+            builder,
+            controller=controller,
+            plant=plant,
+            model_instance=instance,
+            control_plant=control_plant,
+            config=scenario.stepping or SteppingConfig(steps=0),
+            recovery=scenario.push_recovery,
+            period=period,
+        )
+    elif scenario.stepping is not None:
         add_stepping(
             builder,
             controller=controller,

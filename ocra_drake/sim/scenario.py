@@ -15,6 +15,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.visualization import VisualizationConfig
 
+from ocra_drake.clients.push_recovery import PushRecoveryConfig
 from ocra_drake.clients.stepping import SteppingConfig
 from ocra_drake.constraints.friction_cone import FRICTION_CONES
 from ocra_drake.controllers.controller import check_command_delay
@@ -79,6 +80,11 @@ class SimScenario:
         stepping: A stepping client driving the CoM task, the feet's pose
             tasks and contacts (:class:`~ocra_drake.clients.stepping.SteppingConfig`),
             or none.
+        push_recovery: Push recovery
+            (:class:`~ocra_drake.clients.push_recovery.PushRecoveryConfig`): the
+            stepping client then also steps where the capture point goes (with
+            ``stepping`` for its feet, tasks and planned steps; without it, iCub's
+            stepping names and no planned step); none: no recovery.
         settle_time: Task errors after this time are reported separately
             (``max_error_after_settle``) and held against their tolerances (the
             verdict's "task errors" rule; a task's ``<tolerance settleTime>``
@@ -149,6 +155,7 @@ class SimScenario:
     simulator_config: SimulatorConfig = field(default_factory=SimulatorConfig)
     visualization: VisualizationConfig = field(default_factory=VisualizationConfig)
     stepping: Optional[SteppingConfig] = None  # noqa: UP045 (Drake's YAML reads Optional)
+    push_recovery: Optional[PushRecoveryConfig] = None  # noqa: UP045
     settle_time: float = 3.0
     torque_limit_scale: float = 1.0
     friction_cone: str = ""
@@ -203,6 +210,8 @@ class SimScenario:
             )
         if self.stepping is not None:
             self.stepping.validate()
+        if self.push_recovery is not None:
+            self.push_recovery.validate()
         if not self.taskset:
             raise InvalidInputError("taskset: at least one task-set file is required")
         if self.control_rate_hz * time_step > 1.0 + 1e-9:
