@@ -60,6 +60,8 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from ocra_drake.cli import check_output_path
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 from ocra_drake.executors import (
@@ -74,11 +76,12 @@ PUSH_DIRECTIONS = {
     "+x": ((1.0, 0.0, 0.0), "from behind"),
     "-x": ((-1.0, 0.0, 0.0), "from the front"),
     "+y": ((0.0, 1.0, 0.0), "from the right side"),
+    "-y": ((0.0, -1.0, 0.0), "from the left side"),
 }
 #: The push forces scanned in every direction, N.
 PUSH_FORCES = (50.0, 75.0, 100.0, 130.0, 160.0, 200.0, 250.0, 300.0)
 #: The reduced grid of ``--short`` (what the tests check).
-SHORT_PUSH_FORCES = {"+x": (100.0,), "-x": (100.0,), "+y": (130.0,)}
+SHORT_PUSH_FORCES = {"+x": (100.0,), "-x": (100.0,), "+y": (130.0,), "-y": (130.0,)}
 #: When and how long the pushes act, s.
 PUSH_START, PUSH_DURATION = 1.0, 0.1
 #: The sensor noise case: [σ_q rad, σ_ν rad/s, seed].
@@ -93,6 +96,10 @@ OUTAGE = [1.0, 0.4]
 IMPOSSIBLE_COM_Y = 0.31
 #: Simulated time of each case, s (full run, ``--short``).
 DURATION, SHORT_DURATION = 2.5, 2.0
+#: The push bisection's bracket: 0 N (standing, not simulated) to this force, N, ...
+BISECT_MAX_FORCE = 320.0
+#: ... halved down to this resolution, N (320 / 2⁶ = 5: six halvings after the top).
+BISECT_RESOLUTION = 5.0
 
 
 @dataclass
@@ -203,6 +210,11 @@ def summarize(report) -> dict:
     }
 
 
+def is_scenario_file(target: str | Path) -> bool:
+    """Whether a suite's target is a scenario file (``diagrams/*.yaml``) rather than a task set."""
+    return Path(target).suffix.lower() in (".yaml", ".yml")
+
+
 def run_case(
     case: Case,
     taskset: str | Path,
@@ -213,13 +225,30 @@ def run_case(
 ):
     """Runs one case; returns its :class:`~ocra_drake.sim.SimReport`.
 
-    ``solver_time_limit``: 0 for none (iteration limits only), else this wall-clock
-    budget per solve, s (see :class:`~ocra_drake.sim.SimScenario`).
+    ``taskset`` is a task-set file (iCub standing under it) or a scenario file
+    (``diagrams/*.yaml``: its robot, task sets, clients and settings, e.g. push
+    recovery), with the case's fields on top. ``duration``: simulated time, s (for
+    a scenario file, None keeps the scenario's own). ``solver_time_limit``: 0 for
+    none (iteration limits only), else this wall-clock budget per solve, s (see
+    :class:`~ocra_drake.sim.SimScenario`).
     """
-    from ocra_drake.sim import SimScenario, run_simulation
+    from ocra_drake.sim import SimScenario, load_scenario, run_simulation
 
     path = Path(taskset)
     with tempfile.TemporaryDirectory() as tmp:
+        if is_scenario_file(path):
+            if case.taskset_variant:
+                raise InvalidInputError(
+                    f"case {case.name!r}: only for a task set, not a scenario file ({path})"
+                )
+            scenario = load_scenario(path)
+            if duration is not None:
+                scenario.duration = duration
+            scenario.settle_time = min(scenario.settle_time, scenario.duration)
+            scenario.solver_time_limit = solver_time_limit
+            for name, value in case.fields.items():
+                setattr(scenario, name, value)
+            return run_simulation(scenario, progress=False)
         if case.taskset_variant == "impossible_com":
             path = impossible_com_taskset(path, work_dir or tmp)
         scenario = SimScenario(
@@ -244,6 +273,148 @@ def run_case_job(job) -> dict:
     row["group"] = case.group
     row["report"] = json.loads(report.to_json())
     return row
+
+
+def push_survived(row: dict) -> bool:
+    """The bisection's criterion: the run completed, the robot did not fall (nor is it
+    falling at the end) and every QP outside a deliberate outage solved."""
+    return bool(row["completed"] and not row["fell"] and row["qp_failures"] == 0)
+
+
+def bisect_pushes(
+    taskset: str | Path,
+    directions=None,
+    *,
+    high: float = BISECT_MAX_FORCE,
+    resolution: float = BISECT_RESOLUTION,
+    duration: float | None = None,
+    solver_time_limit: float = 0.0,
+    log=None,
+    executor: Executor | None = None,
+) -> dict:
+    """The largest push survived in each direction, by bisection on the force.
+
+    A push of :data:`PUSH_DURATION` s at :data:`PUSH_START` s on the floating base;
+    survived means :func:`push_survived` (no fall, no failed QP). The bracket is
+    [0, ``high``] N: 0 N is standing (taken as survived, not simulated), ``high`` is
+    run first (when it is survived, that is the answer, ≥ ``high``); then the middle of
+    the bracket until it is ``resolution`` wide. Each round runs one push per
+    direction still open, through ``executor`` (the directions in parallel).
+    Survival need not be monotonic in the force (a harder push may make the robot
+    step, or slip): the bisection finds one boundary, and every run is listed.
+
+    Args:
+        taskset: A task-set file or a scenario file (see :func:`run_case`).
+        directions: Keys of :data:`PUSH_DIRECTIONS` (None: all).
+        high: The bracket's top, N.
+        resolution: The bracket's final width, N.
+        duration: Simulated time of each run, s (None: :data:`DURATION` for a task
+            set, the scenario's own for a scenario file).
+
+    Returns:
+        direction → {"largest_survived_n", "smallest_failed_n" (None when ``high``
+        was survived), "resolution_n", "runs": [{"force_n", "survived", "fell",
+        "qp_failures", "fall_reason", "steps"}] in the order run}.
+
+    Raises:
+        InvalidInputError: for an unknown direction or a bad bracket.
+        OcraDrakeError: naming the first run that raised.
+    """
+    directions = list(PUSH_DIRECTIONS) if directions is None else list(directions)
+    for d in directions:
+        if d not in PUSH_DIRECTIONS:
+            raise InvalidInputError(
+                f"push direction {d!r}: valid choices are {list(PUSH_DIRECTIONS)}"
+            )
+    if not (np.isfinite(high) and high > 0 and np.isfinite(resolution) and 0 < resolution <= high):
+        raise InvalidInputError(
+            f"bisection bracket [0, {high!r}] N with resolution {resolution!r} N: expected "
+            "0 < resolution <= high"
+        )
+    if duration is None and not is_scenario_file(taskset):
+        duration = DURATION
+    bracket = {d: [0.0, float(high)] for d in directions}
+    runs: dict = {d: [] for d in directions}
+    done: dict = {d: False for d in directions}
+    own = executor is None
+    executor = make_executor() if own else executor
+    try:
+        first = True
+        while not all(done.values()):
+            open_ = [d for d in directions if not done[d]]
+            forces = {}
+            for d in open_:
+                low, top = bracket[d]
+                if first:
+                    forces[d] = top
+                else:
+                    # The middle, on the resolution's grid.
+                    forces[d] = float(resolution * round(0.5 * (low + top) / resolution))
+                    if not low < forces[d] < top:
+                        forces[d] = 0.5 * (low + top)
+            jobs = [
+                (push_case(d, forces[d]), str(taskset), duration, solver_time_limit) for d in open_
+            ]
+            for i, outcome in executor.run(run_case_job, jobs):
+                d = open_[i]
+                if not outcome.ok:
+                    raise OcraDrakeError(f"push {d} {forces[d]:g} N: {outcome.error}")
+                row = outcome.value
+                survived = push_survived(row)
+                report = row["report"]
+                runs[d].append(
+                    {
+                        "force_n": forces[d],
+                        "survived": survived,
+                        "fell": row["fell"],
+                        "qp_failures": row["qp_failures"],
+                        "fall_reason": row["fall_reason"],
+                        "steps": sum(1 for e in report["contact_events"] if e["on"]),
+                    }
+                )
+                if log is not None:
+                    log(f"push {d} {forces[d]:g} N: {'survived' if survived else 'failed'}")
+                if survived:
+                    bracket[d][0] = forces[d]
+                else:
+                    bracket[d][1] = forces[d]
+                narrow = bracket[d][1] - bracket[d][0] <= resolution + 1e-9
+                if narrow or (first and survived):
+                    done[d] = True
+            first = False
+    finally:
+        if own:
+            executor.close()
+    out = {}
+    for d in directions:
+        low, top = bracket[d]
+        top_survived = runs[d][0]["survived"]
+        out[d] = {
+            "meaning": PUSH_DIRECTIONS[d][1],
+            "largest_survived_n": low,
+            "smallest_failed_n": None if top_survived else top,
+            "resolution_n": float(resolution),
+            "runs": runs[d],
+        }
+    return out
+
+
+def format_bisection(bisection: dict) -> str:
+    """Lines of the bisection's results, one per direction."""
+    lines = []
+    for d, b in bisection.items():
+        failed = b["smallest_failed_n"]
+        span = (
+            f"at least {b['largest_survived_n']:g} N (the top of the bracket)"
+            if failed is None
+            else f"{b['largest_survived_n']:g} N (failed at {failed:g} N)"
+        )
+        tried = ", ".join(f"{r['force_n']:g}{'' if r['survived'] else '✗'}" for r in b["runs"])
+        lines.append(
+            f"push {d} ({b['meaning']}): largest survived {span}, resolution "
+            f"{b['resolution_n']:g} N; runs (N, ✗ failed): {tried}"
+        )
+    return "\n".join(lines)
 
 
 def run_suite(
@@ -280,7 +451,8 @@ def run_suite(
         OcraDrakeError: naming the first case that raised (e.g. a bad task
             set); the cases not started are cancelled.
     """
-    duration = duration or (SHORT_DURATION if short else DURATION)
+    if duration is None and (short or not is_scenario_file(taskset)):
+        duration = SHORT_DURATION if short else DURATION
     selected = cases(short=short)
     if names is not None:
         known = {c.name: c for c in selected}
@@ -393,7 +565,9 @@ def main(argv=None) -> int:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("taskset", help="task-set XML file")
+    parser.add_argument(
+        "taskset", help="task-set XML file, or a scenario file (diagrams/*.yaml: push recovery)"
+    )
     parser.add_argument("--json", metavar="FILE", help="write every figure as JSON")
     parser.add_argument("--short", action="store_true", help="the reduced grid (for the tests)")
     parser.add_argument(
@@ -407,6 +581,29 @@ def main(argv=None) -> int:
         metavar="S",
         help="a wall-clock budget per solve, s (default 0: none, iteration limits only)",
     )
+    parser.add_argument(
+        "--bisect",
+        nargs="?",
+        const=",".join(PUSH_DIRECTIONS),
+        metavar="DIR,...",
+        help="the largest push survived (no fall, no failed QP) per direction, by bisection "
+        f"on the force in [0, --max-force] N (directions {', '.join(PUSH_DIRECTIONS)}; default "
+        "all); the suite's cases then run only when --cases names them",
+    )
+    parser.add_argument(
+        "--resolution",
+        type=float,
+        default=BISECT_RESOLUTION,
+        metavar="N",
+        help=f"the bisection's resolution, N (default {BISECT_RESOLUTION:g})",
+    )
+    parser.add_argument(
+        "--max-force",
+        type=float,
+        default=BISECT_MAX_FORCE,
+        metavar="N",
+        help=f"the bisection's top force, N (default {BISECT_MAX_FORCE:g})",
+    )
     add_executor_arguments(parser)
     args = parser.parse_args(argv)
     try:
@@ -418,20 +615,56 @@ def main(argv=None) -> int:
         if args.duration is not None and not args.duration > 0:
             raise InvalidInputError(f"--duration {args.duration!r}: expected > 0 s")
         names = [n.strip() for n in args.cases.split(",")] if args.cases else None
+        directions = None
+        if args.bisect is not None:
+            directions = [d.strip() for d in args.bisect.split(",") if d.strip()]
+            for d in directions:
+                if d not in PUSH_DIRECTIONS:
+                    raise InvalidInputError(
+                        f"--bisect {args.bisect!r}: unknown direction {d!r}; valid: "
+                        f"{', '.join(PUSH_DIRECTIONS)}"
+                    )
+            if not (0 < args.resolution <= args.max_force < 1e4):
+                raise InvalidInputError(
+                    f"--resolution {args.resolution!r}, --max-force {args.max_force!r}: "
+                    "expected 0 < resolution <= max-force < 10000 N"
+                )
+        log = lambda line: print(line, file=sys.stderr, flush=True)  # noqa: E731
+        results = None
         with executor:
-            results = run_suite(
-                args.taskset,
-                short=args.short,
-                names=names,
-                duration=args.duration,
-                solver_time_limit=args.solver_time_limit,
-                log=lambda line: print(line, file=sys.stderr, flush=True),
-                executor=executor,
-            )
+            if directions is None or names is not None:
+                results = run_suite(
+                    args.taskset,
+                    short=args.short,
+                    names=names,
+                    duration=args.duration,
+                    solver_time_limit=args.solver_time_limit,
+                    log=log,
+                    executor=executor,
+                )
+            bisection = None
+            if directions is not None:
+                bisection = bisect_pushes(
+                    args.taskset,
+                    directions,
+                    high=args.max_force,
+                    resolution=args.resolution,
+                    duration=args.duration,
+                    solver_time_limit=args.solver_time_limit,
+                    log=log,
+                    executor=executor,
+                )
     except (OcraDrakeError, ValueError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    print(format_table(results))
+    if results is None:
+        results = {"taskset": str(args.taskset), "cases": {}, "push_scan": {}}
+    else:
+        print(format_table(results))
+    if bisection is not None:
+        results["bisection"] = bisection
+        print(f"push bisection  {args.taskset}")
+        print(format_bisection(bisection))
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2, allow_nan=False) + "\n")
     return 1 if any(r["error"] for r in results["cases"].values()) else 0
