@@ -11,7 +11,7 @@ import os
 import sys
 
 import pytest
-from conftest import TASKSETS
+from utils import TASKSETS
 
 from ocra_drake import executors, robustness
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError

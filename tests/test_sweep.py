@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from conftest import REPO, TASKSETS
+from utils import REPO, TASKSETS
 
 from ocra_drake import executors
 from ocra_drake.exceptions import InvalidInputError
