@@ -68,7 +68,9 @@ def eight(tmp_path_factory):
 def test_the_eight_run_sweep_in_process_has_a_row_per_run_with_its_figures(eight):
     study, result, table = eight
     assert len(study.runs) == 8 and len(result.executed) == 8
-    assert [r["status"] for r in result.rows] == ["ok"] * 8
+    # At kp=20 (ω = √20 ≈ 4.5 rad/s, critically damped) the reach is still outside its 3 cm
+    # tolerance 0.2 s after the start: those runs are "not ok", the stiffer ones hold it.
+    assert [r["status"] for r in result.rows] == ["not ok"] * 2 + ["ok"] * 6
     # The grid's first parameter varies slowest; two draws of the weight per gain.
     assert [r["task.ToolReach.kp"] for r in result.rows] == [20, 20, 40, 40, 80, 80, 160, 160]
     weights = [r["task.FullPosture.weight"] for r in result.rows]
@@ -85,7 +87,8 @@ def test_the_eight_run_sweep_in_process_has_a_row_per_run_with_its_figures(eight
     run_dir = result.folder / "runs" / result.rows[0]["run"]
     assert 'kp="20"' in (run_dir / "arm_reach.xml").read_text()
     report = json.loads((run_dir / "report.json").read_text())
-    assert report["ok"] is True and report["taskset"] == ["arm_reach.xml"]
+    assert report["ok"] is False and report["taskset"] == ["arm_reach.xml"]
+    assert "task 'ToolReach' did not hold its target" in report["problems"][0]
 
 
 def test_the_local_pool_gives_the_same_table_from_worker_processes(eight, tmp_path):
@@ -139,7 +142,7 @@ def test_a_study_killed_halfway_runs_only_the_missing_runs_when_started_again(
     missing = [r.key for r in study.runs if r.key not in done]
     assert calls == missing and len(calls) == 2
     assert sorted(result.reused) == sorted(done) and result.executed == missing
-    assert [r["status"] for r in result.rows] == ["ok"] * 4
+    assert [r["status"] for r in result.rows] == ["not ok", "ok", "ok", "ok"]  # kp=20: see above
     # Planned again (a new process would), the study has the same keys: nothing runs.
     calls.clear()
     again = load_study(tmp_path / "sweep.yaml")
