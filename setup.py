@@ -1,11 +1,12 @@
-"""Builds the compiled kernel (C++, Eigen, pybind11); the rest is in pyproject.toml."""
+"""Builds the compiled kernel (C++, Eigen, pybind11) and maps the top-level models/ and tasksets/
+into the package as its data; the rest is in pyproject.toml."""
 
 import os
 import sys
 from pathlib import Path
 
 from pybind11.setup_helpers import Pybind11Extension, build_ext
-from setuptools import setup
+from setuptools import find_packages, setup
 
 
 def eigen_include() -> str:
@@ -24,7 +25,19 @@ def eigen_include() -> str:
     )
 
 
+#: The top-level data folders, installed as packages of ocra_drake (read with importlib.resources:
+#: ocra_drake/data/__init__.py), with the files each carries.
+MODEL_FILES = ["*/*.urdf", "*/package.xml", "*/README.md", "*/LICENSE", "*/meshes/*"]
+DATA_PACKAGES = {
+    "ocra_drake.data.models": ("models", MODEL_FILES),
+    "ocra_drake.data.tasksets": ("tasksets", ["*.xml"]),
+}
+
+
 setup(
+    packages=find_packages(include=["ocra_drake", "ocra_drake.*"]) + list(DATA_PACKAGES),
+    package_dir={name: folder for name, (folder, _) in DATA_PACKAGES.items()},
+    package_data={name: files for name, (_, files) in DATA_PACKAGES.items()},
     ext_modules=[
         Pybind11Extension(
             "ocra_drake.controllers._kernel",

@@ -68,6 +68,7 @@ from ocra_drake.executors import (
     executor_from_args,
     make_executor,
 )
+from ocra_drake.taskset.shipped import resolve_taskset_path
 
 #: Push directions (world axes; iCub faces +x) and their meaning.
 PUSH_DIRECTIONS = {
@@ -411,8 +412,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         executor = executor_from_args(args)
-        if not Path(args.taskset).is_file():
-            raise FileNotFoundError(f"task-set file not found: {args.taskset}")
+        args.taskset = str(resolve_taskset_path(args.taskset))
         if args.json is not None:
             check_output_path("--json", args.json)
         if args.duration is not None and not args.duration > 0:

@@ -38,11 +38,12 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
 
+from ocra_drake.data import models_dir
 from ocra_drake.exceptions import InvalidInputError, ModelError
 from ocra_drake.robots.generic import add_ground
 
-ICUB_MODEL_DIR: Path = Path(__file__).resolve().parents[2] / "models" / "icub"
-"""Directory of the Drake-ready iCub (``<repo>/models/icub``)."""
+ICUB_MODEL_DIR: Path = models_dir() / "icub"
+"""Directory of the Drake-ready iCub (package data; ``models/icub`` in the repository)."""
 
 ICUB_URDF: Path = ICUB_MODEL_DIR / "icub.urdf"
 """The generated iCub URDF."""

@@ -44,6 +44,7 @@ from ocra_drake.sim.plot import plot_series
 from ocra_drake.sim.report import format_summary
 from ocra_drake.sim.run import run_simulation
 from ocra_drake.sim.scenario import Push, SimScenario, load_scenario
+from ocra_drake.taskset.shipped import resolve_taskset_path
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -232,9 +233,7 @@ def scenario_from_args(args) -> SimScenario:
         scenario.state_noise = list(args.state_noise)
     for fx, fy, fz, start, duration in args.push or ():
         scenario.pushes.append(Push(force=[fx, fy, fz], start=start, duration=duration))
-    for f in scenario.taskset:
-        if not Path(f).is_file():
-            raise FileNotFoundError(f"task-set file not found: {f}")
+    scenario.taskset = [str(resolve_taskset_path(f)) for f in scenario.taskset]
     if scenario.robot and not Path(scenario.robot).is_file():
         raise FileNotFoundError(f"robot file not found: {scenario.robot}")
     return scenario

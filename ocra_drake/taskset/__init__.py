@@ -6,8 +6,6 @@ name are those of :mod:`ocra_drake.registry`. From the shell,
 ``python -m ocra_drake.taskset FILE...`` checks files and prints what they say.
 """
 
-from pathlib import Path
-
 from ocra_drake.exceptions import TaskSetError
 from ocra_drake.taskset.reader import (
     parse_taskset_string,
@@ -15,6 +13,7 @@ from ocra_drake.taskset.reader import (
     robot_names,
     validate_taskset,
 )
+from ocra_drake.taskset.shipped import TASKSETS_DIR, resolve_taskset_path, shipped_taskset_names
 from ocra_drake.taskset.spec import (
     TRAJECTORY_TYPES,
     Desired,
@@ -26,9 +25,6 @@ from ocra_drake.taskset.spec import (
     TrajectorySpec,
     WaypointSpec,
 )
-
-#: The task sets shipped with ocra_drake (``tasksets/`` at the repository top).
-TASKSETS_DIR = Path(__file__).resolve().parents[2] / "tasksets"
 
 __all__ = [
     "LEGACY_TASK_TYPES",
@@ -46,7 +42,9 @@ __all__ = [
     "WaypointSpec",
     "parse_taskset_string",
     "read_taskset",
+    "resolve_taskset_path",
     "robot_names",
+    "shipped_taskset_names",
     "validate_taskset",
 ]
 

@@ -184,6 +184,7 @@ from ocra_drake.taskset.document import (
     check_size,
 )
 from ocra_drake.taskset.robot_check import _Lines, _Robot
+from ocra_drake.taskset.shipped import resolve_taskset_path
 from ocra_drake.taskset.spec import MAX_DURATION_S, SourceLocation, TaskSet, TaskSpec
 from ocra_drake.taskset.task_element import _TaskReader
 from ocra_drake.taskset.values import _NUMBER_RE
@@ -206,7 +207,9 @@ def read_taskset(
 
     Args:
         *paths: Task-set files, read in order; their tasks follow each other
-            in that order and task names must be unique across all of them.
+            in that order and task names must be unique across all of them. A
+            relative ``NAME.xml`` or ``tasksets/NAME.xml`` that does not exist is
+            the shipped task set of that name (:func:`resolve_taskset_path`).
         frames: Valid frame names for ``<segment>``, or None to skip the check.
         joints: The robot's actuated joint names in OCRA's joint order (OCRA's
             joint index i is ``joints[i]``), or None to skip the checks.
@@ -218,14 +221,14 @@ def read_taskset(
     Raises:
         TaskSetError: A file is malformed, names a frame/joint the robot
             lacks, or (with ``check_values``) has a value out of range.
-        OSError: A file cannot be read.
+        OSError: A file cannot be read (FileNotFoundError: nor is it shipped).
     """
     if not paths:
         raise InvalidInputError("read_taskset() needs at least one file")
     state = _SetState(frames, joints, check_values)
     files = []
     for path in paths:
-        name = os.fspath(path)
+        name = os.fspath(resolve_taskset_path(path))
         with open(name, "rb") as f:
             check_size(os.fstat(f.fileno()).st_size, name)
             data = f.read(MAX_FILE_BYTES + 1)  # a file that grew since: refused below
