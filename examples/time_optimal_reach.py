@@ -7,7 +7,7 @@ feeds the controller's ``reference_LeftHandTrajectory`` port of the
 ``l_hand``'s x axis; the task set's own minimum-jerk ``<trajectory>`` is not
 built here: this program drives the port itself). The trajectory starts
 from the hand point's position at the start of the run
-(``start_from_input=True``: a :class:`~ocra_drake.trajectories.from_taskset.TaskStartValue`
+(``start_from_input=True``: a :class:`~ocra_drake.taskset.TaskStartValue`
 of the task computes it from the state the controller reads) and goes,
 along straight segments that stop at each waypoint, to an offset of
 ``REACH`` (forward and up) and back halfway, as fast as the per-axis limits
@@ -38,9 +38,8 @@ from ocra_drake.robots.icub import (
     make_icub_control_plant,
 )
 from ocra_drake.server import WholeBodyController
-from ocra_drake.taskset import TASKSETS_DIR, read_taskset, robot_names
+from ocra_drake.taskset import TASKSETS_DIR, TaskStartValue, read_taskset, robot_names
 from ocra_drake.trajectories import TimeOptimalTrajectory
-from ocra_drake.trajectories.from_taskset import TaskStartValue
 
 TASKSET = TASKSETS_DIR / "hand_trajectory.xml"
 TASK = "LeftHandTrajectory"

@@ -221,8 +221,14 @@ class TypeInfo:
 
 _TYPES: dict[str, TypeInfo] = {}
 _LOADED = False
-#: The packages whose modules register types and strategies (imported on first use).
-_PACKAGES = ("ocra_drake.tasks", "ocra_drake.constraints", "ocra_drake.controllers.strategies")
+#: The packages whose modules register types, strategies and trajectory kinds (imported on
+#: first use).
+_PACKAGES = (
+    "ocra_drake.tasks",
+    "ocra_drake.constraints",
+    "ocra_drake.controllers.strategies",
+    "ocra_drake.trajectories",
+)
 
 
 def register(info: TypeInfo) -> TypeInfo:
@@ -363,6 +369,86 @@ def strategy_class(name: str) -> type:
         raise InvalidInputError(
             f"strategy={name!r}: valid choices are {strategy_names()}"
         ) from None
+
+
+# ----- trajectory kinds -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TrajectoryOption:
+    """A kind's own ``<trajectory>`` attribute.
+
+    Attributes:
+        keyword: The system's constructor keyword it sets.
+        read: How it is read: "flag", "positive" or a tuple of the valid words.
+        vector_only: The value that needs a vector task (a position or joints),
+            or None.
+        why: Why, after the refusal of ``vector_only`` (": ..." or "; ...").
+    """
+
+    keyword: str
+    read: str | tuple[str, ...]
+    vector_only: object = None
+    why: str = ""
+
+
+@dataclass(frozen=True)
+class TrajectoryKind:
+    """One kind of ``<trajectory type="...">``: its name, its timing rule and its system.
+
+    Attributes:
+        name: The ``type`` as task sets write it (read case-insensitively).
+        system: The trajectory system class it builds, called as
+            ``system(waypoints=..., options=TrajectoryOptions(...), **own options)``.
+        durations: Whether it may be timed by durations (else by its limits only).
+        max_acceleration: Whether it takes ``maxAcceleration`` (every kind takes
+            ``maxVelocity``).
+        limits_required: The limits it needs ("maxVelocity", "maxAcceleration").
+        options: Its own ``<trajectory>`` attributes, XML name → option.
+        note: Why its timing rule is so, for the messages.
+    """
+
+    name: str
+    system: type
+    durations: bool = True
+    max_acceleration: bool = True
+    limits_required: tuple[str, ...] = ()
+    options: Mapping[str, TrajectoryOption] = field(default_factory=dict)
+    note: str = ""
+
+    def build(self, waypoints, options, **own):
+        """The trajectory system through ``waypoints`` (its TrajectoryOptions and own options)."""
+        return self.system(waypoints=waypoints, options=options, **own)
+
+
+#: ``<trajectory type="...">`` name → its kind, each registered by its own module of
+#: :mod:`ocra_drake.trajectories` with :func:`register_trajectory_kind`.
+_TRAJECTORY_KINDS: dict[str, TrajectoryKind] = {}
+
+
+def register_trajectory_kind(kind: TrajectoryKind) -> TrajectoryKind:
+    """Makes a trajectory kind selectable by its name (called once by its module, at import).
+
+    Raises:
+        OcraDrakeError: when the name is taken by another kind (case does not matter).
+    """
+    for name, other in _TRAJECTORY_KINDS.items():
+        if name.lower() == kind.name.lower() and other.system is not kind.system:
+            raise OcraDrakeError(
+                f"trajectory kind {kind.name!r} is taken by {other.system.__qualname__}"
+            )
+    _TRAJECTORY_KINDS[kind.name] = kind
+    return kind
+
+
+def trajectory_kinds() -> tuple[TrajectoryKind, ...]:
+    """Every registered trajectory kind, the built-in ones first."""
+    _load()
+    return tuple(_TRAJECTORY_KINDS.values())
+
+
+def trajectory_kind(written: str) -> TrajectoryKind | None:
+    """The kind a ``type`` attribute names, case-insensitively; None if unknown."""
+    lower = written.lower()
+    return next((k for k in trajectory_kinds() if k.name.lower() == lower), None)
 
 
 #: Names of the systems the server adds itself, besides the default

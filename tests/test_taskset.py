@@ -9,9 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ocra_drake import registry
 from ocra_drake.taskset import (
-    LEGACY_TASK_TYPES,
-    TASK_TYPES,
     Desired,
     JointSpec,
     SourceLocation,
@@ -236,8 +235,8 @@ def test_legacy_names_and_contact_set_expansion():
 
 
 def test_legacy_type_table_covers_ocra_names():
-    assert set(LEGACY_TASK_TYPES.values()) <= set(TASK_TYPES)
-    for legacy, current in LEGACY_TASK_TYPES.items():
+    assert set(registry.legacy_names().values()) <= set(registry.type_names())
+    for legacy, current in registry.legacy_names().items():
         body = ""
         if current in ("Cartesian", "Orientation", "Pose"):
             body = "<segment>l_hand</segment>"
@@ -675,7 +674,7 @@ def test_ocra_file_without_robot(path):
     lines = path.read_text().splitlines()
     assert len(ts) > 0
     for spec in ts:
-        assert spec.type in TASK_TYPES
+        assert spec.type in registry.type_names()
         written = lines[spec.source.line - 1]
         if spec.legacy_type == "ContactSetTaskManager":
             assert "<offset" in written or "<contactOffset" in written

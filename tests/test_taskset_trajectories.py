@@ -3,6 +3,8 @@ TrajectorySpec, built and wired by add_taskset_trajectories, and followed by iCu
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
@@ -19,14 +21,18 @@ from ocra_drake.robots.icub import (
 )
 from ocra_drake.rotations import quaternion_to_matrix
 from ocra_drake.server import WholeBodyController
-from ocra_drake.taskset import parse_taskset_string, read_taskset, robot_names
+from ocra_drake.taskset import (
+    add_taskset_trajectories,
+    parse_taskset_string,
+    read_taskset,
+    robot_names,
+)
 from ocra_drake.trajectories import (
     GaussianProcessTrajectory,
     LinearTrajectory,
     MinimumJerkTrajectory,
     Termination,
     TimeOptimalTrajectory,
-    add_taskset_trajectories,
 )
 from ocra_drake.trajectories.spaces import OrientationSpace, quat_exp, quat_multiply
 
@@ -739,3 +745,101 @@ def test_a_task_set_with_a_trajectory_runs_from_the_sim_command(tmp_path):
     assert np.linalg.norm(moved) > 0.03
     out = tmp_path / "r.json"
     assert main([str(path), "--duration", "0.3", "--no-progress", "--json", str(out)]) == 0
+
+
+# ----- adding a kind -----------------------------------------------------------------------------
+#: A new trajectory kind is one module like this one: its system and its registration (the
+#: ``<trajectory type>`` name, its timing rule, its own attributes).
+SMOOTH_STEP_MODULE = '''
+"""Smooth-step trajectories: each segment eases along σ(s) = 3s² − 2s³ (rest at each waypoint)."""
+from ocra_drake.registry import TrajectoryKind, TrajectoryOption, register_trajectory_kind
+from ocra_drake.trajectories.base import SegmentLeg, WaypointTrajectory
+
+
+class SmoothStepLeg(SegmentLeg):
+    def __init__(self, space, values, durations, hold):
+        super().__init__(space, values, durations)
+        self.hold = hold
+
+    def tangent(self, k, tau):
+        T, d = self.durations[k], self.displacements[k]
+        s = min(tau / (T * (1.0 - self.hold)), 1.0)
+        u = T * (1.0 - self.hold)
+        return (3 * s**2 - 2 * s**3) * d, 6 * s * (1 - s) / u * d, (6 - 12 * s) / u**2 * d
+
+
+class SmoothStepTrajectory(WaypointTrajectory):
+    def __init__(self, *, waypoints, options=None, hold=0.0, **shared):
+        self.hold = hold
+        super().__init__(waypoints=waypoints, options=options, **shared)
+
+    def make_leg(self, values, durations):
+        durations = self.segment_durations(values, durations)
+        return SmoothStepLeg(self.space, values, durations, self.hold)
+
+
+KIND = register_trajectory_kind(
+    TrajectoryKind(
+        name="smoothStep",
+        system=SmoothStepTrajectory,
+        limits_required=("maxVelocity",),
+        durations=False,
+        note="this kind is timed by its speed limit",
+        options={"hold": TrajectoryOption("hold", "positive")},
+    )
+)
+'''
+
+
+@pytest.fixture()
+def smooth_step(tmp_path, monkeypatch):
+    """The kind above, written as a module of its own and imported (registered) for one test."""
+    import importlib.util
+
+    from ocra_drake import registry
+
+    path = tmp_path / "smooth_step.py"
+    path.write_text(SMOOTH_STEP_MODULE)
+    spec = importlib.util.spec_from_file_location("smooth_step", path)
+    module = importlib.util.module_from_spec(spec)
+    kinds = dict(registry._TRAJECTORY_KINDS)
+    spec.loader.exec_module(module)
+    yield module
+    registry._TRAJECTORY_KINDS.clear()
+    registry._TRAJECTORY_KINDS.update(kinds)
+
+
+def test_a_kind_written_as_one_module_is_read_built_and_wired_by_name(
+    smooth_step, icub_plant, standing_q
+):
+    text = """<taskSet>
+<task name="Posture" type="FullPosture"><params kp="5" weight="0.0001"/></task>
+<task name="Com" type="CoM"><params kp="10"/>
+  <trajectory type="SMOOTHSTEP" maxVelocity="0.01" relative="true" hold="0.5">
+    <waypoint y="0.02"/>
+  </trajectory>
+</task>
+</taskSet>"""
+    spec = parse_taskset_string(text, file="t.xml").by_name("Com").trajectory
+    assert (spec.type, spec.options) == ("smoothStep", {"hold": 0.5})
+    simulator, wbc, trajectories = _controller_on_a_fixed_state(icub_plant, standing_q, text)
+    trajectory = trajectories["Com"]
+    assert type(trajectory) is smooth_step.SmoothStepTrajectory
+    assert trajectory.hold == 0.5 and trajectory.options.start_from_input
+    root = simulator.get_mutable_context()
+    start = TaskConnection(wbc, "Com").value(root)
+    # Timed by the base rule from its limit (1.875 × 2 cm / 1 cm/s), eased over its first half.
+    context = trajectory.GetMyContextFromRoot(root)
+    assert trajectory.end_time(context) == pytest.approx(3.75)
+    root.SetTime(3.75 / 4)
+    reference = TaskConnection(wbc, "Com").reference(root)
+    np.testing.assert_allclose(reference[:3] - start, [0.0, 0.01, 0.0], atol=1e-12)
+    # The kind's timing rule and options are the reader's.
+    for attributes, message in (
+        ('duration="1"', "a smoothStep trajectory takes no duration (this kind is timed"),
+        ("", "a smoothStep trajectory needs maxVelocity on <trajectory>"),
+        ('maxVelocity="1" hold="-1"', "<trajectory> hold='-1' must be > 0"),
+    ):
+        bad = text.replace('maxVelocity="0.01" relative="true" hold="0.5"', attributes)
+        with pytest.raises(TaskSetError, match=re.escape(message)):
+            parse_taskset_string(bad, file="t.xml")

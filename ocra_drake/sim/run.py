@@ -39,9 +39,8 @@ from ocra_drake.sim.scenario import SimScenario
 from ocra_drake.support import com_target_warnings
 from ocra_drake.tasks.base import GainStabilityWarning
 from ocra_drake.tasks.contact_wrench import ContactWrenchTask
-from ocra_drake.taskset import read_taskset, robot_names
+from ocra_drake.taskset import add_taskset_trajectories, read_taskset, robot_names
 from ocra_drake.taskset.__main__ import check_first_tick, check_gains, check_reach
-from ocra_drake.trajectories import add_taskset_trajectories
 
 #: A contact point higher than this above the ground at the start is reported.
 CONTACT_HEIGHT_WARNING = 0.01

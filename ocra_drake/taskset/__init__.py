@@ -1,8 +1,7 @@
-"""Task sets: OCRA's XML task files, read into plain dataclasses.
+"""Task sets: OCRA's XML task files, read into plain dataclasses, and their trajectories.
 
-See :mod:`ocra_drake.taskset.reader` for the accepted format and
-:mod:`ocra_drake.taskset.spec` for what a task set holds; the types it may
-name are those of :mod:`ocra_drake.registry`. From the shell,
+The format is docs/taskset-format.md; :mod:`.spec` is what a task set holds, and
+the types it may name are those of :mod:`ocra_drake.registry`. From the shell,
 ``python -m ocra_drake.taskset FILE...`` checks files and prints what they say.
 """
 
@@ -15,7 +14,6 @@ from ocra_drake.taskset.reader import (
 )
 from ocra_drake.taskset.shipped import TASKSETS_DIR, resolve_taskset_path, shipped_taskset_names
 from ocra_drake.taskset.spec import (
-    TRAJECTORY_TYPES,
     Desired,
     JointSpec,
     Offset,
@@ -25,12 +23,14 @@ from ocra_drake.taskset.spec import (
     TrajectorySpec,
     WaypointSpec,
 )
+from ocra_drake.taskset.trajectories import (
+    TaskStartValue,
+    add_taskset_trajectories,
+    make_task_trajectory,
+)
 
 __all__ = [
-    "LEGACY_TASK_TYPES",
     "TASKSETS_DIR",
-    "TASK_TYPES",
-    "TRAJECTORY_TYPES",
     "Desired",
     "JointSpec",
     "Offset",
@@ -38,8 +38,11 @@ __all__ = [
     "TaskSet",
     "TaskSetError",
     "TaskSpec",
+    "TaskStartValue",
     "TrajectorySpec",
     "WaypointSpec",
+    "add_taskset_trajectories",
+    "make_task_trajectory",
     "parse_taskset_string",
     "read_taskset",
     "resolve_taskset_path",
@@ -47,15 +50,3 @@ __all__ = [
     "shipped_taskset_names",
     "validate_taskset",
 ]
-
-
-def __getattr__(name):
-    # The type names come from the registry, which imports the type modules:
-    # computed on first use rather than at import.
-    from ocra_drake import registry
-
-    if name == "TASK_TYPES":
-        return registry.type_names()
-    if name == "LEGACY_TASK_TYPES":
-        return registry.legacy_names()
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

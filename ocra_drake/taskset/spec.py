@@ -17,13 +17,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ocra_drake import registry
 from ocra_drake.config import JointSetting, SourceLocation
+from ocra_drake.exceptions import TaskSetError
+from ocra_drake.registry import Kind
 from ocra_drake.trajectories.base import Termination
 
 __all__ = [
     "CONTROL_RATE_RANGE_HZ",
     "MAX_DURATION_S",
-    "TRAJECTORY_TYPES",
     "Desired",
     "JointSpec",
     "Offset",
@@ -40,10 +42,6 @@ CONTROL_RATE_RANGE_HZ = (10.0, 10000.0)
 #: The longest time a task set or a simulation may name (durations, start, settle and
 #: transition times): a day, s.
 MAX_DURATION_S = 86400.0
-
-#: The kinds of ``<trajectory type="...">``, as task sets write them (see
-#: :mod:`ocra_drake.trajectories.from_taskset` for the system each makes).
-TRAJECTORY_TYPES = ("minimumJerk", "linear", "timeOptimal", "gaussianProcess")
 
 #: One ``<joint>`` of a posture-style task (the configuration's joint setting).
 JointSpec = JointSetting
@@ -111,7 +109,8 @@ class TrajectorySpec:
     feeds the task's reference from its value at the start through the waypoints.
 
     Attributes:
-        type: One of :data:`TRAJECTORY_TYPES`.
+        type: The name of a registered trajectory kind
+            (:func:`ocra_drake.registry.trajectory_kinds`).
         kind: The value kind it interpolates, from the task's type: "vector",
             "orientation" or "pose" (:mod:`ocra_drake.trajectories.spaces`).
         waypoints: The waypoints after the start value (at least one).
@@ -179,7 +178,7 @@ class TaskSpec:
         elements: Other single text elements of the type (tag → text).
         trajectory: The task's ``<trajectory>`` (an ocra_drake extension), or
             None; it is not part of the configuration:
-            :func:`ocra_drake.trajectories.from_taskset.add_taskset_trajectories`
+            :func:`ocra_drake.taskset.trajectories.add_taskset_trajectories`
             builds it.
         lines: Line of the element that set each configuration field.
         warnings: Unknown or legacy parameters that were ignored, one
@@ -265,9 +264,6 @@ class TaskSet:
             TaskSetError: for a configuration that is not of a registered
                 type, or a repeated name.
         """
-        from ocra_drake import registry
-        from ocra_drake.exceptions import TaskSetError
-
         specs = []
         seen = set()
         for config in configs:
@@ -310,27 +306,19 @@ class TaskSet:
         raise KeyError(f"no task {name!r}; tasks are {[t.name for t in self.tasks]}")
 
     def _of_kind(self, kind) -> tuple[TaskSpec, ...]:
-        from ocra_drake import registry
-
         return tuple(t for t in self.tasks if registry.get(t.type).kind is kind)
 
     @property
     def contacts(self) -> tuple[TaskSpec, ...]:
         """The contact entries."""
-        from ocra_drake.registry import Kind
-
         return self._of_kind(Kind.CONTACT)
 
     @property
     def objectives(self) -> tuple[TaskSpec, ...]:
         """The task entries (objectives)."""
-        from ocra_drake.registry import Kind
-
         return self._of_kind(Kind.TASK)
 
     @property
     def constraints(self) -> tuple[TaskSpec, ...]:
         """The ``<constraint>`` entries."""
-        from ocra_drake.registry import Kind
-
         return self._of_kind(Kind.CONSTRAINT)

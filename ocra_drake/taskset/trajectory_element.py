@@ -5,23 +5,19 @@ to the value reader: the ``<trajectory>`` attributes, its ``<waypoint>``
 children (values in the task's ``<desired>`` form), the timing rules of
 each kind and the value kind the task's type can take. The format is
 described in :mod:`ocra_drake.taskset.reader`; the systems are built by
-:mod:`ocra_drake.trajectories.from_taskset`.
+:mod:`ocra_drake.taskset.trajectories`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from ocra_drake.registry import DesiredForm, TypeInfo
-from ocra_drake.taskset.spec import (
-    TRAJECTORY_TYPES,
-    SourceLocation,
-    TrajectorySpec,
-    WaypointSpec,
-)
+from ocra_drake import registry
+from ocra_drake.registry import DesiredForm, TrajectoryKind, TrajectoryOption, TypeInfo
+from ocra_drake.tasks.base import AccelerationTerm
+from ocra_drake.taskset.spec import SourceLocation, TrajectorySpec, WaypointSpec
 from ocra_drake.taskset.values import _ValueReader
 from ocra_drake.trajectories.base import Termination
 
@@ -39,69 +35,11 @@ _COMMON_ATTRIBUTES = (
 _WAYPOINT_ATTRIBUTES = ("duration", "relative")
 
 
-@dataclass(frozen=True)
-class _Option:
-    """A kind's own ``<trajectory>`` attribute: the constructor keyword it sets and how
-    it is read ("flag", "positive" or a tuple of choices)."""
-
-    keyword: str
-    kind: object
-
-
-@dataclass(frozen=True)
-class _Timing:
-    """How a kind is timed and its own attributes.
-
-    Attributes:
-        durations: Whether it takes durations (else only limits).
-        max_acceleration: Whether it takes ``maxAcceleration`` (every kind
-            takes ``maxVelocity``).
-        limits_required: The limits it needs.
-        options: Its own attributes (XML name → option).
-        note: Why, for the messages.
-    """
-
-    durations: bool
-    max_acceleration: bool
-    limits_required: tuple[str, ...] = ()
-    options: dict[str, _Option] = field(default_factory=dict)
-    note: str = ""
-
-
-_KINDS = dict(
-    zip(
-        TRAJECTORY_TYPES,
-        (
-            _Timing(
-                True, True, options={"throughVelocities": _Option("through_velocities", "flag")}
-            ),
-            _Timing(
-                True,
-                False,
-                note="a linear trajectory's rate jumps at its waypoints, so no acceleration "
-                "limit can hold; use minimumJerk or timeOptimal",
-            ),
-            _Timing(
-                False,
-                True,
-                limits_required=("maxVelocity", "maxAcceleration"),
-                options={"path": _Option("path", ("linear", "spline"))},
-                note="a time-optimal trajectory is timed by its limits",
-            ),
-            _Timing(True, True, options={"lengthScale": _Option("length_scale", "positive")}),
-        ),
-        strict=True,
-    )
-)
-
-
 def trajectory_target(info: TypeInfo) -> tuple[str, int | None] | None:
     """``(kind, value size)`` of the reference a ``<trajectory>`` can feed for a type:
     kind "vector", "orientation" or "pose"; the size is None when it is the task's
     joint count. None for a type with no [value; rate; acceleration] reference (a
     contact, a torque or a force task)."""
-    from ocra_drake.tasks.base import AccelerationTerm
-
     term = getattr(info.system, "Term", None)
     if not (isinstance(term, type) and issubclass(term, AccelerationTerm)):
         return None
@@ -138,20 +76,19 @@ class _TrajectoryReader(_ValueReader):
             value_size = size
         attrs = dict(element.attrib)
         type_text = attrs.pop("type", "").strip()
-        valid = ", ".join(TRAJECTORY_TYPES)
+        valid = ", ".join(k.name for k in registry.trajectory_kinds())
         if not type_text:
             raise self.error(
                 f'<trajectory> without a type: add type="..."; valid types are {valid}', element
             )
-        by_lower = {t.lower(): t for t in TRAJECTORY_TYPES}
-        trajectory_type = by_lower.get(type_text.lower())
-        if trajectory_type is None:
+        rules = registry.trajectory_kind(type_text)
+        if rules is None:
             raise self.error(
                 f"unknown trajectory type {type_text!r}; valid types are {valid} "
                 "(case does not matter)",
                 element,
             )
-        rules = _KINDS[trajectory_type]
+        trajectory_type = rules.name
         termination = Termination.STOP
         if "termination" in attrs:
             text = attrs.pop("termination")
@@ -188,8 +125,14 @@ class _TrajectoryReader(_ValueReader):
                     element, key, text, f"known for {trajectory_type}: {known}"
                 )
                 continue
-            options[option.keyword] = self._option(text, key, option, element)
-        self._check_kind_options(options, kind, trajectory_type, element)
+            value = self._option(text, key, option, element)
+            if kind != "vector" and option.vector_only is not None and value == option.vector_only:
+                raise self.error(
+                    f'<trajectory> {key}="{text.strip()}" needs a position or joint task (this '
+                    f"task's value is an {kind}){option.why}",
+                    element,
+                )
+            options[option.keyword] = value
 
         pairs = self._waypoints(element, info, value_size, relative)
         self._check_timing(trajectory_type, rules, pairs, duration, limits, termination, element)
@@ -233,34 +176,18 @@ class _TrajectoryReader(_ValueReader):
             )
         return np.asarray(values[0] if len(values) == 1 else values, dtype=float)
 
-    def _option(self, text: str, key: str, option: _Option, element):
+    def _option(self, text: str, key: str, option: TrajectoryOption, element):
         what = f"<trajectory> {key}"
-        if option.kind == "flag":
+        if option.read == "flag":
             return self.flag(text, what, element)
-        if option.kind == "positive":
+        if option.read == "positive":
             return self._positive(text, what, element)
         word = text.strip()
-        if word not in option.kind:
+        if word not in option.read:
             raise self.error(
-                f"{what}={text!r}: valid choices are {', '.join(option.kind)}", element
+                f"{what}={text!r}: valid choices are {', '.join(option.read)}", element
             )
         return word
-
-    def _check_kind_options(self, options: dict, kind: str, trajectory_type: str, element):
-        if kind == "vector":
-            return
-        if options.get("through_velocities"):
-            raise self.error(
-                f'<trajectory> throughVelocities="true" needs a position or joint task (this '
-                f"task's value is an {kind}: its geodesic segments stop at each waypoint)",
-                element,
-            )
-        if options.get("path") == "spline":
-            raise self.error(
-                f'<trajectory> path="spline" needs a position or joint task (this task\'s '
-                f'value is an {kind}); use path="linear" (geodesic segments)',
-                element,
-            )
 
     # -- waypoints ---------------------------------------------------------
 
@@ -343,7 +270,7 @@ class _TrajectoryReader(_ValueReader):
     # -- timing ------------------------------------------------------------
 
     def _check_timing(
-        self, trajectory_type, rules: _Timing, pairs, duration, limits, termination, element
+        self, trajectory_type, rules: TrajectoryKind, pairs, duration, limits, termination, element
     ):
         own = [child for spec, child in pairs if spec.duration is not None]
         without = [child for spec, child in pairs if spec.duration is None]

@@ -1,26 +1,19 @@
-"""Trajectory systems: clients that feed a task's ``reference`` input port.
+"""Trajectory systems: clients that feed a task's ``reference`` input port, one module per kind.
 
-One module per kind, all on the waypoints, timing, time origin and
-termination strategies of :mod:`ocra_drake.trajectories.base`:
-
-- :class:`MinimumJerkTrajectory` (:mod:`.minimum_jerk`),
-- :class:`LinearTrajectory` (:mod:`.linear`),
-- :class:`TimeOptimalTrajectory` (:mod:`.time_optimal`, Drake's TOPPRA),
-- :class:`GaussianProcessTrajectory` (:mod:`.gaussian_process`).
-
-Each handles Euclidean vectors, orientations and poses
-(:mod:`.spaces`), in the layout of the matching task's reference.
-
-:func:`add_taskset_trajectories` (:mod:`.from_taskset`) builds and wires
-the trajectories a task set declares (``<trajectory>`` in a ``<task>``).
+Each kind module defines its system and registers its ``<trajectory type="...">``
+name, timing rule and options (:func:`ocra_drake.registry.register_trajectory_kind`);
+the shared waypoints, timing, time origin and termination are in :mod:`.base`.
+The task set's ``<trajectory>`` elements are built by :mod:`ocra_drake.taskset.trajectories`.
+See docs/trajectories.md.
 """
 
-from ocra_drake.trajectories.base import Termination, WaypointTrajectory
-from ocra_drake.trajectories.gaussian_process import GaussianProcessTrajectory
-from ocra_drake.trajectories.linear import LinearTrajectory
-from ocra_drake.trajectories.minimum_jerk import MinimumJerkTrajectory
+# Registered in this order, the order the task-set messages list the kinds.
+from ocra_drake.trajectories.minimum_jerk import MinimumJerkTrajectory  # isort: skip
+from ocra_drake.trajectories.linear import LinearTrajectory  # isort: skip
+from ocra_drake.trajectories.time_optimal import TimeOptimalTrajectory  # isort: skip
+from ocra_drake.trajectories.gaussian_process import GaussianProcessTrajectory  # isort: skip
+from ocra_drake.trajectories.base import Termination, TrajectoryOptions, WaypointTrajectory
 from ocra_drake.trajectories.spaces import Sample
-from ocra_drake.trajectories.time_optimal import TimeOptimalTrajectory
 
 __all__ = [
     "GaussianProcessTrajectory",
@@ -29,16 +22,6 @@ __all__ = [
     "Sample",
     "Termination",
     "TimeOptimalTrajectory",
+    "TrajectoryOptions",
     "WaypointTrajectory",
-    "add_taskset_trajectories",
 ]
-
-
-def __getattr__(name):
-    # from_taskset imports the tasks and the task-set reader (which imports this package's
-    # base): loaded on first use.
-    if name == "add_taskset_trajectories":
-        from ocra_drake.trajectories.from_taskset import add_taskset_trajectories
-
-        return add_taskset_trajectories
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -35,7 +35,7 @@ its start it holds the first waypoint.
 **Starting from an input** (``start_from_input=True``): the first waypoint
 is not given but read, at initialization, from the ``start`` input port (a
 value of the kind; e.g. a task's value at the start of the run, see
-:mod:`ocra_drake.trajectories.from_taskset`), and ``waypoints`` are the
+:mod:`ocra_drake.taskset.trajectories`), and ``waypoints`` are the
 ones after it (at least one). These may then be partial and relative to
 the start value (``relative``, one flag for all or one per waypoint; see
 :meth:`~ocra_drake.trajectories.spaces.ValueSpace.resolve`): NaN entries
@@ -77,7 +77,9 @@ current reference value at rest: the reference velocity jumps to zero.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
@@ -319,6 +321,55 @@ class _Unplanned:
 _UNPLANNED = _Unplanned()
 
 
+# ----- the options every kind shares -----------------------------------------------------------
+@dataclass(frozen=True)
+class TrajectoryOptions:
+    """What every waypoint trajectory takes besides its waypoints and its kind's own options.
+
+    Attributes:
+        kind: The value kind: "vector", "orientation" or "pose"
+            (:mod:`~ocra_drake.trajectories.spaces`).
+        durations: Segment duration(s), s: one for all segments or one per
+            segment; None to time them by the limits.
+        max_velocity: Per rate coordinate (or one for all) speed limit, m/s or
+            rad/s, to time the segments.
+        max_acceleration: Per rate coordinate (or one for all) acceleration
+            limit, m/s² or rad/s².
+        termination: A :class:`Termination` or its value.
+        start_time: Absolute start time, s; None to start when the Simulator
+            initializes.
+        start_from_input: Read the first waypoint from the ``start`` input port
+            at initialization; the waypoints are then the ones after it.
+        relative: With ``start_from_input``: whether the waypoints are offsets
+            from the start value, one flag for all or one per waypoint.
+    """
+
+    kind: str = "vector"
+    durations: object = None
+    max_velocity: object = None
+    max_acceleration: object = None
+    termination: Termination | str = Termination.STOP
+    start_time: float | None = None
+    start_from_input: bool = False
+    relative: object = False
+
+    @classmethod
+    def merged(cls, owner: str, options: TrajectoryOptions | None, fields: dict):
+        """``options`` (or the defaults) with ``fields`` over them.
+
+        Raises:
+            TypeError: for a name that is not a field, naming the fields.
+        """
+        names = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(fields) - set(names))
+        if unknown:
+            raise TypeError(
+                f"{owner}() got unexpected keyword arguments {unknown}: it takes waypoints, "
+                f"options, its own options and the fields of TrajectoryOptions {names}"
+            )
+        return dataclasses.replace(options or cls(), **fields)
+
+
 # ----- the system ------------------------------------------------------------------------------
 class WaypointTrajectory(LeafSystem):
     """Base of the waypoint trajectory systems (see the module documentation).
@@ -344,44 +395,30 @@ class WaypointTrajectory(LeafSystem):
     set before calling this constructor.
 
     Args:
-        waypoints: Sequence of at least two values of the kind.
-        kind: "vector", "orientation" or "pose".
-        durations: Segment duration(s), s: one for all or one per segment.
-        max_velocity: Per rate coordinate (or one for all) speed limit,
-            m/s or rad/s, to time the segments.
-        max_acceleration: Per rate coordinate (or one for all) acceleration
-            limit, m/s² or rad/s².
-        termination: A :class:`Termination` or its value.
-        start_time: Absolute start time, s; None to start when the
-            Simulator initializes.
-        start_from_input: Read the first waypoint from the ``start`` input
-            port at initialization; ``waypoints`` are the ones after it (at
-            least one) and may be partial (NaN entries) and relative.
-        relative: With ``start_from_input``: whether the waypoints are
-            offsets from the start value, one flag for all or one per
-            waypoint.
+        waypoints: Sequence of at least two values of the kind (with
+            ``start_from_input``: the ones after the start, at least one, which
+            may be partial (NaN entries) and relative).
+        options: What every kind takes (:class:`TrajectoryOptions`).
+        **shared: Fields of :class:`TrajectoryOptions` given one by one instead
+            (or over ``options``).
 
     Raises:
         InvalidInputError: for empty or mis-sized waypoints, NaN or inf,
             non-positive durations or limits, or a bad combination.
+        TypeError: for a keyword that is neither a field of
+            :class:`TrajectoryOptions` nor one of the kind's own options.
     """
 
-    def __init__(
-        self,
-        *,
-        waypoints,
-        kind: str = "vector",
-        durations=None,
-        max_velocity=None,
-        max_acceleration=None,
-        termination: Termination | str = Termination.STOP,
-        start_time: float | None = None,
-        start_from_input: bool = False,
-        relative=False,
-    ):
+    def __init__(self, *, waypoints, options: TrajectoryOptions | None = None, **shared):
         super().__init__()
         owner = type(self).__name__
         self._owner = owner
+        options = TrajectoryOptions.merged(owner, options, shared)
+        self.options = options
+        kind, durations, relative = options.kind, options.durations, options.relative
+        termination, start_time = options.termination, options.start_time
+        max_velocity, max_acceleration = options.max_velocity, options.max_acceleration
+        start_from_input = options.start_from_input
         self.start_from_input = bool(start_from_input)
         waypoints = self._waypoint_list(waypoints, minimum=1 if start_from_input else 2)
         space = make_space(owner, kind, waypoints[0])

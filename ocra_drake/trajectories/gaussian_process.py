@@ -67,7 +67,8 @@ import numpy as np
 from numpy.polynomial import hermite_e
 
 from ocra_drake.exceptions import InvalidInputError
-from ocra_drake.trajectories.base import Leg, Termination, WaypointTrajectory, positive_values
+from ocra_drake.registry import TrajectoryKind, TrajectoryOption, register_trajectory_kind
+from ocra_drake.trajectories.base import Leg, WaypointTrajectory, positive_values
 from ocra_drake.trajectories.spaces import Sample
 
 #: Relative jitter on the observation covariance.
@@ -236,17 +237,11 @@ class GaussianProcessTrajectory(WaypointTrajectory):
       a task's ``weight`` input port (only when ``weight`` is given).
 
     Args:
-        waypoints: At least two values of the kind.
-        kind: "vector", "orientation" or "pose".
-        durations: Segment duration(s), s (the waypoint times).
-        max_velocity: Limits that time the segments instead (m/s or rad/s).
-        max_acceleration: Limits that time the segments instead (m/s² or rad/s²).
-        termination: See :class:`~ocra_drake.trajectories.base.Termination`.
-        start_time: Absolute start time, s; None: at initialization.
-        start_from_input: Read the first waypoint from the ``start`` input port at
-            initialization (see :mod:`~ocra_drake.trajectories.base`).
-        relative: With ``start_from_input``: waypoints are offsets from the start
-            value (one flag for all or one per waypoint).
+        waypoints: At least two values of the kind (see
+            :class:`~ocra_drake.trajectories.base.WaypointTrajectory`).
+        options: What every kind takes
+            (:class:`~ocra_drake.trajectories.base.TrajectoryOptions`; or its
+            fields as keywords); durations are the waypoint times.
         length_scale: ℓ of the mean, s; None for ½ × the mean segment duration.
         variance_length_scale: ℓ_v of the variance, s; None for ¼ × the mean
             segment duration.
@@ -264,20 +259,14 @@ class GaussianProcessTrajectory(WaypointTrajectory):
         self,
         *,
         waypoints,
-        kind: str = "vector",
-        durations=None,
-        max_velocity=None,
-        max_acceleration=None,
-        termination: Termination | str = Termination.STOP,
-        start_time: float | None = None,
-        start_from_input: bool = False,
-        relative=False,
+        options=None,
         length_scale: float | None = None,
         variance_length_scale: float | None = None,
         signal_variance=None,
         rest_at_ends: bool = True,
         weight=None,
         weight_variance=None,
+        **shared,
     ):
         self._gp_options = dict(
             length_scale=length_scale,
@@ -287,17 +276,7 @@ class GaussianProcessTrajectory(WaypointTrajectory):
             weight_variance=weight_variance,
         )
         self.rest_at_ends = bool(rest_at_ends)
-        super().__init__(
-            waypoints=waypoints,
-            kind=kind,
-            durations=durations,
-            max_velocity=max_velocity,
-            max_acceleration=max_acceleration,
-            termination=termination,
-            start_time=start_time,
-            start_from_input=start_from_input,
-            relative=relative,
-        )
+        super().__init__(waypoints=waypoints, options=options, **shared)
         n = self.rate_size
         self.variance_output = self.DeclareVectorOutputPort("variance", n, self._calc_variance)
         self.weight_output = None
@@ -360,3 +339,12 @@ def _nonnegative(owner: str, name: str, value, size: int):
     if not np.all(np.isfinite(array)) or np.any(array < 0):
         raise InvalidInputError(f"{owner}: {name}={value!r}: every value must be finite and >= 0")
     return array
+
+
+register_trajectory_kind(
+    TrajectoryKind(
+        name="gaussianProcess",
+        system=GaussianProcessTrajectory,
+        options={"lengthScale": TrajectoryOption("length_scale", "positive")},
+    )
+)

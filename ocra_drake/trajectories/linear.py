@@ -22,7 +22,8 @@ from __future__ import annotations
 import numpy as np
 
 from ocra_drake.exceptions import InvalidInputError
-from ocra_drake.trajectories.base import SegmentLeg, Termination, WaypointTrajectory
+from ocra_drake.registry import TrajectoryKind, register_trajectory_kind
+from ocra_drake.trajectories.base import SegmentLeg, WaypointTrajectory
 
 
 class LinearLeg(SegmentLeg):
@@ -47,43 +48,13 @@ class LinearTrajectory(WaypointTrajectory):
         - active
 
     Args:
-        waypoints: At least two values of the kind.
-        kind: "vector", "orientation" or "pose".
-        durations: Segment duration(s), s.
-        max_velocity: Per-coordinate speed limit that times the segments
-            instead (m/s or rad/s).
-        termination: See :class:`~ocra_drake.trajectories.base.Termination`.
-        start_time: Absolute start time, s; None: at initialization.
-        start_from_input: Read the first waypoint from the ``start`` input port at
-            initialization (see :mod:`~ocra_drake.trajectories.base`).
-        relative: With ``start_from_input``: waypoints are offsets from the start
-            value (one flag for all or one per waypoint).
+        waypoints: At least two values of the kind (see
+            :class:`~ocra_drake.trajectories.base.WaypointTrajectory`).
+        options: What every kind takes
+            (:class:`~ocra_drake.trajectories.base.TrajectoryOptions`; or its
+            fields as keywords): ``max_velocity`` times the segments, and no
+            ``max_acceleration`` is taken.
     """
-
-    def __init__(
-        self,
-        *,
-        waypoints,
-        kind: str = "vector",
-        durations=None,
-        max_velocity=None,
-        termination: Termination | str = Termination.STOP,
-        start_time: float | None = None,
-        start_from_input: bool = False,
-        relative=False,
-        max_acceleration=None,
-    ):
-        super().__init__(
-            waypoints=waypoints,
-            kind=kind,
-            durations=durations,
-            max_velocity=max_velocity,
-            max_acceleration=max_acceleration,
-            termination=termination,
-            start_time=start_time,
-            start_from_input=start_from_input,
-            relative=relative,
-        )
 
     def check_timing(self, durations):
         if self.max_acceleration is not None:
@@ -99,3 +70,14 @@ class LinearTrajectory(WaypointTrajectory):
 
     def make_leg(self, values, durations):
         return LinearLeg(self.space, values, self.segment_durations(values, durations))
+
+
+register_trajectory_kind(
+    TrajectoryKind(
+        name="linear",
+        system=LinearTrajectory,
+        max_acceleration=False,
+        note="a linear trajectory's rate jumps at its waypoints, so no acceleration limit can "
+        "hold; use minimumJerk or timeOptimal",
+    )
+)

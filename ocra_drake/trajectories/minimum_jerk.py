@@ -30,7 +30,8 @@ from __future__ import annotations
 import numpy as np
 
 from ocra_drake.exceptions import InvalidInputError
-from ocra_drake.trajectories.base import SegmentLeg, Termination, WaypointTrajectory
+from ocra_drake.registry import TrajectoryKind, TrajectoryOption, register_trajectory_kind
+from ocra_drake.trajectories.base import SegmentLeg, WaypointTrajectory
 
 # Quintic Hermite basis (s ∈ [0, 1]) for zero end accelerations: position at 0, at 1, and
 # velocity (times T) at 0, at 1; coefficients in increasing powers of s.
@@ -111,46 +112,17 @@ class MinimumJerkTrajectory(WaypointTrajectory):
         - active
 
     Args:
-        waypoints: At least two values of the kind.
-        kind: "vector", "orientation" or "pose".
-        durations: Segment duration(s), s.
-        max_velocity: Limits that time the segments instead (m/s or rad/s).
-        max_acceleration: Limits that time the segments instead (m/s² or rad/s²).
-        termination: See :class:`~ocra_drake.trajectories.base.Termination`.
-        start_time: Absolute start time, s; None: at initialization.
-        start_from_input: Read the first waypoint from the ``start`` input port at
-            initialization (see :mod:`~ocra_drake.trajectories.base`).
-        relative: With ``start_from_input``: waypoints are offsets from the start
-            value (one flag for all or one per waypoint).
+        waypoints: At least two values of the kind (see
+            :class:`~ocra_drake.trajectories.base.WaypointTrajectory`).
+        options: What every kind takes
+            (:class:`~ocra_drake.trajectories.base.TrajectoryOptions`; or its
+            fields as keywords).
         through_velocities: Pass interior waypoints without stopping (vectors only).
     """
 
-    def __init__(
-        self,
-        *,
-        waypoints,
-        kind: str = "vector",
-        durations=None,
-        max_velocity=None,
-        max_acceleration=None,
-        termination: Termination | str = Termination.STOP,
-        start_time: float | None = None,
-        start_from_input: bool = False,
-        relative=False,
-        through_velocities: bool = False,
-    ):
+    def __init__(self, *, waypoints, options=None, through_velocities: bool = False, **shared):
         self.through_velocities = bool(through_velocities)
-        super().__init__(
-            waypoints=waypoints,
-            kind=kind,
-            durations=durations,
-            max_velocity=max_velocity,
-            max_acceleration=max_acceleration,
-            termination=termination,
-            start_time=start_time,
-            start_from_input=start_from_input,
-            relative=relative,
-        )
+        super().__init__(waypoints=waypoints, options=options, **shared)
 
     def check_options(self):
         if self.through_velocities and self.kind != "vector":
@@ -167,3 +139,19 @@ class MinimumJerkTrajectory(WaypointTrajectory):
             self.segment_durations(values, durations),
             pass_through=self.through_velocities,
         )
+
+
+register_trajectory_kind(
+    TrajectoryKind(
+        name="minimumJerk",
+        system=MinimumJerkTrajectory,
+        options={
+            "throughVelocities": TrajectoryOption(
+                "through_velocities",
+                "flag",
+                vector_only=True,
+                why=": its geodesic segments stop at each waypoint",
+            )
+        },
+    )
+)

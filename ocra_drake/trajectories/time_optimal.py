@@ -59,7 +59,8 @@ from pydrake.multibody.tree import PrismaticJoint, SpatialInertia
 from pydrake.trajectories import PiecewisePolynomial
 
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
-from ocra_drake.trajectories.base import Leg, SegmentLeg, Termination, WaypointTrajectory
+from ocra_drake.registry import TrajectoryKind, TrajectoryOption, register_trajectory_kind
+from ocra_drake.trajectories.base import Leg, SegmentLeg, WaypointTrajectory
 from ocra_drake.trajectories.spaces import Sample
 
 PATHS = ("linear", "spline")
@@ -258,48 +259,19 @@ class TimeOptimalTrajectory(WaypointTrajectory):
         - active
 
     Args:
-        waypoints: At least two values of the kind.
-        max_velocity: Per rate coordinate (or one for all) limit, m/s or
-            rad/s (required).
-        max_acceleration: Per rate coordinate (or one for all) limit, m/s²
-            or rad/s² (required).
-        kind: "vector", "orientation" or "pose".
+        waypoints: At least two values of the kind (see
+            :class:`~ocra_drake.trajectories.base.WaypointTrajectory`).
+        options: What every kind takes
+            (:class:`~ocra_drake.trajectories.base.TrajectoryOptions`; or its
+            fields as keywords): both ``max_velocity`` and ``max_acceleration``
+            are required, and no ``durations`` are taken.
         path: "linear" (geodesic segments, rest at each waypoint) or
             "spline" (vectors only, rest at the ends only).
-        termination: See :class:`~ocra_drake.trajectories.base.Termination`.
-        start_time: Absolute start time, s; None: at initialization.
-        start_from_input: Read the first waypoint from the ``start`` input port at
-            initialization (see :mod:`~ocra_drake.trajectories.base`).
-        relative: With ``start_from_input``: waypoints are offsets from the start
-            value (one flag for all or one per waypoint).
     """
 
-    def __init__(
-        self,
-        *,
-        waypoints,
-        max_velocity=None,
-        max_acceleration=None,
-        kind: str = "vector",
-        path: str = "linear",
-        termination: Termination | str = Termination.STOP,
-        start_time: float | None = None,
-        start_from_input: bool = False,
-        relative=False,
-        durations=None,
-    ):
+    def __init__(self, *, waypoints, options=None, path: str = "linear", **shared):
         self.path = path
-        super().__init__(
-            waypoints=waypoints,
-            kind=kind,
-            durations=durations,
-            max_velocity=max_velocity,
-            max_acceleration=max_acceleration,
-            termination=termination,
-            start_time=start_time,
-            start_from_input=start_from_input,
-            relative=relative,
-        )
+        super().__init__(waypoints=waypoints, options=options, **shared)
 
     def check_timing(self, durations):
         if durations is not None:
@@ -334,3 +306,19 @@ class TimeOptimalTrajectory(WaypointTrajectory):
         if self.path == "spline":
             return ToppraSplineLeg(self.space, values, velocity, acceleration)
         return ToppraSegmentLeg(self.space, values, velocity, acceleration)
+
+
+register_trajectory_kind(
+    TrajectoryKind(
+        name="timeOptimal",
+        system=TimeOptimalTrajectory,
+        durations=False,
+        limits_required=("maxVelocity", "maxAcceleration"),
+        options={
+            "path": TrajectoryOption(
+                "path", PATHS, vector_only="spline", why='; use path="linear" (geodesic segments)'
+            )
+        },
+        note="a time-optimal trajectory is timed by its limits",
+    )
+)

@@ -1,33 +1,9 @@
-"""The trajectories a task set declares (``<trajectory>`` in a ``<task>``), as Drake systems.
+"""The trajectories a task set declares (``<trajectory>`` in a ``<task>``), built as Drake systems.
 
-A task-set file may give a task a trajectory (see
-:mod:`ocra_drake.taskset.reader` for the format and
-:class:`~ocra_drake.taskset.spec.TrajectorySpec` for what is read). For a
-built :class:`~ocra_drake.server.WholeBodyController`,
-:func:`add_taskset_trajectories` adds one trajectory system per such task
-to the Diagram being built and wires it to the controller::
-
-    builder.Connect(plant.get_state_output_port(icub), wbc.GetInputPort("state"))
-    trajectories = add_taskset_trajectories(builder, wbc)   # after "state" is connected
-
-**Where a trajectory starts.** Each trajectory starts from the task's value
-at the start of the run: the value the task itself latches at
-initialization when it has no ``<desired>`` (a task with a ``<trajectory>``
-takes none), computed from the same state signal as the controller's
-``state`` input. A :class:`TaskStartValue` system computes it from that
-signal, and the trajectory reads it on its ``start`` input port once, at
-initialization (``start_from_input=True`` of
-:class:`~ocra_drake.trajectories.base.WaypointTrajectory`): the run is a
-deterministic function of the initial state, as the task's own latch.
-The waypoints follow the start value; relative ones are offsets from it,
-and attributes a waypoint does not give are the start value's (absolute)
-or unchanged (relative).
-
-**Wiring.** The trajectory's ``reference`` output drives the controller's
-``reference_<task>`` input; for the ``*_and_deactivate`` terminations its
-``active`` output also drives ``active_<task>`` (the task fades out over
-its transition time at the end). The systems are named
-``trajectory_<task>`` and ``trajectory_start_<task>``.
+:func:`add_taskset_trajectories` adds one trajectory system per such task (its
+kind from :func:`ocra_drake.registry.trajectory_kind`), started from the task's
+value at the start of the run (:class:`TaskStartValue`), and wires it to the
+controller. See docs/trajectories.md ("Trajectories of a task set").
 """
 
 from __future__ import annotations
@@ -35,36 +11,18 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from ocra_drake import registry
 from ocra_drake.exceptions import InvalidInputError, TaskSetError
 from ocra_drake.model import calc_robot_state
 from ocra_drake.tasks.base import AccelerationTerm, TaskSystem
-from ocra_drake.taskset.spec import TRAJECTORY_TYPES, TaskSpec, TrajectorySpec
-from ocra_drake.trajectories.base import WaypointTrajectory
-from ocra_drake.trajectories.gaussian_process import GaussianProcessTrajectory
-from ocra_drake.trajectories.linear import LinearTrajectory
-from ocra_drake.trajectories.minimum_jerk import MinimumJerkTrajectory
-from ocra_drake.trajectories.time_optimal import TimeOptimalTrajectory
+from ocra_drake.taskset.spec import TaskSpec, TrajectorySpec
+from ocra_drake.trajectories.base import TrajectoryOptions, WaypointTrajectory
 
 __all__ = [
-    "TRAJECTORY_CLASSES",
     "TaskStartValue",
     "add_taskset_trajectories",
     "make_task_trajectory",
 ]
-
-#: The system class of each ``<trajectory type="...">``.
-TRAJECTORY_CLASSES: dict[str, type[WaypointTrajectory]] = dict(
-    zip(
-        TRAJECTORY_TYPES,
-        (
-            MinimumJerkTrajectory,
-            LinearTrajectory,
-            TimeOptimalTrajectory,
-            GaussianProcessTrajectory,
-        ),
-        strict=True,
-    )
-)
 
 
 def _task_kind(term: AccelerationTerm) -> str:
@@ -190,26 +148,25 @@ def make_task_trajectory(spec: TaskSpec, task: TaskSystem) -> WaypointTrajectory
                 f"<trajectory> {key} has {limit.size} numbers; give one for all coordinates "
                 f"or {term.rate_size}, one per coordinate of the task's rate",
             )
-    cls = TRAJECTORY_CLASSES[trajectory.type]
+    kind_of_trajectory = registry.trajectory_kind(trajectory.type)
+    options = TrajectoryOptions(
+        kind=kind,
+        durations=trajectory.durations,
+        max_velocity=trajectory.max_velocity,
+        max_acceleration=trajectory.max_acceleration,
+        termination=trajectory.termination,
+        start_time=trajectory.start_time,
+        start_from_input=True,
+        relative=list(trajectory.relative),
+    )
     try:
-        system = cls(
-            waypoints=waypoints,
-            kind=kind,
-            durations=trajectory.durations,
-            max_velocity=trajectory.max_velocity,
-            max_acceleration=trajectory.max_acceleration,
-            termination=trajectory.termination,
-            start_time=trajectory.start_time,
-            start_from_input=True,
-            relative=list(trajectory.relative),
-            **trajectory.options,
-        )
+        system = kind_of_trajectory.build(waypoints, options, **trajectory.options)
     except InvalidInputError as e:
         raise _error(spec, f"<trajectory>: {e}") from None
     # What can only be checked once the start value is known (at initialization) names
     # the file and line too.
     source = trajectory.source or spec.source
-    system.set_label(f"{source}: task {spec.name!r}: <trajectory> ({cls.__name__})")
+    system.set_label(f"{source}: task {spec.name!r}: <trajectory> ({type(system).__name__})")
     return system
 
 
