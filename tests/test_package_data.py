@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from ocra_drake.data import models_dir, tasksets_dir
+from ocra_drake.exceptions import ModelError
 from ocra_drake.robots.arm import ARM_URDF
 from ocra_drake.robots.icub import ICUB_MODEL_DIR, ICUB_URDF
 from ocra_drake.taskset import (
@@ -92,3 +93,20 @@ def test_a_missing_task_set_names_the_folder_and_the_shipped_ones(tmp_path, monk
     assert error.filename == written and error.strerror.startswith("No such file")
     assert "standing.xml, standing_com_outside.xml" in error.strerror
     assert (str(tmp_path) in error.strerror) == (not written.startswith("/"))
+
+
+def test_a_source_checkout_without_an_install_reads_its_own_folders(monkeypatch):
+    """PYTHONPATH=checkout (no pip install): the data packages are not importable."""
+    import importlib.resources
+
+    from ocra_drake import data
+
+    def not_installed(package):
+        raise ModuleNotFoundError(package)
+
+    monkeypatch.setattr(importlib.resources, "files", not_installed)
+    assert data.models_dir() == REPO / "models"
+    assert data.tasksets_dir() == REPO / "tasksets"
+    monkeypatch.setattr(data, "_CHECKOUT", REPO / "no-such-checkout")
+    with pytest.raises(ModelError, match="is not installed"):
+        data.models_dir()
