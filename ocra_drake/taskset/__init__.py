@@ -1,12 +1,9 @@
-"""Task sets: OCRA's XML task files, read into plain dataclasses.
+"""Task sets: OCRA's XML task files, read into plain dataclasses, and their trajectories.
 
-See :mod:`ocra_drake.taskset.reader` for the accepted format and
-:mod:`ocra_drake.taskset.spec` for what a task set holds; the types it may
-name are those of :mod:`ocra_drake.registry`. From the shell,
+The format is docs/taskset-format.md; :mod:`.spec` is what a task set holds, and
+the types it may name are those of :mod:`ocra_drake.registry`. From the shell,
 ``python -m ocra_drake.taskset FILE...`` checks files and prints what they say.
 """
-
-from pathlib import Path
 
 from ocra_drake.exceptions import TaskSetError
 from ocra_drake.taskset.reader import (
@@ -15,8 +12,8 @@ from ocra_drake.taskset.reader import (
     robot_names,
     validate_taskset,
 )
+from ocra_drake.taskset.shipped import TASKSETS_DIR, resolve_taskset_path, shipped_taskset_names
 from ocra_drake.taskset.spec import (
-    TRAJECTORY_TYPES,
     Desired,
     JointSpec,
     Offset,
@@ -26,15 +23,14 @@ from ocra_drake.taskset.spec import (
     TrajectorySpec,
     WaypointSpec,
 )
-
-#: The task sets shipped with ocra_drake (``tasksets/`` at the repository top).
-TASKSETS_DIR = Path(__file__).resolve().parents[2] / "tasksets"
+from ocra_drake.taskset.trajectories import (
+    TaskStartValue,
+    add_taskset_trajectories,
+    make_task_trajectory,
+)
 
 __all__ = [
-    "LEGACY_TASK_TYPES",
     "TASKSETS_DIR",
-    "TASK_TYPES",
-    "TRAJECTORY_TYPES",
     "Desired",
     "JointSpec",
     "Offset",
@@ -42,22 +38,15 @@ __all__ = [
     "TaskSet",
     "TaskSetError",
     "TaskSpec",
+    "TaskStartValue",
     "TrajectorySpec",
     "WaypointSpec",
+    "add_taskset_trajectories",
+    "make_task_trajectory",
     "parse_taskset_string",
     "read_taskset",
+    "resolve_taskset_path",
     "robot_names",
+    "shipped_taskset_names",
     "validate_taskset",
 ]
-
-
-def __getattr__(name):
-    # The type names come from the registry, which imports the type modules:
-    # computed on first use rather than at import.
-    from ocra_drake import registry
-
-    if name == "TASK_TYPES":
-        return registry.type_names()
-    if name == "LEGACY_TASK_TYPES":
-        return registry.legacy_names()
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
