@@ -18,6 +18,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
         "foundation",
         (
             "_package",
+            "balance",
             "cli",
             "config",
             "data",

@@ -91,7 +91,7 @@ def test_a_missing_task_set_names_the_folder_and_the_shipped_ones(tmp_path, monk
         resolve_taskset_path(written)
     error = info.value
     assert error.filename == written and error.strerror.startswith("No such file")
-    assert "standing.xml, standing_com_outside.xml" in error.strerror
+    assert "standing.xml, standing_balance.xml, standing_com_outside.xml" in error.strerror
     assert (str(tmp_path) in error.strerror) == (not written.startswith("/"))
 
 

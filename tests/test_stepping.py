@@ -43,8 +43,9 @@ def test_the_swing_reference_is_smooth_and_consistent(icub_plant, standing_q):
     down to press_depth below it, where it stops."""
     config = SteppingConfig()
     client = SteppingClient(plant=icub_plant, config=config)
-    x = np.zeros(32)
+    x = np.zeros(client.state_size)
     x[10:17] = [0.1, 0.07, 0.0, 1.0, 0.0, 0.0, 0.0]
+    x[32:34] = [config.step_length, 0.0]  # a planned step's displacement
     T = config.swing_time
     # The approach reaches the floor press_depth below the start at this time, s.
     t_floor = T + (config.approach_height + config.press_depth) / config.approach_speed
