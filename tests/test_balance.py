@@ -1,0 +1,135 @@
+"""Balance past the ankle (issue 18): the capture-point law, the contacts' position
+feedback, push recovery standing still (docs/balance.md)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from utils import REPO, at_rest, make_controller, started
+
+from ocra_drake.balance import (
+    cmp_split,
+    convex_hull,
+    lip_omega,
+    polygon_margin,
+    shrink_polygon,
+)
+
+SQUARE = convex_hull([[0.0, 0.0], [0.1, 0.0], [0.1, 0.1], [0.0, 0.1]])
+
+
+# ----- the pendulum's geometry ---------------------------------------------------------------
+def test_the_split_leaves_the_momentum_alone_inside_and_clips_it_outside():
+    # Inside: the CoP is the desired CMP, no extra shift.
+    p, delta, r = cmp_split([0.05, 0.05], SQUARE, [0.0, 0.0], 0.03)
+    np.testing.assert_allclose(p, [0.05, 0.05])
+    np.testing.assert_allclose(delta, 0.0)
+    np.testing.assert_allclose(r, [0.05, 0.05])
+    # 2 cm past an edge: the CoP on the edge, the momentum carries the 2 cm.
+    p, delta, r = cmp_split([0.12, 0.05], SQUARE, [0.0, 0.0], 0.03)
+    np.testing.assert_allclose(p, [0.1, 0.05])
+    np.testing.assert_allclose(delta, [0.02, 0.0], atol=1e-12)
+    np.testing.assert_allclose(r, [0.12, 0.05])
+    # 5 cm past it: the shift is clipped at 3 cm, the CMP falls short.
+    p, delta, r = cmp_split([0.15, 0.05], SQUARE, [0.0, 0.0], 0.03)
+    np.testing.assert_allclose(delta, [0.03, 0.0], atol=1e-12)
+    np.testing.assert_allclose(r, [0.13, 0.05])
+
+
+def test_the_shrunk_support_keeps_its_margin():
+    shrunk = shrink_polygon(SQUARE, 0.01)
+    np.testing.assert_allclose(
+        sorted(map(tuple, shrunk)), [(0.01, 0.01), (0.01, 0.09), (0.09, 0.01), (0.09, 0.09)]
+    )
+    assert polygon_margin(SQUARE, [0.05, 0.05]) == pytest.approx(0.05)
+    assert polygon_margin(SQUARE, [0.13, 0.05]) == pytest.approx(-0.03)
+    # Thinner than twice the margin: its centroid.
+    np.testing.assert_allclose(shrink_polygon(SQUARE, 0.06), [[0.05, 0.05]])
+
+
+# ----- the task ------------------------------------------------------------------------------
+def _balance_plan(icub_plant, standing_q, com_velocity):
+    """The Balance task's plan in standing_balance.xml, the base moving at ``com_velocity``
+    (x, y, m/s) from the standing state its reference latched at."""
+    wbc = make_controller(icub_plant, "standing_balance.xml")
+    x = at_rest(icub_plant, standing_q)
+    context = started(wbc, x)
+    moved = x.copy()
+    nq = icub_plant.num_positions()
+    moved[nq + 3 : nq + 5] = com_velocity  # the floating base's linear velocity (world)
+    wbc.GetInputPort("state").FixValue(context, moved)
+    task = wbc.tasks["Balance"]
+    return task, task.balance_plan(wbc.GetSubsystemContext(task, context))
+
+
+def test_over_the_feet_the_task_is_a_com_pd_and_asks_no_momentum(icub_plant, standing_q):
+    """With ξ over the feet, δ = 0 and c̈ = ω Kξ (c_ref − c) − (ω + Kξ) ċ (docs/balance.md)."""
+    v = np.array([0.02, -0.01])
+    task, plan = _balance_plan(icub_plant, standing_q, v)
+    kp = task.config.kp
+    np.testing.assert_allclose(plan.offset, 0.0, atol=1e-12)
+    assert polygon_margin(plan.support, plan.capture_point) > 0.01
+    # The reference latched at rest, where the CoM is: c_ref − c = 0; ċ is the base's
+    # velocity (the joints at rest move the CoM with it).
+    expected = -(plan.omega + kp) * v
+    np.testing.assert_allclose(plan.com_acceleration, expected, rtol=1e-6, atol=1e-9)
+    # The momentum rows only damp k (zero at rest): k̇ = 0.
+    np.testing.assert_allclose(plan.momentum_rate, 0.0, atol=1e-9)
+
+
+def test_past_the_heels_the_cop_sits_on_the_edge_and_the_momentum_takes_the_rest(
+    icub_plant, standing_q
+):
+    """Pushed backward (ċ_x = −0.3 m/s: ξ about 7 cm behind the CoM, past the heels): the
+    CoP on the support's back edge (less the margin), the momentum's shift δ toward −x,
+    bounded by maxCmpOffset, and the k̇_y it asks is m g δ_x."""
+    task, plan = _balance_plan(icub_plant, standing_q, [-0.3, 0.0])
+    assert polygon_margin(plan.support, plan.capture_point) < -0.02
+    margin = task.config.cop_margin
+    assert polygon_margin(plan.support, plan.cop) == pytest.approx(margin, abs=1e-6)
+    assert plan.cop[0] < plan.support[:, 0].min() + 2 * margin  # the heels' edge
+    assert plan.offset[0] < -0.01
+    assert np.linalg.norm(plan.offset) <= task.config.max_cmp_offset + 1e-12
+    weight = task.term.mass * 9.81
+    np.testing.assert_allclose(plan.momentum_rate[1], weight * plan.offset[0], rtol=1e-9)
+    assert plan.omega == pytest.approx(lip_omega(plan.height))
+
+
+# ----- the contacts' position feedback --------------------------------------------------------
+def test_a_lifted_sole_is_pulled_back_to_its_anchor(icub_plant, standing_q):
+    """A sole 4 mm above where its contacts latched their anchors: each corner's no-motion
+    target gains kp × 4 mm downward (the sole at rest, no rotation)."""
+    from ocra_drake.constraints.point_contact import PointContactTerm
+
+    wbc = make_controller(icub_plant, "standing_balance.xml")
+    x = at_rest(icub_plant, standing_q)
+    context = started(wbc, x)
+    name = "RightSole_Toe_Outer"
+    system = wbc.contacts[name]
+    anchor = system.anchor(wbc.GetSubsystemContext(system, context))
+    assert anchor is not None and anchor.shape == (12,)
+    term = system.term
+    assert isinstance(term, PointContactTerm) and term.anchored
+    state = system.robot_state_input.Eval(wbc.GetSubsystemContext(system, context))
+    lifted = anchor.copy()
+    lifted[2] -= 0.004  # the anchor 4 mm below the sole now
+    at = term.no_motion_target(state, anchor)
+    below = term.no_motion_target(state, lifted)
+    np.testing.assert_allclose(below - at, [0.0, 0.0, -term._kp * 0.004], atol=1e-12)
+
+
+# ----- push recovery, standing still ----------------------------------------------------------
+@pytest.mark.slow
+def test_without_a_push_push_recovery_stands_still_and_takes_no_step():
+    """diagrams/push_recovery.yaml without a push, 2 s: the CoM within 5 mm of its start, no
+    contact switched (no step), every QP solved."""
+    from ocra_drake.sim import load_scenario, run_simulation
+
+    scenario = load_scenario(REPO / "diagrams" / "push_recovery.yaml")
+    scenario.duration = 2.0
+    scenario.settle_time = 1.5
+    report = run_simulation(scenario, progress=False)
+    assert report.completed and not report.fell
+    assert report.qp_failures == 0
+    assert report.com_offset_xy_max_m < 0.005, report.com_offset_xy_max_m
+    assert report.contact_events == []
