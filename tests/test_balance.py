@@ -133,3 +133,60 @@ def test_without_a_push_push_recovery_stands_still_and_takes_no_step():
     assert report.qp_failures == 0
     assert report.com_offset_xy_max_m < 0.005, report.com_offset_xy_max_m
     assert report.contact_events == []
+
+
+# ----- a lifted sole lands again ---------------------------------------------------------------
+def _side_push_figures(monkeypatch, taskset):
+    """iCub under ``taskset`` pushed 130 N toward +y for 0.1 s at 1 s (2 s simulated): the
+    report, each support's simulated normal force per tick, and each tick's RMS over
+    joints of τ_k − τ_k−1 (N·m)."""
+    from ocra_drake import robustness
+    from ocra_drake.sim import monitor as sim_monitor
+
+    loads, changes = [], []
+    lost_support, tick = sim_monitor.RunMonitor._lost_support, sim_monitor.RunMonitor._tick
+
+    def spy_load(self, support, load, ctrl_context, t):
+        loads.append((t, support.frame.name(), float(load)))
+        return lost_support(self, support, load, ctrl_context, t)
+
+    def spy_tick(self, status, tau):
+        if self._last_tau is not None and np.all(np.isfinite(tau)):
+            t = (status.ticks - 1) * self.period
+            changes.append((t, float(np.sqrt(np.mean((tau - self._last_tau) ** 2)))))
+        return tick(self, status, tau)
+
+    monkeypatch.setattr(sim_monitor.RunMonitor, "_lost_support", spy_load)
+    monkeypatch.setattr(sim_monitor.RunMonitor, "_tick", spy_tick)
+    report = robustness.run_case(robustness.push_case("+y", 130.0), taskset, duration=2.0)
+    return report, loads, np.array(changes)
+
+
+def touchdown_figures(report, loads, changes, weight):
+    """(the lifted sole, when its simulated load came back above 1 % of the weight for
+    good, s, the largest tick-to-tick torque change from 5 ms before to 20 ms after, over
+    the median of the steady ticks 0.5-1.0 s)."""
+    threshold = 0.01 * weight
+    lifted = {name for t, name, load in loads if t > 1.0 and load < threshold}
+    assert len(lifted) == 1, lifted
+    (name,) = lifted
+    last_low = max(t for t, n, load in loads if n == name and t > 1.0 and load < threshold)
+    steady = np.median(changes[(changes[:, 0] >= 0.5) & (changes[:, 0] < 1.0), 1])
+    around = (changes[:, 0] >= last_low - 0.005) & (changes[:, 0] <= last_low + 0.02)
+    return name, last_low, float(changes[around, 1].max() / steady)
+
+
+@pytest.mark.slow
+def test_after_a_130_n_side_push_the_lifted_sole_lands_within_0_3_s(monkeypatch):
+    """standing_balance.xml (the soles' position feedback, kp = 100 1/s²): the push tips
+    iCub onto its left sole's outer edge and lifts the right sole; the position feedback
+    brings it back to the ground it left within 0.3 s of the push's end (1.1 s). Measured
+    (standing.xml, velocity feedback alone: it hovered and landed at 1.42 s)."""
+    report, loads, changes = _side_push_figures(
+        monkeypatch, REPO / "tasksets" / "standing_balance.xml"
+    )
+    assert report.completed and not report.fell and report.qp_failures == 0
+    name, landed, jump = touchdown_figures(report, loads, changes, 33.0 * 9.81)
+    print(f"{name} back at {landed:.3f} s, touchdown Δτ {jump:.2f}× the steady one")
+    assert landed <= 1.4
+    assert jump <= 3.0

@@ -213,3 +213,41 @@ def test_an_impossible_com_target_does_not_drop_the_robot():
     assert not row["fell"], row["fall_reason"]
     # The run must say the target was never reached (a warning, not a failure).
     assert any("never reached its target" in w for w in row["report"]["warnings"])
+
+
+def test_the_bisection_finds_the_largest_push_survived_to_its_resolution():
+    """A stand-in robot that survives up to 47 N toward -x (but fails a QP at 40 N) and
+    everything toward +x: the bisection counts the failed QP as a failure, brackets -x
+    to 5 N, and stops +x at the top."""
+    from ocra_drake.executors import Executor, Outcome
+
+    limits = {"-x": 47.0, "+x": 1e9}
+
+    class Fake(Executor):
+        workers = 1
+        description = "fake"
+
+        def run(self, fn, jobs):
+            for i, (case, *_rest) in enumerate(jobs):
+                direction, force = case.name.split()[1], float(case.name.split()[2])
+                qp = 1 if force == 40.0 else 0  # one failed QP at 40 N: not survived
+                survived = force <= limits[direction]
+                row = {
+                    "completed": True,
+                    "fell": not survived,
+                    "qp_failures": qp,
+                    "fall_reason": None,
+                    "report": {"contact_events": []},
+                }
+                yield i, Outcome(value=row)
+
+    out = robustness.bisect_pushes(
+        "standing.xml", ["-x", "+x"], high=160.0, resolution=5.0, executor=Fake()
+    )
+    assert out["+x"]["largest_survived_n"] == 160.0 and out["+x"]["smallest_failed_n"] is None
+    assert [r["force_n"] for r in out["+x"]["runs"]] == [160.0]
+    minus = out["-x"]
+    # 40 N fails on its failed QP (without it: 40, 60, 50, 45 and 45 N survived).
+    assert [r["force_n"] for r in minus["runs"]] == [160.0, 80.0, 40.0, 20.0, 30.0, 35.0]
+    assert minus["largest_survived_n"] == 35.0 and minus["smallest_failed_n"] == 40.0
+    assert "push -x" in robustness.format_bisection(out)
