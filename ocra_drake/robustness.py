@@ -2,11 +2,14 @@
 
 Usage::
 
-    python -m ocra_drake.robustness TASKSET [--json FILE] [--short] [--cases NAME,...]
+    python -m ocra_drake.robustness TASKSET|SCENARIO [--json FILE] [--short] [--cases NAME,...]
         [--duration S] [--workers N] [--ray [ADDRESS]]
+        [--bisect [DIR,...] [--max-force N] [--resolution N]]
 
 Every case is one :func:`ocra_drake.sim.run_simulation` of iCub standing
-under ``TASKSET`` (each ``duration`` s, 2.5 by default, 2.0 with ``--short``):
+under ``TASKSET`` (each ``duration`` s, 2.5 by default, 2.0 with ``--short``),
+or of a scenario file (``diagrams/*.yaml``, e.g. ``diagrams/push_recovery.yaml``:
+its task sets, clients and settings, its own duration) with the case on top:
 
 - **push scan**: a push of 0.1 s on the floating base at t = 1 s, in the
   directions +x (from behind: iCub faces +x), −x (from the front) and +y
@@ -16,7 +19,11 @@ under ``TASKSET`` (each ``duration`` s, 2.5 by default, 2.0 with ``--short``):
   so the grid is scanned whole rather than bisected; the largest force
   survived (the robot did not fall) and the largest force with an OK verdict
   (no rule of :class:`~ocra_drake.sim.SimReport` broken) are reported per
-  direction.
+  direction (and −y, from the left side).
+- **push bisection** (``--bisect``): the largest push survived in each
+  direction (no fall, no failed QP), by bisection on the force in
+  [0, ``--max-force``] N down to ``--resolution`` N (5 by default): see
+  :func:`bisect_pushes`; the table and the JSON (``bisection``) list every run.
 - **mass −20 %, mass +20 %**: every link's mass and inertia in the simulated
   robot × 0.8 or 1.2, the controller's model nominal;
 - **noise**: Gaussian noise σ_q = 1e-3 rad, σ_ν = 1e-2 rad/s (seed 0) on the

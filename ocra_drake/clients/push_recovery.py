@@ -7,7 +7,8 @@ inverted pendulum's, ω = √(g/h); see ``docs/balance.md``) every period and st
 when it leaves the support polygon:
 
 - **standing or between steps** (both soles supports: the stepping client's
-  settle, shift and done phases): when ξ is more than ``trigger_margin`` outside
+  settle, shift and done phases; with no planned step, ``steps: 0``, the client
+  starts done, the CoM held where it is): when ξ is more than ``trigger_margin`` outside
   the convex hull of the soles' support points, a recovery step starts at once
   (its own, faster timing: :class:`PushRecoveryConfig`). Its target: ξ predicted
   at touch-down, ξ_land = p + (ξ − p) e^(ω T) (p the point of the stance sole
@@ -279,6 +280,16 @@ class PushRecoveryClient(SteppingClient):
         return pose[:3] + self._supports[foot] @ R.T
 
     # ----- events ----------------------------------------------------------------------------
+    def _initialize(self, context, discrete_state):
+        status = super()._initialize(context, discrete_state)
+        if self.config.steps == 0:
+            # Nothing planned: stand where the robot starts (no shift between the soles)
+            # until a recovery step.
+            discrete_state.get_mutable_vector(self._state_index).get_mutable_value()[_PHASE] = (
+                StepPhase.DONE
+            )
+        return status
+
     def _update(self, context, discrete_state):
         x = context.get_discrete_state(self._state_index).get_value().copy()
         before = StepPhase(int(x[_PHASE]))
