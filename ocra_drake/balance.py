@@ -155,20 +155,28 @@ def cmp_split(r_desired, support: np.ndarray, momentum_shift, max_offset: float)
             support polygon, shrunk by the CoP margin).
         momentum_shift: (2,) the CMP shift d the angular-momentum damping's own k̇
             asks for, m (d = (k̇_y, −k̇_x) / F_z).
-        max_offset: The largest further shift δ the angular momentum may add, m.
+        max_offset: The largest shift of the CMP from the centre of pressure the
+            angular momentum may make, m.
 
     Returns:
-        (p, δ, r): the centre of pressure p = the point of ``support`` nearest to
-        r_desired − d, the extra shift δ = r_desired − d − p clipped to
-        ``max_offset`` in norm, and the CMP achieved r = p + d + δ (r = r_desired
-        unless δ was clipped).
+        (p, δ, r): while r_desired − d is in ``support``, p = r_desired − d, δ = 0 and
+        r = r_desired (the CoP does it all, the momentum is damped). Past it, the
+        damping is dropped (it would move the CMP back toward the support: the hip
+        strategy's momentum is let build up while it is needed): p = the point of
+        ``support`` nearest to r_desired, the momentum's whole shift r − p =
+        r_desired − p clipped to ``max_offset`` in norm, δ = r − p − d (r = r_desired
+        unless the shift was clipped).
     """
     r_desired = np.asarray(r_desired, dtype=float)
     d = np.asarray(momentum_shift, dtype=float)
     wanted = r_desired - d
     p = nearest_point(support, wanted)
-    delta = wanted - p
-    norm = float(np.linalg.norm(delta))
+    if np.allclose(p, wanted, rtol=0.0, atol=1e-12):
+        return p, np.zeros(2), r_desired.copy()
+    p = nearest_point(support, r_desired)
+    shift = r_desired - p
+    norm = float(np.linalg.norm(shift))
     if norm > max_offset:
-        delta = delta * (max_offset / norm) if norm > 0 else delta
-    return p, delta, p + d + delta
+        shift = shift * (max_offset / norm)
+    r = p + shift
+    return p, r - p - d, r

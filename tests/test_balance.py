@@ -34,6 +34,15 @@ def test_the_split_leaves_the_momentum_alone_inside_and_clips_it_outside():
     p, delta, r = cmp_split([0.15, 0.05], SQUARE, [0.0, 0.0], 0.03)
     np.testing.assert_allclose(delta, [0.03, 0.0], atol=1e-12)
     np.testing.assert_allclose(r, [0.13, 0.05])
+    # Past the edge the damping's own shift (here +1 cm) is dropped, not paid for.
+    p, delta, r = cmp_split([0.12, 0.05], SQUARE, [0.01, 0.0], 0.03)
+    np.testing.assert_allclose(p, [0.1, 0.05])
+    np.testing.assert_allclose(r, [0.12, 0.05])
+    np.testing.assert_allclose(delta, [0.01, 0.0], atol=1e-12)  # r = p + d + δ
+    # Inside, the CoP makes room for the damping: p = r_des − d.
+    p, delta, r = cmp_split([0.05, 0.05], SQUARE, [0.01, 0.0], 0.03)
+    np.testing.assert_allclose(p, [0.04, 0.05])
+    np.testing.assert_allclose(delta, 0.0)
 
 
 def test_the_shrunk_support_keeps_its_margin():

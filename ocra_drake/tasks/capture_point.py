@@ -13,9 +13,11 @@ ICRA 2009): the hip (and arm) strategy. Each tick, in world axes (x, y):
     ξ̇_des = ξ̇_ref + Kξ (ξ_ref − ξ)                 the DCM law, Kξ in 1/s
     r_des = ξ − ξ̇_des / ω                          the CMP it needs (ξ̇ = ω (ξ − r))
     d     = (k̇_d,y, −k̇_d,x) / (m g),  k̇_d = −Kk k   the CMP shift of the momentum damping
-    p     = the point of the support polygon, shrunk by the CoP margin, nearest to r_des − d
-    δ     = r_des − d − p, clipped to max_cmp_offset   what the angular momentum adds
-    r     = p + d + δ                               the CMP asked for (r_des unless clipped)
+    S     = the support polygon, shrunk by the CoP margin
+    r_des − d in S:  p = r_des − d, r = r_des        the CoP does it, k is damped
+    else:            p = the point of S nearest to r_des,
+                     r = p + (r_des − p) clipped to max_cmp_offset
+                                                   the hip strategy: the damping dropped
 
 and the task's rows are
 
@@ -26,17 +28,19 @@ and the task's rows are
 ``momentum_weight`` relative to them), optionally with a height row
 c̈_z = c̈_ref,z + Kp,z (c_ref,z − c_z) + Kd,z (ċ_ref,z − ċ_z). Both sets of rows
 can hold together with the centre of pressure at p, inside the support: while the
-capture point is over the feet, δ = 0, the CoM rows are the DCM law and the
-momentum rows damp k (time constant 1/Kk); past the feet, the momentum carries
-the rest (a bounded CMP offset, for a while) rather than the task giving way.
+capture point is over the feet, the CoM rows are the DCM law and the momentum
+rows damp k (time constant 1/Kk); past the feet, the momentum carries the rest
+(a bounded CMP offset, for a while) rather than the task giving way, and its
+damping is dropped (it would pull the CMP back toward the feet, against the
+momentum the hip strategy builds).
 
 The reference is a CoM reference, [c_ref (3) m; ċ_ref (3) m/s; c̈_ref (3) m/s²]
 (so that a CoM trajectory or the stepping client drives it like a CoM task):
 ξ_ref = c_ref + ċ_ref/ω, ξ̇_ref = ċ_ref + c̈_ref/ω. The support polygon is the
-convex hull of the support points of the contacts that carried load at the last
-tick (the controller's ``contact_forces``: a normal force above
-:data:`LOADED_FORCE_FRACTION` of the weight; every contact before the first
-solve); ω's height h is the CoM's above their mean height, or ``height``. The
+convex hull of the support points of the bodies (soles) whose contacts carried
+load at the last tick (the controller's ``contact_forces``: together a normal
+force above :data:`LOADED_FORCE_FRACTION` of the weight; every contact before
+the first solve); ω's height h is the CoM's above their mean height, or ``height``. The
 equations, with the capture point's use for stepping, are in
 ``docs/balance.md``.
 """
@@ -199,7 +203,9 @@ class CapturePointTerm(TaskTerm):
         self._point_keys = []
         start = 0
         self._force_slices = []
+        self._frames = []
         for name, contact in contacts.items():
+            self._frames.append(contact.frame_name)
             points = np.asarray(contact.term.support_points(), dtype=float).reshape(-1, 3)
             if 3 * len(points) != contact.term.force_size:
                 raise ModelError(
@@ -273,16 +279,26 @@ class CapturePointTerm(TaskTerm):
 
     # ----- the support -----------------------------------------------------------------------
     def support_points(self, state, commanded_forces=None) -> np.ndarray:
-        """(n, 3) world positions of the support points of the loaded contacts, m (every
-        contact's when ``commanded_forces`` is None or not finite)."""
+        """(n, 3) world positions of the support points of the loaded bodies, m: every
+        contact on a frame whose contacts carry, together, more than
+        :data:`LOADED_FORCE_FRACTION` of the weight (every contact when
+        ``commanded_forces`` is None or not finite).
+
+        By frame, not by contact: a sole rocked onto its heels still spans its whole
+        rectangle (its toe corners unloaded), or the support would shrink to the heel
+        line and keep the centre of pressure on that edge, where the sole tips."""
         use_all = commanded_forces is None or not np.all(np.isfinite(commanded_forces))
-        points = []
-        for keys, sl in zip(self._point_keys, self._force_slices, strict=True):
-            if not use_all:
+        loaded = None
+        if not use_all:
+            load: dict = {}
+            for frame, sl in zip(self._frames, self._force_slices, strict=True):
                 f = np.asarray(commanded_forces[sl]).reshape(-1, 3)
-                if float(f[:, 2].sum()) <= self._loaded_force:
-                    continue
-            points += [state.point(key).p_WP for key in keys]
+                load[frame] = load.get(frame, 0.0) + float(f[:, 2].sum())
+            loaded = {frame for frame, total in load.items() if total > self._loaded_force}
+        points = []
+        for frame, keys in zip(self._frames, self._point_keys, strict=True):
+            if loaded is None or frame in loaded:
+                points += [state.point(key).p_WP for key in keys]
         return np.array(points, dtype=float).reshape(-1, 3)
 
     # ----- the law ---------------------------------------------------------------------------
