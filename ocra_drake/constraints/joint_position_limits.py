@@ -1,163 +1,17 @@
 """Joint position limits as bounds on the actuated joints' accelerations (on by default).
 
-The QP chooses the accelerations ν̇ once per control period Δt and the robot
-holds them (zero-order hold on τ) until the next tick, so a position limit
-q_min ≤ q ≤ q_max can only be enforced through bounds on the acceleration a
-of each actuated joint, one row on the ``DV`` block per joint with a finite
-limit (the unlimited side of a one-sided joint is ±inf). Two methods
-(``method``), both written below for the upper limit q̄ = q_max − margin,
-with d = q̄ − q the distance to it (rad), v = q̇ (rad/s) and Δt the control
-period (s); the lower limit is the mirror image (q → −q, v → −v).
+The QP chooses the accelerations once per control period, so a position limit
+q_min ≤ q ≤ q_max is enforced as a bound on each actuated joint's acceleration
+(one row on the ``DV`` block per joint with a finite limit). Two methods:
+``"viability"`` (the default; Del Prete, IEEE RA-L 3(1), 2018: the next sample
+is inside the limits and the joint can still stop, braking at a deceleration
+derived from the torque limits, :func:`braking_decelerations`) and ``"ocra"``
+(OCRA's horizon formula), each for an ``"exact"`` or ``"semi_implicit"``
+integration model (``"both"``, the default, takes the smaller bound), with a
+fallback that keeps lower ≤ upper and the QP feasible after a push.
 
-**"viability" (the default).** Del Prete, "Joint position and velocity bounds
-in discrete-time acceleration/torque control of robot manipulators", IEEE
-RA-L 3(1), 2018. With a held for Δt the next sample is
-
-    d⁺ = d − Δt v − ½ Δt² a,     v⁺ = v + Δt a.
-
-- *Position bound*: d⁺ ≥ 0 ⇔ a ≤ 2 (d − Δt v) / Δt².
-- *Viability bound*: a state (d, v) is *viable* for a deceleration A > 0 when
-  the joint, braking at A, stops before the limit: v ≤ 0, or v² ≤ 2 A d.
-  Requiring the next sample to be viable, (v + Δt a)² ≤ 2 A d⁺, is
-
-      Δt² a² + (2 Δt v + A Δt²) a + v² + 2 A Δt v − 2 A d ≤ 0,
-
-  a convex quadratic in a whose discriminant is
-  Δt² (A² Δt² − 4 A Δt v + 8 A d), so that
-
-      a ≤ [−2 Δt v − A Δt² + Δt √(A² Δt² − 4 A Δt v + 8 A d)] / (2 Δt²).
-
-  This branch is the right one as long as the joint can come to rest within
-  the step without reaching the limit (d − ½ Δt v > 0, then the larger root
-  has v⁺ ≥ 0 and the discriminant is positive). Otherwise no a with v⁺ ≥ 0
-  is viable, and the position bound alone (which then gives v⁺ ≤ 0) is the
-  largest viable acceleration. Either way the viable accelerations are
-  a ≤ a_max with a_max the smaller of the two bounds (:func:`viability_acceleration_bound`).
-- *Why it stays feasible*: from a viable state, a = −A is always viable
-  (v⁺² − 2 A d⁺ = v² − 2 A d when a = −A, and if v⁺ < 0 then
-  d⁺ ≥ (v − A Δt)² / (2 A) ≥ 0), so the bound never asks for more than the
-  deceleration A, and a joint that follows it never passes its limit and
-  stops at it (``tests/test_joint_limits.py`` integrates this).
-- *Integration model* (``integration``): the above is exact when the
-  acceleration is constant over the period (a robot whose torques are held,
-  Del Prete's model: ``"exact"``). Drake's discrete plants integrate
-  semi-implicitly, q⁺ = q + Δt q̇⁺, so d⁺ = d − Δt v − Δt² a: an
-  acceleration moves the joint twice as far in one step. Held at its limit
-  by the exact position bound, such a plant is unstable (d_{k+1} = −d_k +
-  Δt v_k, Δt v_{k+1} = 2 d_k − Δt v_k: eigenvalues −1 ± √2), and only the
-  fallback below bounds the chattering, which flips the bounds and the QP's
-  active set every tick. For this model (``"semi_implicit"``) the position
-  bound is a ≤ (d − Δt v)/Δt² and, since d⁺ = d − Δt v⁺, viability
-  v⁺² ≤ 2A (d − Δt v⁺) is v⁺ ≤ w = −AΔt + √(A²Δt² + 2Ad), i.e.
-  a ≤ (w − v)/Δt for d ≥ 0 (the position bound alone for d < 0; viability
-  again implies the position bound, and a = −A keeps a viable state viable).
-  ``"both"``, the default, takes the smaller of the two bounds and is safe
-  for either model (both feasible sets are of the form a ≤ a_max, so the
-  smaller maximum is that of their intersection).
-
-**Why "viability" is the default.** It is exact in discrete time (the next
-sample is inside the limits and the joint can still stop), it knows the
-motors through A (while the state is viable it never asks for a deceleration
-larger than A, so the bound does not make the QP infeasible), and it leaves
-a joint free until its braking distance is reached. "ocra" ignores the
-torque limits: at its switch to the braking form it asks for v/h whatever the
-motor can do, and relies on the fallback below; it is kept for OCRA's task
-sets and for comparison.
-
-**"ocra"**: OCRA's horizon formula. With a held over a horizon h (s, default
-:data:`DEFAULT_HORIZON_PERIODS` control periods), q(t) = q + v t + ½ a t² must
-stay below q̄ for t ∈ [0, h]:
-
-- if the joint does not stop inside the horizon, the largest q(t) is at t = h:
-  a ≤ 2 (d − h v) / h² (OCRA's ν̇_max);
-- if it stops inside the horizon (v > 0 and a < −v/h), the largest q(t) is at
-  the stop, q + v² / (2|a|): a ≤ −v² / (2 d) (OCRA's q̇² / (2 (q − q_lim))).
-
-  The feasible set is a ≤ a_max (the constraint gets tighter as a grows);
-  comparing both branches with a = −v/h gives a_max = 2 (d − h v) / h² when
-  d ≥ h v / 2 and a_max = −v² / (2 d) when 0 < d < h v / 2, i.e. the
-  braking form applies when, braking to rest at the end of the horizon, the
-  joint would reach its limit inside it (:func:`ocra_acceleration_bound`).
-  The bound is continuous (both are −v/h at d = h v / 2). It is intersected
-  with the one-step position bound above (of the same integration model),
-  so that the next sample is inside.
-
-  Horizon: h ≥ Δt is required; h = Δt is the one-step bound, which lets a
-  joint approach its limit at full speed and then asks for a deceleration of
-  order v/Δt that no motor gives. A few periods smooth this (near a limit the
-  horizon bound acts like a damped spring of time constant ≈ h, so the
-  approach speed is ≈ d/h), while h stays short enough that a joint 0.1 rad
-  from its limit may still move at ≈ 10 rad/s, above any iCub velocity
-  limit: far from the limits the bound does not slow motions. The default
-  is 10 periods (10 ms at 1 kHz). The formula does not know the torque
-  limits: at the switch to the braking form it asks for a deceleration v/h
-  (e.g. 1.745 rad/s / 10 ms ≈ 175 rad/s², more than iCub's torso can do),
-  hence the fallback below.
-
-**Deceleration bounds A from the torque limits** (:func:`braking_decelerations`).
-Row k of the equation of motion, for the actuated joints, is
-Σ_i M_ki ν̇_i + n_k = τ_k + (Jᵀf)_k, with n = C(q,ν)ν − τ_g(q) + Dν at the
-current state (gravity, Coriolis and damping: the torque each joint already
-spends, or gains, before braking). Changing joint i's acceleration by −A
-while every other acceleration is kept changes every actuated torque by
-Δτ_k = −M_ki A: joint i itself (M_ii > 0) and every joint of its chain, its
-ancestors (which carry it) and its descendants (which must decelerate the
-links they carry: braking a shoulder hard needs the wrist motors to
-decelerate the hand). Joints of other branches are coupled only through the
-unactuated base, whose rows the contact forces take (M_ki = 0). Starting
-from the torques n that hold the current motion, joint k has the room
-n_k − τ_min,k to lower its torque and τ_max,k − n_k to raise it (limits
-scaled by the controller's ``torque_limit_scale``), so braking a positive
-velocity of joint i with A keeps joint k within its limits when
-
-    A ≤ room⁺_ki / |M_ki|,   room⁺_ki = n_k − τ_min,k if M_ki > 0, else τ_max,k − n_k,
-
-and a negative velocity (Δτ_k = +M_ki A) with the two rooms swapped. Two
-bounds per joint and direction, each times the safety factor
-s = ``braking_fraction`` (default 0.5) and at least ``min_deceleration``
-(default 1 rad/s², a usable value where a motor cannot even hold its bias):
-
-- the *planned* deceleration A_i = s · min over the whole chain (k = i, its
-  ancestors and its descendants): braking at A_i keeps every motor of the
-  chain within its limits with the links held together. On iCub the
-  0.45–0.65 N·m wrists set it for the arm joints (≈ 13–28 rad/s² standing,
-  where the diagonal alone, s (n_i − τ_min,i)/M_ii, would give ≈ 220–360),
-  so that the arms brake early and gently;
-- the *maximal* deceleration Ā_i = s · min over k = i and its ancestors: the
-  joint brakes with its own motor while the joints that carry it hold; the
-  descendants, if their motors are too weak to follow, let their links
-  swing (that lowers the torque joint i needs, since M_ii, the inertia with
-  the rest locked, is the largest inertia joint i can see).
-
-M_ii (locked) rather than 1/(M⁻¹)_ii (every other joint free) is the
-conservative inertia of the two. The factor s leaves the other half of each
-torque for what the estimate ignores: the torques the tasks already ask for,
-several joints braking at once, the change of gravity along the braking
-distance, and the contact forces of the joints that carry the robot (legs,
-whose chain closes through the ground).
-
-The viability bound uses A_eff = min(max(A, v²/(2d)), Ā): the planned A
-while the state is viable for it, else the deceleration the state needs to
-stop at the limit (v²/(2d), for which the state is on the boundary and the
-bound is exactly −v²/(2d): constant braking that ends at the limit), up to
-the maximal one. So a drop of A (a wrist that saturates under gravity, a
-heavier load) makes the joint brake harder, not overshoot.
-
-**Fallback, and lower ≤ upper always.** When the state is beyond what even
-Ā allows (past the limit, or arriving faster than Ā can stop it, e.g. after
-a push), the bound would ask for more than the motors give and make the QP
-infeasible. The upper bound is therefore
-
-    upper = max(a_max, −Ā⁺, (v_min − v)/Δt):
-
-brake (or, past the limit, come back) with the maximal deceleration Ā⁺, and
-never faster back than the velocity limit v_min (so that this row and
-:mod:`~ocra_drake.constraints.joint_velocity_limits` stay compatible). The
-lower bound is the mirror image, lower = min(a_min, Ā⁻, (v_max − v)/Δt).
-For a state that Ā can still stop the clamps change nothing. If the two
-sides still cross (a range narrower than the two braking distances), the
-side that opposes the current velocity wins: for v ≥ 0 lower = upper, else
-upper = lower.
+The derivation of every bound, and why viability is the default, is in
+``docs/joint_limits.md``.
 """
 
 from __future__ import annotations

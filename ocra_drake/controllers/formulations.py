@@ -1,29 +1,11 @@
 """Formulations: which variables the solver sees, and how the full ones follow from them.
 
-Every task and constraint term is written in the full variables
-x = [ν̇; τ; f] (seed eq. 6). A formulation picks the solver's variables z
-and writes each block of x as an affine function of z,
-
-    x_b = S_b z + s_b     (identity blocks: a slice of z),
-
-so that the QP in z is the QP in x with the equation of motion solved
-exactly for the eliminated block:
-
-- ``full`` (OCRA's default): z = x; the nv rows of the equation of motion
-  are equality constraints.
-- ``acc-force`` (TSID's inverse-dynamics formulation): z = [ν̇; f]. The
-  actuated rows of M ν̇ + n = B τ + Σ Jᵀ f give τ = M_a ν̇ + n_a − Σ J_aᵀ f,
-  substituted into every term on τ (torque limits, torque tasks, the τ
-  regularization); only the unactuated (floating-base) rows remain as
-  equalities. It needs B to select the actuated velocities with unit
-  entries (one actuator per joint, no transmission), which
-  :class:`Formulation` checks.
-- ``reduced`` (the paper's reduced problem, section 3.4): z = [τ; f];
-  ν̇ = M⁻¹(B τ + Σ Jᵀ f − n) substituted into every term on ν̇; no equality
-  rows remain from the dynamics.
-
-The three give the same ν̇, τ and f (the same strictly convex QP in other
-coordinates); they differ in size and conditioning, hence in solve time.
+Every term is written in the full variables x = [ν̇; τ; f]; a formulation picks
+the solver's variables z and writes each block of x as x_b = S_b z + s_b, the
+equation of motion solved exactly for the eliminated block: ``full`` (z = x),
+``acc-force`` (z = [ν̇; f], τ eliminated, as TSID) or ``reduced`` (z = [τ; f],
+ν̇ eliminated). The three give the same solution; ``docs/formulations.md``
+derives them and compares their cost.
 """
 
 from __future__ import annotations
@@ -38,7 +20,7 @@ FORMULATIONS = ("full", "acc-force", "reduced")
 #: The default: the same solution as the full problem with 32 fewer variables
 #: and 32 fewer equality rows, and better conditioned for OSQP (on standing
 #: with a hard posture request the full problem hits OSQP's iteration limit
-#: where acc-force solves; see the README).
+#: where acc-force solves; see docs/formulations.md).
 DEFAULT_FORMULATION = "acc-force"
 
 

@@ -4,35 +4,10 @@ Usage::
 
     python -m ocra_drake.taskset FILE... [--robot icub|none] [--rate HZ]
 
-What is checked, each refusal naming ``FILE:LINE``, the task and the valid
-range:
-
-- the format and every value, as the reader does (ASCII decimal numbers
-  only, finite, each within its physical range; weights in [0, 1e6]; μ in
-  (0, 10]; margins in [0, 1000] N; quaternions finite and normalizable,
-  normalized with a warning; required gains present; names, axes, joints;
-  at most 2 MiB per file and 1000 entries: see :mod:`ocra_drake.taskset.reader`);
-- the PD gains against the control period ``1/--rate`` (``--rate`` in
-  [10, 10000] Hz, :data:`~ocra_drake.taskset.spec.CONTROL_RATE_RANGE_HZ`, the
-  range ``ocra_drake.sim`` takes; default 1000 Hz) with the one period of delay
-  of a sampled controller (:func:`ocra_drake.tasks.base.check_gain_stability`):
-  unstable gains are refused, gains within a factor 2 of the edge are warned
-  about;
-- with ``--robot icub`` (the default): segment and joint names against the
-  iCub model; every offset within the robot's reach of its frame and every
-  position target within it of the robot's base (:func:`check_reach`); then
-  a :class:`~ocra_drake.server.WholeBodyController` is built on
-  :func:`~ocra_drake.robots.icub.make_icub_control_plant` from the task set
-  and its first tick solved at the standing posture (:func:`check_first_tick`):
-  a first QP that does not solve is refused with what makes it so (the
-  contacts' friction-cone margins, or a constraint: found by building the
-  controller again without each, :func:`infeasibility_culprit`).
-  ``--robot none`` checks the files alone.
-
-``python -m ocra_drake.sim`` refuses what this refuses (the same functions
-run before it simulates). Warnings go to stderr as ``FILE:LINE: warning:
-...``. Exit status 0 when every file is accepted, 1 otherwise (the reason on
-stderr as ``FILE:LINE: task 'NAME': ...``), 2 for a bad ``--rate``.
+What is checked (the format and every value, the PD gains against the control
+period, names and reach against the robot, and the first tick's solve) is
+described in ``docs/taskset_format.md`` ("Checking a file"). Exit status 0
+when every file is accepted, 1 otherwise, 2 for a bad ``--rate``.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@
 to the value reader: the ``<trajectory>`` attributes, its ``<waypoint>``
 children (values in the task's ``<desired>`` form), the timing rules of
 each kind and the value kind the task's type can take. The format is
-described in :mod:`ocra_drake.taskset.reader`; the systems are built by
+described in ``docs/taskset_format.md`` ("Trajectories"); the systems are built by
 :mod:`ocra_drake.taskset.trajectories`.
 """
 
