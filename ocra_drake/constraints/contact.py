@@ -269,6 +269,7 @@ class ContactSystem(ConstraintSystem):
         - robot_state
         - active (optional)
         output_ports:
+        - command
         - constraints
         - jacobian
 

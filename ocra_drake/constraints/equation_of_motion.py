@@ -75,14 +75,7 @@ class EquationOfMotionTerm(ConstraintTerm):
 class EquationOfMotion(ConstraintSystem):
     """The equation of motion of the full problem, with every contact's forces.
 
-    .. pydrake_system::
-
-        name: EquationOfMotion
-        input_ports:
-        - robot_state
-        output_ports:
-        - command
-        - constraints
+    Ports: those of every constraint (:class:`~ocra_drake.constraints.base.ConstraintSystem`).
     """
 
     Config = EquationOfMotionConfig

@@ -571,13 +571,7 @@ class JointPositionLimitsTerm(ConstraintTerm):
 class JointPositionLimits(ConstraintSystem):
     """Keeps every actuated joint within its position limits through acceleration bounds.
 
-    .. pydrake_system::
-
-        name: JointPositionLimits
-        input_ports:
-        - robot_state
-        output_ports:
-        - constraints
+    Ports: those of every constraint (:class:`~ocra_drake.constraints.base.ConstraintSystem`).
     """
 
     Config = JointPositionLimitsConfig

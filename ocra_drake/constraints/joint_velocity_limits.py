@@ -126,13 +126,7 @@ class JointVelocityLimitsTerm(ConstraintTerm):
 class JointVelocityLimits(ConstraintSystem):
     """Keeps every actuated joint within (a fraction of) its velocity limits.
 
-    .. pydrake_system::
-
-        name: JointVelocityLimits
-        input_ports:
-        - robot_state
-        output_ports:
-        - constraints
+    Ports: those of every constraint (:class:`~ocra_drake.constraints.base.ConstraintSystem`).
     """
 
     Config = JointVelocityLimitsConfig

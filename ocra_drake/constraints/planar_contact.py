@@ -293,16 +293,7 @@ class PlanarContactTerm(ContactTerm):
 class PlanarContact(ContactSystem):
     """A rectangle of a robot frame F (a sole) that touches the environment.
 
-    .. pydrake_system::
-
-        name: PlanarContact
-        input_ports:
-        - robot_state
-        - active (optional)
-        output_ports:
-        - constraints
-        - jacobian
-
+    Ports: those of every contact (:class:`~ocra_drake.constraints.contact.ContactSystem`).
     Introduces the force block ``force_block(NAME)`` (12: the forces on the
     robot at the four corners, world axes, N, corner order of
     :data:`CORNER_SIGNS`). See :class:`PlanarContactTerm`.

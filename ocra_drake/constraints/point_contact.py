@@ -138,16 +138,7 @@ class PointContactTerm(ContactTerm):
 class PointContact(ContactSystem):
     """A point C fixed in a robot frame F that touches the environment.
 
-    .. pydrake_system::
-
-        name: PointContact
-        input_ports:
-        - robot_state
-        - active (optional)
-        output_ports:
-        - constraints
-        - jacobian
-
+    Ports: those of every contact (:class:`~ocra_drake.constraints.contact.ContactSystem`).
     Introduces the force block ``force_block(NAME)`` (3: the force on the
     robot at C, world axes, N). See :class:`PointContactTerm`.
     """

@@ -66,13 +66,7 @@ class TorqueLimitsTerm(ConstraintTerm):
 class TorqueLimits(ConstraintSystem):
     """Bounds every actuator torque by (a fraction of) the model's effort limits.
 
-    .. pydrake_system::
-
-        name: TorqueLimits
-        input_ports:
-        - robot_state
-        output_ports:
-        - constraints
+    Ports: those of every constraint (:class:`~ocra_drake.constraints.base.ConstraintSystem`).
     """
 
     Config = TorqueLimitsConfig

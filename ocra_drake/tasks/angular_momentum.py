@@ -120,22 +120,10 @@ class AngularMomentumTerm(TaskTerm):
 class AngularMomentumTask(TaskSystem):
     """Tracks the centroidal angular momentum k (about the CoM, world axes).
 
-    .. pydrake_system::
-
-        name: AngularMomentumTask
-        input_ports:
-        - robot_state
-        - reference
-        - weight (optional)
-        - active (optional)
-        output_ports:
-        - objective
-        - error
-
+    Ports: those of every task (:class:`~ocra_drake.tasks.base.TaskSystem`).
     ``reference`` is [k_ref (3) N·m·s; k̇_ref (3) N·m] (all three axes);
     unconnected, the task holds its desired k (0 by default, i.e. it damps
     the angular momentum). ``error`` is k_ref − k (selected axes, N·m·s).
-    See :class:`~ocra_drake.tasks.base.TaskSystem` for the other ports.
     """
 
     Config = AngularMomentumTaskConfig

@@ -63,18 +63,7 @@ class CartesianTerm(PositionTerm):
 class CartesianTask(TaskSystem):
     """Tracks the world position p_WP of a point P fixed in frame F (OCRA's segment + offset).
 
-    .. pydrake_system::
-
-        name: CartesianTask
-        input_ports:
-        - robot_state
-        - reference
-        - weight (optional)
-        - active (optional)
-        output_ports:
-        - objective
-        - error
-
+    Ports: those of every task (:class:`~ocra_drake.tasks.base.TaskSystem`).
     ``reference`` is [p_WP_ref (3); v_ref (3); a_ref (3)] in m, m/s, m/s².
     """
 

@@ -55,21 +55,9 @@ class ComTerm(PositionTerm):
 class ComTask(TaskSystem):
     """Tracks the robot's center of mass p_WCom (world frame), on a subset of axes.
 
-    .. pydrake_system::
-
-        name: ComTask
-        input_ports:
-        - robot_state
-        - reference
-        - weight (optional)
-        - active (optional)
-        output_ports:
-        - objective
-        - error
-
+    Ports: those of every task (:class:`~ocra_drake.tasks.base.TaskSystem`).
     ``reference`` is [p_WCom_ref (3); v_ref (3); a_ref (3)] in m, m/s, m/s²
-    (all three axes, whatever ``axes`` selects). See
-    :class:`~ocra_drake.tasks.base.TaskSystem` for the other ports.
+    (all three axes, whatever ``axes`` selects).
     """
 
     Config = ComTaskConfig

@@ -336,6 +336,7 @@ class ContactWrenchTask(TaskSystem):
         - measured (optional)
         - commanded_forces (optional)
         output_ports:
+        - command
         - objective
         - error
 

@@ -124,18 +124,7 @@ class FullPostureTerm(AccelerationTerm):
 class FullPostureTask(TaskSystem):
     """Joint-space acceleration task over all actuated joints (τ order).
 
-    .. pydrake_system::
-
-        name: FullPostureTask
-        input_ports:
-        - robot_state
-        - reference
-        - weight (optional)
-        - active (optional)
-        output_ports:
-        - objective
-        - error
-
+    Ports: those of every task (:class:`~ocra_drake.tasks.base.TaskSystem`).
     ``reference`` is [q_ref (na) rad; q̇_ref (na) rad/s; q̈_ref (na) rad/s²].
     """
 

@@ -151,6 +151,7 @@ class JointTorqueTask(TaskSystem):
         - active (optional)
         - commanded_torques (optional)
         output_ports:
+        - command
         - objective
         - error
 

@@ -134,18 +134,7 @@ class OrientationTerm(AccelerationTerm):
 class OrientationTask(TaskSystem):
     """Tracks the orientation R_WB of a frame B fixed in a robot frame F.
 
-    .. pydrake_system::
-
-        name: OrientationTask
-        input_ports:
-        - robot_state
-        - reference
-        - weight (optional)
-        - active (optional)
-        output_ports:
-        - objective
-        - error
-
+    Ports: those of every task (:class:`~ocra_drake.tasks.base.TaskSystem`).
     ``reference`` is [quaternion of D in W (w, x, y, z) (4); ω_ref (3) rad/s;
     ω̇_ref (3) rad/s²].
     """

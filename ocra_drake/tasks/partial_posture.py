@@ -121,18 +121,7 @@ class PartialPostureTerm(AccelerationTerm):
 class PartialPostureTask(TaskSystem):
     """Joint-space acceleration task over the listed joints.
 
-    .. pydrake_system::
-
-        name: PartialPostureTask
-        input_ports:
-        - robot_state
-        - reference
-        - weight (optional)
-        - active (optional)
-        output_ports:
-        - objective
-        - error
-
+    Ports: those of every task (:class:`~ocra_drake.tasks.base.TaskSystem`).
     ``reference`` is [q_ref (n) rad; q̇_ref (n) rad/s; q̈_ref (n) rad/s²] for
     the n listed joints, in listed order.
     """

@@ -163,18 +163,7 @@ class PoseTerm(AccelerationTerm):
 class PoseTask(TaskSystem):
     """Tracks the pose of a frame B fixed in a robot frame F: position and orientation.
 
-    .. pydrake_system::
-
-        name: PoseTask
-        input_ports:
-        - robot_state
-        - reference
-        - weight (optional)
-        - active (optional)
-        output_ports:
-        - objective
-        - error
-
+    Ports: those of every task (:class:`~ocra_drake.tasks.base.TaskSystem`).
     ``reference`` is [p (3) m; quaternion (w, x, y, z) (4); v (3) m/s; ω (3)
     rad/s; a (3) m/s²; ω̇ (3) rad/s²]; the ``error`` rows are the selected
     position axes then the three rotation axes.
