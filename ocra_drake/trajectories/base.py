@@ -1,78 +1,14 @@
 """The shared base of the trajectory systems: waypoints, timing, time origin and termination.
 
-A trajectory system is a client in OCRA's sense (seed §4.1.4: a
-``TrajectoryThread`` sending a task its desired state): a ``LeafSystem``
-whose vector output ``reference`` is wired to a task's ``reference`` input
-port (or a :class:`~ocra_drake.server.WholeBodyController`'s
-``reference_<task>`` port), in that task's layout [value; rate;
-acceleration] (see :mod:`ocra_drake.trajectories.spaces` for the three value
-kinds). Its ``active`` output (1 or 0) may be wired to the task's ``active``
-input port: the strategies ending in ``_and_deactivate`` set it to 0 at the
-end.
-
-**Waypoints and timing.** The waypoints are values of the kind (at least
-two: start and goal). Each segment between consecutive waypoints takes a
-duration, given either as ``durations`` (one for all segments or one per
-segment, s, > 0) or derived from per-coordinate limits ``max_velocity``
-and/or ``max_acceleration`` (a scalar or one per rate coordinate, > 0; for
-a pose the first three in m/s (m/s²) and the last three in rad/s
-(rad/s²)). Each kind states its rule; by default (minimum jerk, Gaussian
-process) it is the shortest rest-to-rest minimum-jerk segment that keeps
-every coordinate within the limits:
-
-    T_k = max_i max(1.875 |d_i| / v_i,  √(5.7735 |d_i| / a_i)),
-
-d the segment's displacement in tangent coordinates (1.875 and 10/√3 ≈
-5.7735 are the quintic's peak velocity and acceleration for a unit move in
-unit time). A segment of zero displacement timed by limits takes no time.
-
-**Time origin.** With ``start_time=None`` (the default) the trajectory
-starts when the Simulator initializes the Diagram (an initialization event
-latches the context time; a context that was never initialized starts at
-t = 0). With a number it starts at that absolute simulation time. Before
-its start it holds the first waypoint.
-
-**Starting from an input** (``start_from_input=True``): the first waypoint
-is not given but read, at initialization, from the ``start`` input port (a
-value of the kind; e.g. a task's value at the start of the run, see
-:mod:`ocra_drake.taskset.trajectories`), and ``waypoints`` are the
-ones after it (at least one). These may then be partial and relative to
-the start value (``relative``, one flag for all or one per waypoint; see
-:meth:`~ocra_drake.trajectories.spaces.ValueSpace.resolve`): NaN entries
-of an absolute waypoint are the start value's, a relative waypoint is an
-offset from the start value (not from the previous waypoint). The plan,
-and so the timing from limits, is made at initialization; ``durations``
-then count one segment per given waypoint (plus the closing one of a
-cycle). Before initialization the outputs follow the plan made from the
-``start`` input as it is, from t = 0 (or ``start_time``).
-
-**Termination** (:class:`Termination`, OCRA's ``TERMINATION_STRATEGY`` of
-``TrajectoryThread``): what happens once the last waypoint is reached.
-OCRA decided the end from the measured task error; here the end is the
-time at which the trajectory reaches its goal (the system has no robot
-input: it is a deterministic function of time). OCRA's STOP_THREAD and
-WAIT differ in whether the client thread still accepts new waypoints;
-here :meth:`WaypointTrajectory.set_waypoints` gives new waypoints through
-the Context, and the strategies differ in the same way:
-
-- ``stop``: hold the last waypoint (zero rate); no new waypoints after the
-  end (the client thread has stopped).
-- ``wait``: hold the last waypoint and wait for new waypoints
-  (:meth:`~WaypointTrajectory.set_waypoints`) for as long as it takes.
-- ``reverse``: go back through the waypoints to the first one, then wait.
-- ``reverse_and_stop``: the same, then stop.
-- ``back_and_forth``: forever forward, backward, forward, ...
-- ``cycle``: forever W₀ → … → W_N → W₀ → … (a closing segment from the
-  last waypoint back to the first; give N + 1 durations, the closing one
-  last, when giving one per segment).
-- ``stop_and_deactivate``, ``wait_and_deactivate``, ``reverse_and_deactivate``
-  (OCRA's REVERSE_STOP_DEACTIVATE): as ``stop``, ``wait`` and
-  ``reverse_and_stop``, and the ``active`` output drops to 0 at the end
-  (back to 1 when ``wait_and_deactivate`` gets new waypoints).
-
-The backward pass is the exact time reversal of the forward one (same
-duration, same limits). New waypoints given while moving start from the
-current reference value at rest: the reference velocity jumps to zero.
+A trajectory system is a client that feeds a task's ``reference`` input port
+([value; rate; acceleration]; the value kinds are in
+:mod:`ocra_drake.trajectories.spaces`) and, through its ``active`` output, may
+switch the task off at the end. :class:`WaypointTrajectory` holds what every kind
+shares (:class:`TrajectoryOptions`: the segments' durations or limits, the start
+time or start input, relative waypoints, the :class:`Termination` strategy); a
+kind supplies its legs (:class:`SegmentLeg`). The rules (timing from limits, the
+time origin, starting from an input, each termination) are described in
+``docs/trajectories.md``.
 """
 
 from __future__ import annotations
