@@ -1,5 +1,5 @@
 # iCub takes four steps of 5 cm (python -m ocra_drake.sim diagrams/stepping.yaml).
-# Fields: see ocra_drake.sim.SimScenario (README, "Scenario files"); paths are
+# Fields: see ocra_drake.sim.SimScenario (docs/commands.md, "Scenario files"); paths are
 # relative to this file. The stepping client (ocra_drake.clients.stepping)
 # shifts the CoM over one sole, switches the other sole's contact off and its
 # pose task on, swings it 5 cm forward and 3 cm up, brings it down to 2 mm

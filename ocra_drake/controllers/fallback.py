@@ -1,6 +1,6 @@
 """The safe command the controller sends when its QP fails.
 
-Sequence (documented in the README):
+Sequence (documented in docs/controller.md, "When the QP fails"):
 
 1. **HOLD**: the last good torques, for ``hold_ticks`` ticks (a one-tick
    hiccup costs nothing).

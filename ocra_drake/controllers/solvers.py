@@ -39,7 +39,7 @@ from ocra_drake.exceptions import InvalidInputError
 #: Solvers accepted by the ``solver`` options of the controller and CLIs.
 SOLVERS = ("osqp", "clarabel", "daqp")
 #: The default solver: a Drake solver interface, chosen by measurement
-#: (robustness first, then speed; see the README).
+#: (robustness first, then speed; see docs/formulations.md, "Solvers").
 DEFAULT_SOLVER = "osqp"
 #: The shortest wall-clock budget of a cold solve (no previous solution: the
 #: first tick, or the first after a failure) when a budget is set, s: a cold

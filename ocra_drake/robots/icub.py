@@ -100,7 +100,7 @@ ICUB_SOLE_CONTACT_POINTS = MappingProxyType(
 """Point contacts of the simulated soles, per sole frame: ``(4, 3)`` arrays [m]."""
 
 ICUB_CONTACT_APPROXIMATION = "lagged"
-"""Discrete contact approximation of :func:`add_icub_simulation` (see README.md)."""
+"""Discrete contact approximation of :func:`add_icub_simulation`."""
 
 ICUB_ROBOT_FRICTION = 1.0
 """Friction coefficient of the robot's collision geometry (static = dynamic)."""
