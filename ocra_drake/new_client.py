@@ -1,38 +1,15 @@
 """Scaffolds a new client: a ready-to-edit client system and its test (OCRA's client generator).
 
-OCRA's ``icub-client-generator NAME`` (seed §4.1.5) wrote the minimum code of
-a new controller client, leaving its author only the control logic to
-write. Here a client is a Drake ``LeafSystem`` that feeds a task's
-``reference`` input port (as :mod:`ocra_drake.trajectories` do), and::
+Usage::
 
     python -m ocra_drake.new_client NAME [--task TASK] [--kind vector|orientation|pose]
         [--size N] [--period 0.01] [--robot arm|icub] [--dir DIR] [--force]
 
-writes two files into DIR (default: the current folder):
-
-- ``NAME.py``: the client class (``NAME`` in CamelCase + ``Client``), with a
-  ``reference`` output in the task's layout [value; rate; acceleration]
-  (3·N values for a vector of N; 4 + 3 + 3 for an orientation, value a
-  (w, x, y, z) quaternion; 7 + 6 + 6 for a pose), ``weight`` and ``active``
-  outputs for the task's input ports of those names, an optional ``error``
-  input for the controller's ``error_<TASK>`` output, a periodic update
-  every ``period`` seconds that keeps everything in discrete state, and
-  one marked method, ``behavior``, to write (the generated one holds its
-  initial value);
-- ``test_NAME.py``: a pytest module that builds a Diagram with the client
-  wired to a :class:`~ocra_drake.server.WholeBodyController` on the arm of
-  :mod:`ocra_drake.robots.arm` (or iCub, standing), runs a Simulator for
-  50 ms and checks that the client's reference reaches the task, that its
-  weight and active outputs drive a task's ports, and that the controller
-  ticks. It passes as generated. Its task set (``TASKSET_XML``) puts the
-  task ``TASK`` on the arm's ``tool`` frame (iCub: ``l_hand``): a
-  ``Cartesian`` task for a vector of 3, a ``PartialPosture`` of the first N
-  joints for another N, an ``Orientation`` or a ``Pose`` task.
-
-Exit status: 0 when both files were written, 2 on bad input (a name that is
-not a Python identifier or would shadow a module, existing files without
-``--force``, a bad size or period) with the reason on stderr; nothing is
-written then.
+writes ``NAME.py``, a subclass of :class:`~ocra_drake.clients.base.TaskClient`
+holding only its sizes and the ``behavior`` method to write, and ``test_NAME.py``,
+a pytest module that wires it to a controller on the arm (or iCub), simulates
+50 ms and passes as generated. Exit status 0 when both files were written, 2 on
+bad input (nothing is written then). See docs/clients.md ("A new client").
 """
 
 from __future__ import annotations
@@ -49,14 +26,13 @@ import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
+from ocra_drake.clients.base import KIND_SIZES
 from ocra_drake.exceptions import InvalidInputError, OcraDrakeError
 
 KINDS = ("vector", "orientation", "pose")
 ROBOTS = ("arm", "icub")
 DEFAULT_PERIOD = 0.01
 
-#: (value size, rate size) of the fixed-size kinds.
-_KIND_SIZES = {"orientation": (4, 3), "pose": (7, 6)}
 #: Actuated joints per robot (a vector client of N ≠ 3 is tested on N of them).
 _ROBOT_JOINTS = {"arm": 6, "icub": 32}
 #: The frame the generated test's task is on, per robot.
@@ -158,7 +134,7 @@ class ClientSpec:
         elif self.size is not None:
             raise InvalidInputError(
                 f"size={self.size!r}: only vector clients take a size (an {self.kind} has "
-                f"{_KIND_SIZES[self.kind][0]} values and {_KIND_SIZES[self.kind][1]} rates)"
+                f"{KIND_SIZES[self.kind][0]} values and {KIND_SIZES[self.kind][1]} rates)"
             )
         period = self.period
         if isinstance(period, bool) or not isinstance(period, (int, float)):
@@ -181,11 +157,11 @@ class ClientSpec:
 
     @property
     def value_size(self) -> int:
-        return self.size if self.kind == "vector" else _KIND_SIZES[self.kind][0]
+        return self.size if self.kind == "vector" else KIND_SIZES[self.kind][0]
 
     @property
     def rate_size(self) -> int:
-        return self.size if self.kind == "vector" else _KIND_SIZES[self.kind][1]
+        return self.size if self.kind == "vector" else KIND_SIZES[self.kind][1]
 
     @property
     def reference_size(self) -> int:
@@ -232,16 +208,10 @@ _LAYOUTS = {
     ),
 }
 
-_INITIAL_DOC = {
-    "vector": "($value_size,), in the task's units",
-    "orientation": "a (w, x, y, z) quaternion (4,), normalized here",
-    "pose": "[p (3) m; q (w, x, y, z) (4)], q normalized here",
-}
-
 _EXAMPLES = {
     "vector": """\
         # For instance, a 2 cm sine of 0.5 Hz on the first coordinate:
-        #     w, e = 2.0 * np.pi * 0.5, np.eye(RATE_SIZE)[0]
+        #     w, e = 2.0 * np.pi * 0.5, np.eye(self.rate_size)[0]
         #     value = self.initial_value + 0.02 * np.sin(w * t) * e
         #     rate = 0.02 * w * np.cos(w * t) * e
         #     acceleration = -0.02 * w * w * np.sin(w * t) * e""",
@@ -258,34 +228,6 @@ _EXAMPLES = {
         #     rate = np.array([0.0, 0.0, 0.01, 0.0, 0.0, 0.0])""",
 }
 
-_VALUE_HELPERS = {
-    "vector": '''
-
-def _value(owner: str, what: str, values) -> np.ndarray:
-    """A reference value: VALUE_SIZE finite floats."""
-    return _vector(owner, what, values, VALUE_SIZE)
-''',
-    "orientation": '''
-
-#: Where the (w, x, y, z) quaternion starts in the value.
-QUATERNION_START = 0
-
-
-def _value(owner: str, what: str, values) -> np.ndarray:
-    """A reference value: VALUE_SIZE finite floats, its quaternion normalized."""
-    value = _vector(owner, what, values, VALUE_SIZE)
-    quaternion = value[QUATERNION_START : QUATERNION_START + 4]
-    norm = float(np.linalg.norm(quaternion))
-    if not norm > 1e-9:
-        raise InvalidInputError(f"{owner}: {what}={values!r}: the quaternion has zero norm")
-    value[QUATERNION_START : QUATERNION_START + 4] = quaternion / norm
-    return value
-''',
-}
-_VALUE_HELPERS["pose"] = _VALUE_HELPERS["orientation"].replace(
-    "QUATERNION_START = 0", "QUATERNION_START = 3"
-)
-
 _CLIENT_TEMPLATE = '''\
 """$class_name: a client system of the task ``$task`` ($kind reference).
 
@@ -293,176 +235,40 @@ Generated by::
 
 $command_block
 
-A client, in OCRA's words, is a program that sends a task its desired
-state; here it is a Drake ``LeafSystem`` whose ``reference`` output feeds
-the task's reference input. Write its behaviour in
-:meth:`$class_name.behavior` (the marked place); the rest is ready as it is.
-
-Use it in a Diagram with a :class:`~ocra_drake.server.WholeBodyController`::
+Write its behaviour in :meth:`$class_name.behavior`; the ports (``error`` in;
+``reference``, ``weight``, ``active`` out), the state, the periodic update and
+the checks are :class:`~ocra_drake.clients.base.TaskClient`'s. In a Diagram::
 
     client = builder.AddSystem($class_name(initial_value=value_at_start))
     builder.Connect(client.reference_output, wbc.GetInputPort("reference_$task"))
     builder.Connect(wbc.GetOutputPort("error_$task"), client.error_input)  # optional
 
-``client.weight_output`` and ``client.active_output`` drive the task's own
-``weight`` and ``active`` input ports wherever the Diagram reaches them (a
-task system added to the same builder, or a controller that exports them).
-``test_$name.py`` does all of this.
+``test_$name.py`` does this.
 
 $layout
 """
 
 from __future__ import annotations
 
-import math
-from typing import NamedTuple
-
 import numpy as np
-from pydrake.systems.framework import EventStatus, LeafSystem
 
-from ocra_drake.exceptions import InvalidInputError
-
-#: Sizes of the reference's value and of its rate (and of its acceleration).
-VALUE_SIZE = $value_size
-RATE_SIZE = $rate_size
-#: Size of the ``reference`` output: [value; rate; acceleration].
-REFERENCE_SIZE = VALUE_SIZE + 2 * RATE_SIZE
-#: Default update period, s.
-DEFAULT_PERIOD = $period
-#: Size of the client's own memory, kept in its discrete state from one update to
-#: the next (a phase, a waypoint index...): raise it when the behaviour needs one.
-MEMORY_SIZE = 0
+from ocra_drake.clients.base import Command, TaskClient
 
 
-class Command(NamedTuple):
-    """What the client sends (and remembers) until its next update.
+class $class_name(TaskClient):
+    """Sends the task ``$task`` its $kind reference every ``period`` s."""
 
-    Attributes:
-        value: The reference value (VALUE_SIZE,).
-        rate: Its rate (RATE_SIZE,).
-        acceleration: Its acceleration (RATE_SIZE,).
-        weight: The task weight: a scalar or one per task row, ≥ 0.
-        active: Whether the task is active.
-        memory: The client's memory (MEMORY_SIZE,).
-    """
+    kind = "$kind"$size_line
+    default_period = $period
+    #: Size of the client's memory, kept from one update to the next (a phase, a
+    #: waypoint index...): raise it when the behaviour needs one.
+    memory_size = 0
 
-    value: np.ndarray
-    rate: np.ndarray
-    acceleration: np.ndarray
-    weight: np.ndarray
-    active: bool
-    memory: np.ndarray
-
-
-class $class_name(LeafSystem):
-    """Sends the task ``$task`` its $kind reference every ``period`` s.
-
-    .. pydrake_system::
-
-        name: $class_name
-        input_ports:
-        - error (optional)
-        output_ports:
-        - reference
-        - weight
-        - active
-
-    - ``error``: the task's error ε (the controller's ``error_$task``), one
-      value per task row; unconnected, :meth:`behavior` gets None.
-    - ``reference``: [value; rate; acceleration], REFERENCE_SIZE values.
-    - ``weight``: the task weight, one per task row (``weight_size``), ≥ 0.
-    - ``active``: 1 (task on) or 0 (task off).
-
-    Everything the client holds is discrete state: the last :class:`Command`
-    (what the outputs send) and the number of updates done. The periodic
-    update (the first at t = 0) replaces it with what :meth:`behavior`
-    returns. The outputs do not depend on the ``error`` input directly, so
-    wiring the controller's error back makes no algebraic loop.
-
-    Args:
-        initial_value: The reference value at the start, e.g. the task's value
-            then, so that nothing jumps: $initial_doc.
-        period: Update period, s, > 0.
-        weight: The task weight at the start: a scalar (every row) or
-            ``weight_size`` values, ≥ 0.
-        weight_size: Rows of the task (of its weight and error); RATE_SIZE by
-            default (a task on fewer axes has fewer rows).
-        active: Whether the task is active at the start.
-
-    Raises:
-        InvalidInputError: For a value of the wrong size, NaN or infinite, or out
-            of range (here, and in what :meth:`behavior` returns).
-    """
-
-    def __init__(
-        self,
-        *,
-        initial_value,
-        period: float = DEFAULT_PERIOD,
-        weight=1.0,
-        weight_size: int = RATE_SIZE,
-        active: bool = True,
-    ):
-        super().__init__()
-        owner = type(self).__name__
-        if isinstance(weight_size, bool) or not isinstance(weight_size, int) or weight_size < 1:
-            raise InvalidInputError(f"{owner}: weight_size={weight_size!r}: expected an int >= 1")
-        if isinstance(period, bool) or not isinstance(period, (int, float)):
-            raise InvalidInputError(f"{owner}: period={period!r}: expected seconds > 0")
-        if not (math.isfinite(period) and period > 0):
-            raise InvalidInputError(f"{owner}: period={period!r}: expected seconds > 0")
-        self.period = float(period)
-        self.weight_size = weight_size
-        self.initial_value = _value(owner, "initial_value", initial_value)
-        self.initial_weight = _weights(owner, "weight", weight, weight_size)
-        self.initial_active = bool(active)
-        self.initial_memory = np.zeros(MEMORY_SIZE)
-        # Discrete state: [value; rate; acceleration; weight; active; memory; updates].
-        R, W = REFERENCE_SIZE, weight_size
-        self._reference = slice(0, R)
-        self._weight = slice(R, R + W)
-        self._active = R + W
-        self._memory = slice(R + W + 1, R + W + 1 + MEMORY_SIZE)
-        self._updates = R + W + 1 + MEMORY_SIZE
-        start = Command(
-            self.initial_value,
-            np.zeros(RATE_SIZE),
-            np.zeros(RATE_SIZE),
-            self.initial_weight,
-            self.initial_active,
-            self.initial_memory,
-        )
-        self._state_index = self.DeclareDiscreteState(np.append(self._pack(start, "start"), 0.0))
-        held = {self.discrete_state_ticket(self._state_index)}
-        self.error_input = self.DeclareVectorInputPort("error", weight_size)
-        self.reference_output = self.DeclareVectorOutputPort(
-            "reference", REFERENCE_SIZE, self._calc_reference, prerequisites_of_calc=held
-        )
-        self.weight_output = self.DeclareVectorOutputPort(
-            "weight", weight_size, self._calc_weight, prerequisites_of_calc=held
-        )
-        self.active_output = self.DeclareVectorOutputPort(
-            "active", 1, self._calc_active, prerequisites_of_calc=held
-        )
-        self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
-
-    # ===== THE BEHAVIOUR: write the client here =================================================
     def behavior(self, t: float, error: np.ndarray | None, last: Command) -> Command:
-        """What to send from time ``t`` until the next update.
+        """What to send from time ``t`` (s) until the next update, every ``period`` s.
 
-        Called every ``period`` s, first at t = 0. Keep what it needs from one
-        call to the next in ``memory`` (raise MEMORY_SIZE), not in attributes or
-        globals, so that Contexts stay independent and a simulation can be
-        replayed.
-
-        Args:
-            t: The simulation time, s.
-            error: The task's error ε (``weight_size``,) at the controller's last
-                output, or None when the ``error`` input is not connected.
-            last: What was sent until now, and the memory (copies).
-
-        Returns:
-            The new command (``last._replace(...)`` keeps what does not change).
+        ``error`` is the task's error (None when not wired); ``last`` what was sent
+        until now and the memory. Keep state in ``memory``, not in attributes.
         """
         # >>>>> WRITE THE BEHAVIOUR HERE >>>>>
         # As generated, the client holds its initial value at rest, with the initial
@@ -472,94 +278,12 @@ $example
         # the task once its error is small (norm below 1e-3, in the task's units):
         #     active = error is None or np.linalg.norm(error) >= 1e-3
         value = self.initial_value
-        rate = np.zeros(RATE_SIZE)
-        acceleration = np.zeros(RATE_SIZE)
+        rate = np.zeros(self.rate_size)
+        acceleration = np.zeros(self.rate_size)
         return Command(
             value, rate, acceleration, self.initial_weight, self.initial_active, last.memory
         )
         # <<<<< END OF THE BEHAVIOUR <<<<<
-
-    # ----- the machinery (no need to edit) -----------------------------------------------------
-    def last_command(self, context) -> Command:
-        """The command being sent in ``context`` (copies)."""
-        x = context.get_discrete_state(self._state_index).get_value()
-        reference = x[self._reference]
-        return Command(
-            reference[:VALUE_SIZE].copy(),
-            reference[VALUE_SIZE : VALUE_SIZE + RATE_SIZE].copy(),
-            reference[VALUE_SIZE + RATE_SIZE :].copy(),
-            x[self._weight].copy(),
-            bool(x[self._active] > 0.5),
-            x[self._memory].copy(),
-        )
-
-    def updates(self, context) -> int:
-        """How many periodic updates the client has done in ``context``."""
-        return int(context.get_discrete_state(self._state_index).get_value()[self._updates])
-
-    def _update(self, context, discrete_state) -> EventStatus:
-        error = None
-        if self.error_input.HasValue(context):
-            error = np.array(self.error_input.Eval(context))
-        t = context.get_time()
-        command = self.behavior(t, error, self.last_command(context))
-        x = self._pack(command, f"{type(self).__name__}.behavior() at t={t!r} s")
-        state = discrete_state.get_mutable_vector(self._state_index)
-        state.SetFromVector(np.append(x, self.updates(context) + 1))
-        return EventStatus.Succeeded()
-
-    def _pack(self, command, owner: str) -> np.ndarray:
-        """The state vector of a command (without the update count), checked."""
-        if not isinstance(command, Command):
-            raise InvalidInputError(f"{owner}: returned {command!r}; expected a Command")
-        return np.concatenate(
-            [
-                _value(owner, "value", command.value),
-                _vector(owner, "rate", command.rate, RATE_SIZE),
-                _vector(owner, "acceleration", command.acceleration, RATE_SIZE),
-                _weights(owner, "weight", command.weight, self.weight_size),
-                [1.0 if command.active else 0.0],
-                _vector(owner, "memory", command.memory, MEMORY_SIZE),
-            ]
-        )
-
-    def _calc_reference(self, context, output) -> None:
-        x = context.get_discrete_state(self._state_index).get_value()
-        output.SetFromVector(x[self._reference])
-
-    def _calc_weight(self, context, output) -> None:
-        x = context.get_discrete_state(self._state_index).get_value()
-        output.SetFromVector(x[self._weight])
-
-    def _calc_active(self, context, output) -> None:
-        x = context.get_discrete_state(self._state_index).get_value()
-        output.SetFromVector([x[self._active]])
-
-
-def _vector(owner: str, what: str, values, size: int) -> np.ndarray:
-    """``values`` as ``size`` finite floats, or InvalidInputError naming ``what``."""
-    try:
-        array = np.array(values, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"{owner}: {what}={values!r}: expected {size} numbers") from None
-    if array.shape != (size,) or not np.all(np.isfinite(array)):
-        raise InvalidInputError(f"{owner}: {what}={values!r}: expected {size} finite values")
-    return array
-$value_helper
-
-def _weights(owner: str, what: str, weight, size: int) -> np.ndarray:
-    """A scalar or ``size`` weights ≥ 0, as ``size`` floats."""
-    try:
-        array = np.array(weight, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"{owner}: {what}={weight!r}: expected numbers >= 0") from None
-    if array.ndim == 0:
-        array = np.full(size, float(array))
-    if array.shape != (size,) or not np.all(np.isfinite(array)) or np.any(array < 0):
-        raise InvalidInputError(
-            f"{owner}: {what}={weight!r}: expected a scalar or {size} finite values >= 0"
-        )
-    return array
 '''
 
 
@@ -768,9 +492,8 @@ def render_client(spec: ClientSpec) -> str:
     fields["layout"] = textwrap.fill(
         f"Reference layout ({spec.kind}, {spec.reference_size} values): {layout}.", width=88
     )
-    fields["initial_doc"] = string.Template(_INITIAL_DOC[spec.kind]).substitute(fields)
     fields["example"] = _EXAMPLES[spec.kind]
-    fields["value_helper"] = _VALUE_HELPERS[spec.kind]
+    fields["size_line"] = f"\n    size = {spec.size}" if spec.kind == "vector" else ""
     return string.Template(_CLIENT_TEMPLATE).substitute(fields)
 
 

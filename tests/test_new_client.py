@@ -3,7 +3,9 @@ broken client, and bad input is refused with exit status 2."""
 
 from __future__ import annotations
 
+import ast
 import importlib.util
+import os
 import re
 import subprocess
 import sys
@@ -11,11 +13,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydrake.systems.analysis import Simulator
 
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.new_client import ClientSpec, main, render_client, render_test, write_client
 
 REPO = Path(__file__).resolve().parents[1]
+#: The subprocesses import the ocra_drake under test (this checkout), whatever is installed.
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
 
 #: (name, write_client keywords): every kind, a vector that is not a position, iCub.
 CLIENTS = (
@@ -28,12 +33,26 @@ CLIENTS = (
 
 #: The generated sine example, uncommented: an edited behaviour.
 _SINE = """\
-        w, e = 2.0 * np.pi * 0.5, np.eye(RATE_SIZE)[0]
+        w, e = 2.0 * np.pi * 0.5, np.eye(self.rate_size)[0]
         value = self.initial_value + 0.02 * np.sin(w * t) * e
         rate = 0.02 * w * np.cos(w * t) * e
         acceleration = -0.02 * w * w * np.sin(w * t) * e
         return Command(value, rate, acceleration, last.weight, last.active, last.memory)
 """
+
+#: Appended to a generated client's class: its reference output sends zeros, not its command.
+_BROKEN_OUTPUT = """
+    def _calc_reference(self, context, output):
+        output.SetFromVector(np.zeros(self.reference_size))
+"""
+
+
+def load_client(written):
+    """The class a generated client module defines, imported from its file."""
+    spec = importlib.util.spec_from_file_location(written.spec.name, written.client_path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return getattr(module, written.spec.class_name)
 
 
 def _run_pytest(*paths: Path) -> dict[str, str]:
@@ -44,6 +63,7 @@ def _run_pytest(*paths: Path) -> dict[str, str]:
         text=True,
         timeout=300,
         cwd=paths[0].parent,
+        env=ENV,
     )
     outcomes = {}
     for line in result.stdout.splitlines():
@@ -71,12 +91,7 @@ def generated(tmp_path_factory):
     # Broken: the reference output sends zeros instead of the held command.
     bad = tmp_path_factory.mktemp("broken")
     broken = write_client("broken_client", directory=bad)
-    text = broken.client_path.read_text()
-    wrong = text.replace(
-        "output.SetFromVector(x[self._reference])", "output.SetFromVector(0.0 * x[self._reference])"
-    )
-    assert wrong != text
-    broken.client_path.write_text(wrong)
+    broken.client_path.write_text(broken.client_path.read_text() + _BROKEN_OUTPUT)
     return good, bad, _run_pytest(good, bad)
 
 
@@ -115,26 +130,54 @@ def test_generated_client_layouts_and_behaviour_checks(tmp_path):
     for kind, size in sizes.items():
         written = write_client(f"probe_{kind}", kind=kind, directory=tmp_path)
         assert written.spec.reference_size == size
-        spec = importlib.util.spec_from_file_location(f"probe_{kind}", written.client_path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[spec.name] = module
-        try:
-            spec.loader.exec_module(module)
-            value = np.zeros(module.VALUE_SIZE)
-            if kind != "vector":
-                value[0 if kind == "orientation" else 3] = 2.0  # normalized to 1
-            client = getattr(module, written.spec.class_name)(initial_value=value)
-            context = client.CreateDefaultContext()
-            assert client.reference_output.Eval(context).shape == (size,)
-            if kind != "vector":
-                assert np.linalg.norm(client.last_command(context).value) == pytest.approx(1.0)
-            context.SetDiscreteState(client.EvalUniquePeriodicDiscreteUpdate(context))
-            assert client.updates(context) == 1
-            client.behavior = lambda t, error, last: last._replace(rate=[np.nan] * 3)
-            with pytest.raises(InvalidInputError, match=r"behavior\(\) at t=0.0 s: rate="):
-                client.EvalUniquePeriodicDiscreteUpdate(context)
-        finally:
-            del sys.modules[spec.name]
+        value = np.zeros(written.spec.value_size)
+        if kind != "vector":
+            value[0 if kind == "orientation" else 3] = 2.0  # normalized to 1
+        client = load_client(written)(initial_value=value)
+        context = client.CreateDefaultContext()
+        assert client.reference_output.Eval(context).shape == (size,)
+        if kind != "vector":
+            assert np.linalg.norm(client.last_command(context).value) == pytest.approx(1.0)
+        context.SetDiscreteState(client.EvalUniquePeriodicDiscreteUpdate(context))
+        assert client.updates(context) == 1
+        client.behavior = lambda t, error, last: last._replace(rate=[np.nan] * 3)
+        with pytest.raises(InvalidInputError, match=r"behavior\(\) at t=0.0 s: rate="):
+            client.EvalUniquePeriodicDiscreteUpdate(context)
+
+
+def test_the_generated_client_holds_only_what_its_author_edits(tmp_path):
+    """Under 80 lines: the sizes and behavior(); the machinery is the library's TaskClient."""
+    for kind in ("vector", "orientation", "pose"):
+        text = render_client(ClientSpec(name="probe", kind=kind))
+        assert len(text.splitlines()) < 80, kind
+        (cls,) = [n for n in ast.parse(text).body if isinstance(n, ast.ClassDef)]
+        assert [ast.unparse(b) for b in cls.bases] == ["TaskClient"]
+        methods = [n.name for n in cls.body if isinstance(n, ast.FunctionDef)]
+        assert methods == ["behavior"], (kind, methods)
+
+
+def test_an_edited_client_runs_its_behaviour_in_a_simulator(tmp_path):
+    """The sine of the example comment, uncommented: the reference output is the sine at
+    the last update before t (Drake runs an update at t when it steps on from t), held in
+    between (the periodic update of the base class)."""
+    edited = write_client("sine_probe", directory=tmp_path, period=0.02)
+    text = edited.client_path.read_text()
+    start = text.index("        value = self.initial_value\n")
+    end = text.index("        # <<<<< END OF THE BEHAVIOUR <<<<<")
+    edited.client_path.write_text(text[:start] + _SINE + text[end:])
+    start_value = np.array([0.1, -0.2, 0.3])
+    client = load_client(edited)(initial_value=start_value)
+    simulator = Simulator(client)
+    context = simulator.get_mutable_context()
+    w = 2.0 * np.pi * 0.5
+    for t in (0.1, 0.37, 0.5):
+        simulator.AdvanceTo(t)
+        last_update = (np.ceil(t / 0.02 - 1e-9) - 1) * 0.02
+        reference = client.reference_output.Eval(context)
+        assert reference[0] == pytest.approx(0.1 + 0.02 * np.sin(w * last_update), abs=1e-12)
+        assert reference[3] == pytest.approx(0.02 * w * np.cos(w * last_update), abs=1e-12)
+        np.testing.assert_array_equal(reference[1:3], start_value[1:])
+    assert client.updates(context) == round(0.5 / 0.02)  # at 0, 0.02, ..., 0.48
 
 
 # ----- refusals --------------------------------------------------------------------------------
@@ -189,6 +232,7 @@ def test_command_line_module_runs(tmp_path):
         [sys.executable, "-m", "ocra_drake.new_client", "waver", "--dir", str(tmp_path)],
         capture_output=True,
         text=True,
+        env=ENV,
     )
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "waver.py").is_file() and (tmp_path / "test_waver.py").is_file()
@@ -196,6 +240,7 @@ def test_command_line_module_runs(tmp_path):
         [sys.executable, "-m", "ocra_drake.new_client", "9lives", "--dir", str(tmp_path)],
         capture_output=True,
         text=True,
+        env=ENV,
     )
     assert bad.returncode == 2 and "not a Python identifier" in bad.stderr
 
@@ -207,4 +252,4 @@ def test_rendering_is_deterministic_and_names_the_task():
     assert render_client(spec) == render_client(ClientSpec(name="wave_hand"))
     text = render_test(spec)
     assert 'TASK = "WaveHand"' in text and "<segment>tool</segment>" in text
-    assert ".. pydrake_system::" in render_client(spec)
+    assert "class WaveHandClient(TaskClient):" in render_client(spec)
