@@ -7,51 +7,14 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
-from utils import TASKSETS
+from utils import at_rest, make_controller, perturbed_state, started, tick
 
 from ocra_drake.controllers.fallback import ControlMode
 from ocra_drake.controllers.qp import QpMatrices
 from ocra_drake.controllers.solvers import DrakeProgramBackend
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.server import WholeBodyController
-from ocra_drake.taskset import read_taskset
 from ocra_drake.terms import DV
-
-
-def perturbed_state(plant, standing_q, rng, *, joint_noise=0.01, velocity_noise=0.05):
-    q = standing_q.copy()
-    wbc_joints = [plant.get_joint_actuator(i).joint() for i in plant.GetJointActuatorIndices()]
-    for joint in wbc_joints:
-        q[joint.position_start()] += rng.normal(scale=joint_noise)
-    v = np.zeros(plant.num_velocities())
-    for joint in wbc_joints:
-        v[joint.velocity_start()] = rng.normal(scale=velocity_noise)
-    return np.concatenate([q, v])
-
-
-def at_rest(plant, q):
-    """The state [q; 0] of a robot at rest at q."""
-    return np.concatenate([q, np.zeros(plant.num_velocities())])
-
-
-def make_controller(plant, taskset="standing.xml", **kwargs):
-    return WholeBodyController(plant=plant, taskset=read_taskset(TASKSETS / taskset), **kwargs)
-
-
-def tick(wbc, context, state, ticks=1):
-    wbc.GetInputPort("state").FixValue(context, state)
-    for _ in range(ticks):
-        context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
-        # then the time moves on by one period, as in a Simulator (ramps follow the time)
-        context.SetTime(context.get_time() + wbc.controller.period)
-    return wbc.GetOutputPort("status").Eval(context)
-
-
-def initialized_context(wbc, state):
-    context = wbc.CreateDefaultContext()
-    wbc.GetInputPort("state").FixValue(context, state)
-    wbc.ExecuteInitializationEvents(context)
-    return context
 
 
 def solution(wbc, context):
@@ -71,7 +34,7 @@ def solved(request, icub_plant, standing_q):
     rng = np.random.default_rng(7)
     wbc = make_controller(icub_plant, solver=request.param)
     rest = at_rest(icub_plant, standing_q)
-    context = initialized_context(wbc, rest)
+    context = started(wbc, rest)
     state = perturbed_state(icub_plant, standing_q, rng)
     status = tick(wbc, context, state)
     return wbc, context, status, state
@@ -195,7 +158,7 @@ def test_torques_respect_the_limits_when_they_bind(icub_plant, standing_q):
     the sent torques within the limits)."""
     wbc = make_controller(icub_plant)
     rest = at_rest(icub_plant, standing_q)
-    context = initialized_context(wbc, rest)
+    context = started(wbc, rest)
     # Ask the posture task for violent wrist motions: 0.5 rad away, kp = 400.
     posture = wbc.tasks["FullPosture"]
     posture_context = wbc.GetMutableSubsystemContext(posture, context)
@@ -219,7 +182,7 @@ def test_torques_respect_the_limits_when_they_bind(icub_plant, standing_q):
 def test_failed_qp_falls_back_to_a_safe_command(icub_plant, standing_q):
     wbc = make_controller(icub_plant)
     rest = at_rest(icub_plant, standing_q)
-    context = initialized_context(wbc, rest)
+    context = started(wbc, rest)
     assert tick(wbc, context, rest).success
     good_tau = wbc.GetOutputPort("torques").Eval(context).copy()
     # A friction margin larger than the robot's weight makes every cone empty.
@@ -293,7 +256,7 @@ def min_norm_static_torques(B, tau_g, JT, eps=1e-6):
 def test_nan_state_is_refused_naming_the_port(icub_plant, standing_q):
     wbc = make_controller(icub_plant)
     state = at_rest(icub_plant, standing_q)
-    context = initialized_context(wbc, state)
+    context = started(wbc, state)
     state[3] = np.nan
     with pytest.raises(InvalidInputError, match="state input"):
         tick(wbc, context, state)
@@ -326,7 +289,7 @@ def test_connected_reference_drives_the_com_task(icub_plant, standing_q):
 def test_task_deactivation_removes_its_term(icub_plant, standing_q):
     wbc = make_controller(icub_plant)
     rest = at_rest(icub_plant, standing_q)
-    context = initialized_context(wbc, rest)
+    context = started(wbc, rest)
     task = wbc.tasks["TorsoOrientationTask"]
     task_context = wbc.GetMutableSubsystemContext(task, context)
     weight = task.objective_output.Eval(task_context).weight.copy()
@@ -364,7 +327,7 @@ def test_qp_accelerations_match_drake_forward_dynamics(icub_plant, standing_q, r
     )
     wbc = WholeBodyController(plant=icub_plant, taskset=taskset)
     rest = at_rest(icub_plant, standing_q)
-    context = initialized_context(wbc, rest)
+    context = started(wbc, rest)
     state = perturbed_state(icub_plant, standing_q, rng, joint_noise=0.05, velocity_noise=0.5)
     assert tick(wbc, context, state).success
     dv, tau, _ = solution(wbc, context)
@@ -457,7 +420,7 @@ def test_full_posture_joint_list_weights_and_desired(icub_plant, standing_q):
     wbc = WholeBodyController(plant=icub_plant, taskset=taskset)
     posture = wbc.tasks["posture"]
     rest = at_rest(icub_plant, standing_q)
-    context = initialized_context(wbc, rest)
+    context = started(wbc, rest)
     objective = posture.objective_output.Eval(wbc.GetSubsystemContext(posture, context))
     names = list(wbc.model.actuated_joint_names)
     knee, torso = names.index("l_knee"), names.index("torso_pitch")
@@ -485,7 +448,7 @@ def test_contact_forces_stay_in_a_binding_friction_cone(icub_plant, standing_q, 
     corners lie outside the exact cone)."""
     wbc = make_controller(icub_plant)
     rest = at_rest(icub_plant, standing_q)
-    context = initialized_context(wbc, rest)
+    context = started(wbc, rest)
     for contact in wbc.contacts.values():
         contact.set_friction(wbc.GetMutableSubsystemContext(contact, context), mu=0.05)
     com = wbc.tasks["ComTask"]
@@ -513,7 +476,7 @@ def test_contact_forces_stay_in_a_binding_friction_cone(icub_plant, standing_q, 
 def test_deactivated_task_stops_shaping_the_solution(icub_plant, standing_q):
     wbc = make_controller(icub_plant)
     rest = at_rest(icub_plant, standing_q)
-    context = initialized_context(wbc, rest)
+    context = started(wbc, rest)
     torso = wbc.tasks["TorsoOrientationTask"]
     torso_context = wbc.GetMutableSubsystemContext(torso, context)
     torso.set_weight(torso_context, 1.0)
@@ -541,7 +504,7 @@ def test_deactivated_task_stops_shaping_the_solution(icub_plant, standing_q):
 def test_deactivated_contacts_carry_no_force(icub_plant, standing_q):
     wbc = make_controller(icub_plant)
     rest = at_rest(icub_plant, standing_q)
-    context = initialized_context(wbc, rest)
+    context = started(wbc, rest)
     left = [c for c in wbc.contacts.values() if c.frame_name == "l_sole"]
     for contact in left:
         contact.set_active(wbc.GetMutableSubsystemContext(contact, context), False)
@@ -640,7 +603,7 @@ def test_fixed_base_robot_controller_matches_forward_dynamics(rng):
         file="fixed.xml",
     )
     wbc = WholeBodyController(plant=plant, taskset=taskset)
-    context = initialized_context(wbc, np.concatenate([q, np.zeros(32)]))
+    context = started(wbc, np.concatenate([q, np.zeros(32)]))
     state_x = np.concatenate([q, v])
     assert tick(wbc, context, state_x).success
     dv, tau, forces = solution(wbc, context)
@@ -660,6 +623,6 @@ def test_bad_solver_options_are_refused_when_the_controller_is_built(icub_plant)
 
 def test_outputs_read_nan_before_the_first_tick(icub_plant, standing_q):
     wbc = make_controller(icub_plant)
-    context = initialized_context(wbc, at_rest(icub_plant, standing_q))
+    context = started(wbc, at_rest(icub_plant, standing_q))
     assert np.all(np.isnan(wbc.GetOutputPort("accelerations").Eval(context)))
     assert np.all(wbc.GetOutputPort("torques").Eval(context) == 0.0)

@@ -36,7 +36,7 @@ from pydrake.solvers import SolutionResult
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
-from utils import TASKSETS
+from utils import TASKSETS, at_rest, disable_qp, make_controller, moving, outputs, started, tick
 
 from ocra_drake.controllers.fallback import ControlMode, FallbackPolicy
 from ocra_drake.controllers.qp import QpMatrices
@@ -55,56 +55,6 @@ KV = JacobianWrtVariable.kV
 
 
 # ----- helpers ---------------------------------------------------------------------------------
-def make_controller(plant, **kwargs) -> WholeBodyController:
-    return WholeBodyController(plant=plant, taskset=read_taskset(STANDING), **kwargs)
-
-
-def at_rest(plant, q) -> np.ndarray:
-    return np.concatenate([q, np.zeros(plant.num_velocities())])
-
-
-def moving(plant, q, seed=5, joint_noise=0.01, velocity_noise=0.1) -> np.ndarray:
-    """A state near q with every joint moving (the floating base at rest)."""
-    rng = np.random.default_rng(seed)
-    q = q.copy()
-    q[7:] += rng.normal(scale=joint_noise, size=q.size - 7)
-    v = np.zeros(plant.num_velocities())
-    v[6:] = rng.normal(scale=velocity_noise, size=v.size - 6)
-    return np.concatenate([q, v])
-
-
-def started(wbc, x):
-    """A controller Context whose tasks latched their references at state x."""
-    context = wbc.CreateDefaultContext()
-    wbc.GetInputPort("state").FixValue(context, x)
-    wbc.ExecuteInitializationEvents(context)
-    return context
-
-
-def tick(wbc, context, x=None, ticks=1):
-    if x is not None:
-        wbc.GetInputPort("state").FixValue(context, x)
-    for _ in range(ticks):
-        context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
-        # then the time moves on by one period, as in a Simulator (ramps follow the time)
-        context.SetTime(context.get_time() + wbc.controller.period)
-    return wbc.GetOutputPort("status").Eval(context)
-
-
-def disable_qp(wbc, context, disabled=True):
-    wbc.GetInputPort("qp_enabled").FixValue(context, [0.0 if disabled else 1.0])
-
-
-def outputs(wbc, context):
-    """(ν̇, τ, {contact: f}) at the last tick."""
-    forces = wbc.GetOutputPort("contact_forces").Eval(context).reshape(-1, 3)
-    return (
-        wbc.GetOutputPort("accelerations").Eval(context).copy(),
-        wbc.GetOutputPort("torques").Eval(context).copy(),
-        dict(zip(wbc.controller.contact_names, forces, strict=True)),
-    )
-
-
 def scaled_limits(plant, scale=SCALE):
     """The plant's own effort limits, times the scale."""
     return scale * plant.GetEffortLowerLimits(), scale * plant.GetEffortUpperLimits()

@@ -12,7 +12,7 @@ from pydrake.common.eigen_geometry import AngleAxis, Quaternion
 from pydrake.math import RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import Simulator
-from utils import TASKSETS
+from utils import TASKSETS, at_rest, controller_state, perturbed_state, started, tick
 
 from ocra_drake.constraints.equation_of_motion import EquationOfMotionTerm
 from ocra_drake.constraints.friction_cone import cone_rows, friction_margin
@@ -59,42 +59,6 @@ def _is_contact(config) -> bool:
     return isinstance(config, (PointContactConfig, PlanarContactConfig))
 
 
-def perturbed_state(plant, standing_q, rng, *, joint_noise=0.01, velocity_noise=0.05):
-    """Standing, with the joints a little off and moving (the soles move too)."""
-    q = standing_q.copy()
-    v = np.zeros(plant.num_velocities())
-    for i in plant.GetJointActuatorIndices():
-        joint = plant.get_joint_actuator(i).joint()
-        q[joint.position_start()] += rng.normal(scale=joint_noise)
-        v[joint.velocity_start()] = rng.normal(scale=velocity_noise)
-    return np.concatenate([q, v])
-
-
-def at_rest(plant, q):
-    return np.concatenate([q, np.zeros(plant.num_velocities())])
-
-
-def initialized_context(wbc, state):
-    context = wbc.CreateDefaultContext()
-    wbc.GetInputPort("state").FixValue(context, state)
-    wbc.ExecuteInitializationEvents(context)
-    return context
-
-
-def tick(wbc, context, state, ticks=1):
-    wbc.GetInputPort("state").FixValue(context, state)
-    for _ in range(ticks):
-        context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
-        # then the time moves on by one period, as in a Simulator (ramps follow the time)
-        context.SetTime(context.get_time() + wbc.controller.period)
-    return wbc.GetOutputPort("status").Eval(context)
-
-
-def robot_state_of(wbc, context):
-    """The robot state the controller read at its last tick."""
-    return wbc.controller.robot_state_input.Eval(wbc.GetSubsystemContext(wbc.controller, context))
-
-
 def forces_by_contact(wbc, context) -> dict[str, np.ndarray]:
     """The controller's ``contact_forces`` output split by contact (3 or 12 values each)."""
     f = wbc.GetOutputPort("contact_forces").Eval(context)
@@ -127,7 +91,7 @@ def model(icub_plant):
 def solved_planar(icub_plant, standing_q):
     """Two planar soles (OSQP, linear cones), ticked at a perturbed, moving state."""
     wbc = WholeBodyController(plant=icub_plant, taskset=[*standing_tasks(), *planar_soles()])
-    context = initialized_context(wbc, at_rest(icub_plant, standing_q))
+    context = started(wbc, at_rest(icub_plant, standing_q))
     shift_com(wbc, context, dy=0.01, dx=0.005)
     state = perturbed_state(icub_plant, standing_q, np.random.default_rng(7))
     status = tick(wbc, context, state)
@@ -138,7 +102,7 @@ def solved_planar(icub_plant, standing_q):
 def test_equation_of_motion_holds_with_two_planar_soles(solved_planar):
     wbc, context, status, _ = solved_planar
     assert status.success and status.mode == ControlMode.QP
-    robot_state = robot_state_of(wbc, context)
+    robot_state = controller_state(wbc, context)
     dv = wbc.GetOutputPort("accelerations").Eval(context)
     tau = wbc.GetOutputPort("torques").Eval(context)
     forces = forces_by_contact(wbc, context)
@@ -158,7 +122,7 @@ def test_equation_of_motion_holds_with_two_planar_soles(solved_planar):
 
 def test_corner_forces_stay_in_their_cones(solved_planar):
     wbc, context, _, _ = solved_planar
-    robot_state = robot_state_of(wbc, context)
+    robot_state = controller_state(wbc, context)
     for name, f in forces_by_contact(wbc, context).items():
         contact = wbc.contacts[name]
         mu, margin = contact.friction(wbc.GetSubsystemContext(contact, context))
@@ -174,7 +138,7 @@ def test_wrench_map_and_jacobian_are_the_corner_forces(solved_planar, icub_plant
     """G f equals the direct sum of corner forces and their moments about Co, and the
     published Gᵀ J_C equals Drake's translational Jacobians of the four corners."""
     wbc, context, _, state = solved_planar
-    robot_state = robot_state_of(wbc, context)
+    robot_state = controller_state(wbc, context)
     plant = icub_plant
     plant_context = plant.CreateDefaultContext()
     plant.SetPositionsAndVelocities(plant_context, state)
@@ -259,7 +223,7 @@ def test_planar_soles_solve_the_same_qp_as_their_corner_points(icub_plant, stand
     solutions = []
     for contacts in (planar, standing_points()):
         wbc = WholeBodyController(plant=icub_plant, taskset=[*standing_tasks(), *contacts])
-        context = initialized_context(wbc, at_rest(icub_plant, standing_q))
+        context = started(wbc, at_rest(icub_plant, standing_q))
         shift_com(wbc, context, dy=0.01, dx=0.005)
         state = perturbed_state(icub_plant, standing_q, np.random.default_rng(11))
         assert tick(wbc, context, state).success
@@ -378,11 +342,11 @@ def solve_binding_friction(icub_plant, standing_q, **kwargs):
         plant=icub_plant, taskset=[*standing_tasks(), *planar_soles(mu=MU_LOW)], **kwargs
     )
     rest = at_rest(icub_plant, standing_q)
-    context = initialized_context(wbc, rest)
+    context = started(wbc, rest)
     shift_com(wbc, context, dy=0.10)
     status = tick(wbc, context, rest)
     assert status.success, status
-    robot_state = robot_state_of(wbc, context)
+    robot_state = controller_state(wbc, context)
     out = {}
     for name, f in forces_by_contact(wbc, context).items():
         contact = wbc.contacts[name]
@@ -470,7 +434,7 @@ def test_a_planar_sole_has_six_no_motion_rows_four_points_twelve(icub_plant, sta
     counts = {}
     for label, contacts in (("planar", planar_soles()), ("points", standing_points())):
         wbc = WholeBodyController(plant=icub_plant, taskset=[*standing_tasks(), *contacts])
-        context = initialized_context(wbc, at_rest(icub_plant, standing_q))
+        context = started(wbc, at_rest(icub_plant, standing_q))
         left = [c for c in wbc.contacts.values() if c.frame_name == "l_sole"]
         counts[label] = no_motion_rows(wbc, context, left)
         declared = sum(r.num_rows for c in left for r in c.shape if r.name.endswith("/no_motion"))
@@ -514,7 +478,7 @@ def test_support_points_are_the_rectangle_corners():
 def test_an_inactive_planar_sole_carries_no_force_and_may_move(icub_plant, standing_q):
     wbc = WholeBodyController(plant=icub_plant, taskset=[*standing_tasks(), *planar_soles()])
     rest = at_rest(icub_plant, standing_q)
-    context = initialized_context(wbc, rest)
+    context = started(wbc, rest)
     left = wbc.contacts["LeftSole"]
     assert isinstance(left, PlanarContact)
     assert tick(wbc, context, rest).success
@@ -530,7 +494,7 @@ def test_an_inactive_planar_sole_carries_no_force_and_may_move(icub_plant, stand
     np.testing.assert_allclose(forces["LeftSole"], 0.0, atol=1e-6)
     assert forces["RightSole"].reshape(4, 3)[:, 2].sum() > 0.5 * wbc.model.total_mass * 9.81
     # Free motion: the unloaded sole's no-motion rows are not enforced, and it accelerates.
-    robot_state = robot_state_of(wbc, context)
+    robot_state = controller_state(wbc, context)
     kin = left.term.contact_kinematics(robot_state)
     dv = wbc.GetOutputPort("accelerations").Eval(context)
     assert np.abs(kin.J @ dv - left.term.no_motion_target(kin)).max() > 1e-3
@@ -587,7 +551,7 @@ def test_standing_planar_with_exact_cones_keeps_every_corner_force_inside(icub_p
         if context.get_time() == 0.0:
             return result  # before the first tick the forces read NaN
         wbc_context = diagram.GetSubsystemContext(wbc, context)
-        robot_state = robot_state_of(wbc, wbc_context)
+        robot_state = controller_state(wbc, wbc_context)
         for name, f in forces_by_contact(wbc, wbc_context).items():
             contact = wbc.contacts[name]
             mu, margin = contact.friction(wbc.GetSubsystemContext(contact, wbc_context))

@@ -29,6 +29,19 @@ def moving(plant, q, seed=5, joint_noise=0.01, velocity_noise=0.1) -> np.ndarray
     return np.concatenate([q, v])
 
 
+def perturbed_state(plant, q, rng, *, joint_noise=0.01, velocity_noise=0.05) -> np.ndarray:
+    """A state near q with every actuated joint a little off and moving (the soles move too):
+    the joints' positions drawn first, then their velocities."""
+    q = q.copy()
+    joints = [plant.get_joint_actuator(i).joint() for i in plant.GetJointActuatorIndices()]
+    for joint in joints:
+        q[joint.position_start()] += rng.normal(scale=joint_noise)
+    v = np.zeros(plant.num_velocities())
+    for joint in joints:
+        v[joint.velocity_start()] = rng.normal(scale=velocity_noise)
+    return np.concatenate([q, v])
+
+
 def make_controller(plant, taskset="standing.xml", **kwargs) -> WholeBodyController:
     """A controller for iCub on a shipped task set (a file name in tasksets/, or a path)."""
     path = taskset if isinstance(taskset, Path) else TASKSETS / taskset
