@@ -288,28 +288,43 @@ $example
 
 
 # ----- the test template -----------------------------------------------------------------------
-_ROBOT_CODE = {
+#: Per robot: its module, (add simulation, start positions, control plant) functions, what
+#: the simulated robot is, and what the test's docstring says of it.
+_ROBOTS = {
     "arm": (
-        "from ocra_drake.robots.arm import add_arm_simulation, arm_home_positions, "
-        "make_arm_control_plant",
-        '''def make_robot(builder):
-    """The simulated arm (base welded) in ``builder``, its control plant, and its start q."""
-    sim = add_arm_simulation(builder, time_step=1e-3)
-    control_plant = make_arm_control_plant()
-    return sim.plant, sim.model_instance, control_plant, arm_home_positions(control_plant)''',
+        "arm",
+        ("add_arm_simulation", "arm_home_positions", "make_arm_control_plant"),
+        "arm (base welded)",
         "the 6-DoF arm of models/arm/ (base welded to the world)",
     ),
     "icub": (
-        "from ocra_drake.robots.icub import (\n    add_icub_simulation,\n"
-        "    icub_standing_positions,\n    make_icub_control_plant,\n)",
-        '''def make_robot(builder):
-    """The simulated iCub on the ground in ``builder``, its control plant, and its start q."""
-    sim = add_icub_simulation(builder, time_step=1e-3)
-    control_plant = make_icub_control_plant()
-    return sim.plant, sim.model_instance, control_plant, icub_standing_positions(control_plant)''',
+        "icub",
+        ("add_icub_simulation", "icub_standing_positions", "make_icub_control_plant"),
+        "iCub on the ground",
         "iCub standing on the ground (tasksets/standing.xml: posture, CoM, torso, feet)",
     ),
 }
+
+_MAKE_ROBOT = '''def make_robot(builder):
+    """The simulated $what in ``builder``, its control plant, and its start q."""
+    sim = $add(builder, time_step=1e-3)
+    control_plant = $make()
+    return sim.plant, sim.model_instance, control_plant, $start(control_plant)'''
+
+
+def _robot_code(robot: str) -> tuple[str, str, str]:
+    """(the import line, make_robot's code, the robot's description) of a generated test."""
+    module, (add, start, make), what, doc = _ROBOTS[robot]
+    names = ", ".join(sorted((add, start, make)))
+    line = f"from ocra_drake.robots.{module} import {names}"
+    if len(line) > 100:
+        line = (
+            f"from ocra_drake.robots.{module} import (\n"
+            + "".join(f"    {n},\n" for n in sorted((add, start, make)))
+            + ")"
+        )
+    code = string.Template(_MAKE_ROBOT).substitute(what=what, add=add, make=make, start=start)
+    return line, code, doc
 
 
 def _taskset_xml(spec: ClientSpec) -> str:
@@ -500,7 +515,7 @@ def render_client(spec: ClientSpec) -> str:
 def render_test(spec: ClientSpec) -> str:
     """The text of the test module ``test_NAME.py``."""
     fields = _fields(spec)
-    robot_import, robot_code, robot_doc = _ROBOT_CODE[spec.robot]
+    robot_import, robot_code, robot_doc = _robot_code(spec.robot)
     fields.update(
         robot_import=robot_import,
         robot_code=robot_code,
