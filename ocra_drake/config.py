@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ocra_drake.exceptions import ConfigError
+from ocra_drake.exceptions import ConfigError, InvalidInputError
 
 #: Largest weight a task may have. Task weights are relative; above this the
 #: QP's cost overflows what the solvers take (the controller also scales).
@@ -155,6 +155,24 @@ class EntryConfig:
                 "the identity is (1, 0, 0, 0) in (w, x, y, z) order",
             )
         self._set(field_name, tuple((q / norm).tolist()))
+
+
+def config_of(owner: str, Config: type, config, fields: Mapping) -> EntryConfig:
+    """The configuration a system is built from: ``config``, or ``Config(**fields)``.
+
+    Raises:
+        InvalidInputError: when both are given, or ``config`` is not a ``Config``.
+    """
+    if config is None:
+        return Config(**fields)
+    if fields:
+        raise InvalidInputError(
+            f"{owner}: give either config= or its fields, not both "
+            f"(got config and {sorted(fields)})"
+        )
+    if not isinstance(config, Config):
+        raise InvalidInputError(f"{owner}: config={config!r}: expected a {Config.__name__}")
+    return config
 
 
 def _unit(unit: str) -> str:

@@ -22,8 +22,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
-from ocra_drake.config import EntryConfig
-from ocra_drake.exceptions import InvalidInputError
+from ocra_drake.config import EntryConfig, config_of
 from ocra_drake.model import Requirements, RobotModel, RobotState
 from ocra_drake.parameters import ParameterSpec, RuntimeParameters
 from ocra_drake.registry import DEFAULT_PERIOD
@@ -122,17 +121,7 @@ class ConstraintSystem(LeafSystem):
 
     def __init__(self, *, model: RobotModel, config=None, build=None, **fields):
         super().__init__()
-        if config is None:
-            config = self.Config(**fields)
-        elif fields:
-            raise InvalidInputError(
-                f"{type(self).__name__}: give either config= or its fields, not both "
-                f"(got config and {sorted(fields)})"
-            )
-        elif not isinstance(config, self.Config):
-            raise InvalidInputError(
-                f"{type(self).__name__}: config={config!r}: expected a {self.Config.__name__}"
-            )
+        config = config_of(type(self).__name__, self.Config, config, fields)
         self.config = config
         self.model = model
         self.term = self.Term(config, model, build)

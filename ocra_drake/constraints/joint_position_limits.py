@@ -438,7 +438,19 @@ def ocra_acceleration_bound(d, v, horizon: float) -> np.ndarray:
     return np.where(stops_inside, braking, over_horizon)
 
 
-class JointPositionLimitsTerm(ConstraintTerm):
+class JointBoundsTerm(ConstraintTerm):
+    """A term of per-joint acceleration bounds: a subclass gives ``v_index`` (the bounded
+    joints' velocity indices) and ``bounds(state)`` (their lower and upper accelerations)."""
+
+    def constraints(self, state, params) -> ConstraintSet:
+        """The bounds as rows M_jj ν̇_j ∈ M_jj [lower, upper] (see :func:`inertia_scaled_rows`)."""
+        lower, upper = self.bounds(state)
+        name = self.config.name
+        A, lower, upper = inertia_scaled_rows(state, self.v_index, lower, upper)
+        return ConstraintSet(name, [LinearConstraint(name, {DV: A}, lower, upper)])
+
+
+class JointPositionLimitsTerm(JointBoundsTerm):
     """lower(q, ν) ≤ ν̇_j ≤ upper(q, ν) for every actuated joint j with a finite position limit."""
 
     requirements = Requirements(dynamics=True)
@@ -559,13 +571,6 @@ class JointPositionLimitsTerm(ConstraintTerm):
                 "horizon": float(self.horizon),
             },
         )
-
-    def constraints(self, state, params) -> ConstraintSet:
-        """The bounds as rows M_jj ν̇_j ∈ M_jj [lower, upper] (see :func:`inertia_scaled_rows`)."""
-        lower, upper = self.bounds(state)
-        name = self.config.name
-        A, lower, upper = inertia_scaled_rows(state, self.v_index, lower, upper)
-        return ConstraintSet(name, [LinearConstraint(name, {DV: A}, lower, upper)])
 
 
 class JointPositionLimits(ConstraintSystem):

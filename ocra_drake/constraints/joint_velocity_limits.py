@@ -28,12 +28,12 @@ from typing import ClassVar
 import numpy as np
 
 from ocra_drake import registry
-from ocra_drake.constraints.base import ConstraintConfig, ConstraintSystem, ConstraintTerm
+from ocra_drake.constraints.base import ConstraintConfig, ConstraintSystem
 from ocra_drake.constraints.joint_position_limits import (
     DEFAULT_BRAKING_FRACTION,
     DEFAULT_MIN_DECELERATION,
+    JointBoundsTerm,
     check_scalar_field,
-    inertia_scaled_rows,
     inertia_scaled_rows_key,
     joint_chains,
     joint_limits_entry,
@@ -41,7 +41,7 @@ from ocra_drake.constraints.joint_position_limits import (
 )
 from ocra_drake.model import Requirements
 from ocra_drake.registry import Kind, ParamKind, XmlParam, XmlRules
-from ocra_drake.terms import DV, ConstraintSet, LinearConstraint, RowBlock
+from ocra_drake.terms import DV, RowBlock
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -72,7 +72,7 @@ class JointVelocityLimitsConfig(ConstraintConfig):
         check_scalar_field(self, "min_deceleration", minimum=0.0, strict=True, unit="rad/s²")
 
 
-class JointVelocityLimitsTerm(ConstraintTerm):
+class JointVelocityLimitsTerm(JointBoundsTerm):
     """(s v_min − v)/Δt ≤ ν̇_j ≤ (s v_max − v)/Δt for each actuated joint j with a velocity limit."""
 
     requirements = Requirements(dynamics=True)
@@ -114,13 +114,6 @@ class JointVelocityLimitsTerm(ConstraintTerm):
     def kernel_entry(self):
         """The kernel's "joint_velocity_limits" (the same bounds, computed in C++)."""
         return joint_limits_entry(self, "joint_velocity_limits", {})
-
-    def constraints(self, state, params) -> ConstraintSet:
-        """The bounds as rows M_jj ν̇_j ∈ M_jj [lower, upper] (see :func:`inertia_scaled_rows`)."""
-        lower, upper = self.bounds(state)
-        name = self.config.name
-        A, lower, upper = inertia_scaled_rows(state, self.v_index, lower, upper)
-        return ConstraintSet(name, [LinearConstraint(name, {DV: A}, lower, upper)])
 
 
 class JointVelocityLimits(ConstraintSystem):

@@ -33,7 +33,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, LeafSystem
 
-from ocra_drake.config import MAX_WEIGHT, EntryConfig, rows_of
+from ocra_drake.config import MAX_WEIGHT, EntryConfig, config_of, rows_of
 from ocra_drake.exceptions import InvalidInputError
 from ocra_drake.model import Requirements, RobotModel, RobotState
 from ocra_drake.parameters import (
@@ -101,6 +101,18 @@ class TaskConfig(EntryConfig):
         """The configuration of a parsed task-set entry (a
         :class:`~ocra_drake.taskset.spec.TaskSpec`)."""
         return cls(**cls.spec_fields(spec))
+
+    @classmethod
+    def joint_list_fields(cls, spec) -> dict:
+        """:meth:`spec_fields` and those of a task on listed joints: ``joints``, and
+        ``weights`` and ``desired`` (one value per listed joint) when the entry gives them."""
+        fields = cls.spec_fields(spec)
+        fields["joints"] = tuple(spec.joints)
+        if spec.joint_weights is not None:
+            fields["weights"] = spec.joint_weights
+        if spec.desired is not None:
+            fields["desired"] = spec.desired.values
+        return fields
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -572,17 +584,7 @@ class TaskSystem(LeafSystem):
 
     def __init__(self, *, model: RobotModel, config=None, build=None, **fields):
         super().__init__()
-        if config is None:
-            config = self.Config(**fields)
-        elif fields:
-            raise InvalidInputError(
-                f"{type(self).__name__}: give either config= or its fields, not both "
-                f"(got config and {sorted(fields)})"
-            )
-        elif not isinstance(config, self.Config):
-            raise InvalidInputError(
-                f"{type(self).__name__}: config={config!r}: expected a {self.Config.__name__}"
-            )
+        config = config_of(type(self).__name__, self.Config, config, fields)
         self.config = config
         self.model = model
         self.term = self.Term(config, model, build)

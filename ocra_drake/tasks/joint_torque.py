@@ -69,13 +69,7 @@ class JointTorqueTaskConfig(TaskConfig):
 
     @classmethod
     def from_spec(cls, spec):
-        fields = cls.spec_fields(spec)
-        fields["joints"] = tuple(spec.joints)
-        if spec.joint_weights is not None:
-            fields["weights"] = spec.joint_weights
-        if spec.desired is not None:
-            fields["desired"] = spec.desired.values
-        return cls(**fields)
+        return cls(**cls.joint_list_fields(spec))
 
 
 class JointTorqueTerm(TaskTerm):

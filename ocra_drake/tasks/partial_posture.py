@@ -51,12 +51,8 @@ class PartialPostureTaskConfig(ServoTaskConfig):
 
     @classmethod
     def from_spec(cls, spec):
-        fields = cls.spec_fields(spec)
-        fields["joints"] = tuple(spec.joints)
-        if spec.joint_weights is not None:
-            fields["weights"] = spec.joint_weights
+        fields = cls.joint_list_fields(spec)
         if spec.desired is not None:
-            fields["desired"] = spec.desired.values
             fields["desired_relative"] = spec.desired.relative
         return cls(**fields)
 

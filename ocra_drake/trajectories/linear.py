@@ -38,21 +38,11 @@ class LinearLeg(SegmentLeg):
 class LinearTrajectory(WaypointTrajectory):
     """A linearly interpolated trajectory through waypoints (see the module documentation).
 
-    .. pydrake_system::
-
-        name: LinearTrajectory
-        input_ports:
-        - start (with start_from_input=True)
-        output_ports:
-        - reference
-        - active
+    Ports, and the ``waypoints`` and ``options`` every kind takes: those of
+    :class:`~ocra_drake.trajectories.base.WaypointTrajectory`.
 
     Args:
-        waypoints: At least two values of the kind (see
-            :class:`~ocra_drake.trajectories.base.WaypointTrajectory`).
-        options: What every kind takes
-            (:class:`~ocra_drake.trajectories.base.TrajectoryOptions`; or its
-            fields as keywords): ``max_velocity`` times the segments, and no
+        options: For this kind, ``max_velocity`` times the segments, and no
             ``max_acceleration`` is taken.
     """
 

@@ -102,21 +102,10 @@ class MinimumJerkLeg(SegmentLeg):
 class MinimumJerkTrajectory(WaypointTrajectory):
     """A minimum-jerk trajectory through waypoints (see the module documentation).
 
-    .. pydrake_system::
-
-        name: MinimumJerkTrajectory
-        input_ports:
-        - start (with start_from_input=True)
-        output_ports:
-        - reference
-        - active
+    Ports, and the ``waypoints`` and ``options`` every kind takes: those of
+    :class:`~ocra_drake.trajectories.base.WaypointTrajectory`.
 
     Args:
-        waypoints: At least two values of the kind (see
-            :class:`~ocra_drake.trajectories.base.WaypointTrajectory`).
-        options: What every kind takes
-            (:class:`~ocra_drake.trajectories.base.TrajectoryOptions`; or its
-            fields as keywords).
         through_velocities: Pass interior waypoints without stopping (vectors only).
     """
 

@@ -249,21 +249,11 @@ class TimeOptimalTrajectory(WaypointTrajectory):
 
     See the module documentation for the path, the limits and continuity.
 
-    .. pydrake_system::
-
-        name: TimeOptimalTrajectory
-        input_ports:
-        - start (with start_from_input=True)
-        output_ports:
-        - reference
-        - active
+    Ports, and the ``waypoints`` and ``options`` every kind takes: those of
+    :class:`~ocra_drake.trajectories.base.WaypointTrajectory`.
 
     Args:
-        waypoints: At least two values of the kind (see
-            :class:`~ocra_drake.trajectories.base.WaypointTrajectory`).
-        options: What every kind takes
-            (:class:`~ocra_drake.trajectories.base.TrajectoryOptions`; or its
-            fields as keywords): both ``max_velocity`` and ``max_acceleration``
+        options: For this kind, both ``max_velocity`` and ``max_acceleration``
             are required, and no ``durations`` are taken.
         path: "linear" (geodesic segments, rest at each waypoint) or
             "spline" (vectors only, rest at the ends only).
