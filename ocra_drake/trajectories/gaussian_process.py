@@ -1,64 +1,11 @@
 """Gaussian-process trajectories through waypoints (OCRA's ``GaussianProcessTrajectory``).
 
-Each tangent coordinate c_i(t) of the trajectory (the displacement from the
-leg's first waypoint W₀: x − x₀, or the world rotation vector
-log(R R₀ᵀ) for an orientation, see :mod:`~ocra_drake.trajectories.spaces`)
-is an independent Gaussian process over time with a squared-exponential
-kernel
-
-    k(t, t') = σ_i² exp(−(t − t')² / (2 ℓ²)),
-
-conditioned (numpy only) on exact observations:
-
-- c(t_k) = W_k ⊖ W₀ at every waypoint time t_k (the cumulative segment
-  durations);
-- with ``rest_at_ends`` (the default) also ċ = 0 and c̈ = 0 at the first
-  and last waypoints, so the leg starts and ends at rest and joins the
-  holds before and after it with a C² reference.
-
-The reference is the posterior mean (C^∞ inside a leg: the mean passes
-through every waypoint without stopping); its rate and acceleration are the
-mean's analytic derivatives (the kernel's derivatives, probabilists'
-Hermite polynomials times the kernel), and an orientation's ω, ω̇ follow
-exactly from (c, ċ, c̈) (:func:`~ocra_drake.trajectories.spaces.exp_kinematics`).
-Orientations are interpolated in the rotation vector relative to the leg's
-first waypoint: keep a leg's rotations within ±π of its first waypoint.
-
-**Hyperparameters.**
-
-- ℓ (``length_scale``, s) of the mean: default ½ × the mean segment
-  duration. Larger values give smoother but wider-swinging means and a
-  stiffer system: a length scale whose mean misses a waypoint (or an end
-  condition) by more than 1e-6 of the waypoints' spread is refused.
-- ℓ_v (``variance_length_scale``, s) of the variance: default ¼ × the
-  mean segment duration. As OCRA (separate mean and variance processes,
-  its variance length 0.1 × the mean duration), the variance comes from
-  its own process conditioned on the waypoint values only: ℓ_v sets how
-  far from a waypoint the variance (and so the weight below) changes.
-- σ_i² (``signal_variance``, units² per tangent coordinate): the prior
-  variance; default the sample variance of the waypoints' coordinates
-  (OCRA's ``maxCovariance``). The mean does not depend on it, the
-  variance scales with it.
-- The prior mean is the average of the waypoints' coordinates; a jitter of
-  1e-12 (relative to σ_i²) on the observations keeps the systems
-  invertible.
-
-**Variance and weight.** The output ``variance`` is the posterior
-variance of each tangent coordinate (m², rad²) of the variance process:
-σ_i² (1 − k*ᵀ K⁻¹ k*), zero at the waypoints, at most σ_i², largest
-between them. With ``weight`` (w₀, scalar or per coordinate) the system
-also has an output ``weight`` for a task's ``weight`` input port:
-
-    w_i = w₀_i / (1 + var_i / s_i²),
-
-s_i² = ``weight_variance`` (default 0.1 σ_i², so the weight goes from w₀
-at a waypoint down to about w₀ / 11 where the trajectory is least
-constrained; a coordinate with σ_i = 0 keeps w₀). OCRA lowered the weight
-in the same spirit with w = (1 − var/σ²) / β.
-
-Timing from limits follows the minimum-jerk rule of
-:mod:`~ocra_drake.trajectories.base` (a heuristic here: the mean is not
-bound to the limits).
+Each tangent coordinate is a Gaussian process over time (squared-exponential
+kernel) conditioned on the waypoints (and, with ``rest_at_ends``, rest at both
+ends): the reference is the posterior mean, the ``variance`` output that of a
+separate variance process, and with ``weight`` a ``weight`` output that lowers
+the task's weight where the trajectory is least constrained, as OCRA did. The
+hyperparameters and formulas are in docs/trajectories.md ("Gaussian process").
 """
 
 from __future__ import annotations

@@ -1,28 +1,10 @@
 """Minimum-jerk trajectories through waypoints (OCRA's ``MinimumJerkTrajectory``).
 
-Each segment from W_k to W_{k+1} (duration T) follows the quintic that
-minimizes the integrated squared jerk between rest states (Flash & Hogan
-1985): with s = τ/T ∈ [0, 1] and d = W_{k+1} ⊖ W_k,
-
-    σ(s) = 10 s³ − 15 s⁴ + 6 s⁵,
-    x = W_k ⊕ σ d,   ẋ = σ'(s) d / T,   ẍ = σ''(s) d / T².
-
-OCRA omitted the 1/T and 1/T² factors (its rates were per unit of s, not
-per second); here they are in. Orientations follow the geodesic
-exp(σ [d]×) R_k (slerp with the minimum-jerk timing), so ω = σ̇ d exactly.
-The velocity and acceleration are zero at every waypoint: the reference is
-C² (value, rate and acceleration continuous) and stops at each waypoint.
-
-With ``through_velocities=True`` (vectors only) interior waypoints are
-passed without stopping: each segment is the quintic (still minimum-jerk
-for its boundary conditions) with zero acceleration at both ends and, at
-an interior waypoint, per coordinate the harmonic mean of the two adjacent
-segments' mean velocities d/T when they have the same sign, else 0 (the
-Fritsch–Carlson choice: no overshoot beyond a waypoint where the motion
-reverses). The reference is still C²; the end waypoints are reached at
-rest. The limits rule (see :mod:`~ocra_drake.trajectories.base`) holds for
-rest-to-rest segments; with through velocities a segment's peak velocity
-may exceed it.
+Each segment follows the quintic σ(s) = 10 s³ − 15 s⁴ + 6 s⁵ between rest states
+(Flash & Hogan 1985; orientations along the geodesic), with OCRA's missing 1/T
+and 1/T² factors put back: a C² reference that stops at every waypoint, or with
+``through_velocities`` (vectors) passes interior waypoints without stopping.
+The formulas are in docs/trajectories.md ("Minimum jerk").
 """
 
 from __future__ import annotations

@@ -1,34 +1,11 @@
 """The value kinds a trajectory interpolates: vectors, orientations (SO(3)) and poses (SE(3)).
 
-Every kind is handled through its *tangent coordinates*: a displacement c
-from a base value, in the units and axes of the task's rate.
-
-- ``"vector"`` (:class:`VectorSpace`): x = x₀ + c; the rate is ċ. For CoM
-  and Cartesian positions (m) or joint positions (rad).
-- ``"orientation"`` (:class:`OrientationSpace`): R = exp([c]×) R₀ with c a
-  rotation vector in world axes (rad). The value is the (w, x, y, z)
-  quaternion of R, the rate the world angular velocity ω (rad/s) and its
-  derivative ω̇ (rad/s²), as an orientation task's reference.
-- ``"pose"`` (:class:`PoseSpace`): both, c = [Δp; rotation vector]; value
-  [p; quaternion], rate [v; ω], as a pose task's reference.
-
-A geodesic segment from R_a to R_b is R(t) = exp(σ(t) [d]×) R_a with
-d = log(R_b R_aᵀ) (world axes) and a scalar timing profile σ(t) from 0 to
-1: its angular velocity is exactly ω = σ̇ d and ω̇ = σ̈ d. For a general
-curve c(t), ω = J_l(c) ċ (J_l the left Jacobian of SO(3)) and ω̇ its
-derivative; :meth:`OrientationSpace.kinematics` computes both exactly from
-(c, ċ, c̈) by propagating second-order Taylor jets through the quaternion
-exponential q(c) = (cos(|c|/2), sin(|c|/2) c/|c|), written as power series
-in |c|² (no branch at c = 0), then ω = 2 vec(q̇ q*), ω̇ = 2 vec(q̈ q*).
-
-**Waypoints relative to a start value** (:meth:`ValueSpace.resolve`, for a
-trajectory that starts from a task's value at the start of the run): a
-partial waypoint (:meth:`ValueSpace.parse_partial`) may leave entries NaN,
-"not given". An absolute waypoint takes the start value's entries where it
-gives none; a relative one is an offset from the start value: x₀ + Δx for
-a vector (NaN: no offset), q_Δ ⊗ q₀ for an orientation (the rotation q_Δ
-applied in world axes, as the tangent coordinates; NaN: none), both for a
-pose.
+Every kind is handled through its *tangent coordinates*, a displacement from a
+base value in the units and axes of the task's rate: :class:`VectorSpace`
+(x₀ + c), :class:`OrientationSpace` (exp([c]×) R₀, world axes) and
+:class:`PoseSpace` (both). How ω and ω̇ follow exactly from (c, ċ, c̈), and how
+partial and relative waypoints resolve against a start value
+(:meth:`ValueSpace.resolve`), is in docs/trajectories.md ("Value kinds").
 """
 
 from __future__ import annotations

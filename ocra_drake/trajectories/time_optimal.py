@@ -1,51 +1,12 @@
 """Time-optimal trajectories along a path under per-coordinate limits (Drake's TOPPRA).
 
-OCRA's ``TimeOptimalTrajectory`` (Kunz & Stilman's library) timed a path
-through waypoints under per-coordinate velocity and acceleration limits.
-Here Drake's :class:`~pydrake.multibody.optimization.Toppra` (Pham & Pham
-2018) finds the fastest path parameterization s(t) with
-
-    |q'_i(s) ṡ| ≤ v_i,   |q''_i(s) ṡ² + q'_i(s) s̈| ≤ a_i,   ṡ(0) = ṡ(end) = 0.
-
-**Task-space paths.** TOPPRA times a path of a ``MultibodyPlant``'s
-positions. A task-space path (a CoM or hand position, an orientation, a
-pose, joint positions) is given to it as the path of a small plant of n
-prismatic joints in series whose positions *are* the n tangent coordinates
-(:func:`coordinate_plant`): the joint velocity and acceleration limits are
-then exactly the per-coordinate limits (TOPPRA's joint limits only use the
-path's derivatives; the plant's bodies matter only to torque or frame
-limits, which are not used). For an orientation the coordinates are the
-rotation vector of a geodesic segment, d σ, whose world angular velocity
-is exactly d σ̇: the limits on ω's world components are exact too.
-
-**Paths.**
-
-- ``path="linear"`` (any kind): geodesic segments between the waypoints,
-  stopping at each one (a corner needs ṡ = 0: its direction jumps). Each
-  segment is solved separately (rest to rest); on a straight segment the
-  result is the bang-coast-bang trapezoid of the tightest coordinate.
-- ``path="spline"`` (vectors only): a C² cubic spline through the
-  waypoints, parameterized by chord length, with end tangents along the
-  first and last chords, timed as one path: the trajectory passes interior
-  waypoints without stopping and rests only at the ends.
-
-**Limits between grid points.** TOPPRA enforces the limits at the grid
-points of :meth:`Toppra.CalcGridPoints` (at least :data:`GRID_POINTS`
-and at most 1/GRID_POINTS of the path apart: 100 on a straight segment,
-1000 on a spline; more where the path curves) and returns s(t) piecewise
-quadratic. The trajectory is then sampled (every
-piece at its ends and inside) and, if a limit is exceeded, uniformly
-slowed by the smallest factor k that restores it (t → k t divides
-velocities by k and accelerations by k²). On a linear path velocity and
-acceleration are piecewise linear and constant, so the samples are exact
-and k − 1 ≈ 1e-15; on the spline of the tests k − 1 ≈ 5e-6 (4e-3 with
-200 grid points). The check samples 9 points per piece: between samples
-a spline's limits could still be exceeded by a relative amount well
-below that.
-
-The reference is C¹: the acceleration is bang-bang (it jumps at the
-switching times and at the ends, where the trajectory stops at full
-deceleration).
+Drake's :class:`~pydrake.multibody.optimization.Toppra` times a path of the
+tangent coordinates, given as the positions of a small plant of prismatic joints
+(:func:`coordinate_plant`), under per-coordinate velocity and acceleration
+limits: ``path="linear"`` (geodesic segments, rest at each waypoint) or
+``"spline"`` (vectors; rest at the ends only). The limits are checked between
+grid points and the timing slowed uniformly if one is exceeded; the details are
+in docs/trajectories.md ("Time-optimal").
 """
 
 from __future__ import annotations
