@@ -1,28 +1,10 @@
 """Task connections: read and change a running controller's tasks (OCRA's TaskConnection).
 
 A :class:`TaskConnection` is a handle on one task of a built
-:class:`~ocra_drake.server.WholeBodyController`. Given a Context — the root
-Context of a running Simulator (``simulator.get_mutable_context()``) or the
-controller's own — it reads the task's current value, desired value and error,
-and sets its desired value, gains and weight, and activates or deactivates it.
-Everything it changes is the task's per-Context state or parameters, so two
-Contexts stay independent and a run is reproducible (no globals).
-
-Activation and deactivation ramp over the task's transition time (see
-:mod:`ocra_drake.parameters`). Between ``AdvanceTo`` calls, or from a
-Simulator monitor, use the handle; inside a Diagram, a client system drives a
-task through its input ports instead (``reference_<task>``, and the task's
-``weight``/``active`` ports), which is the deterministic way for a system's
-own events to act on a task::
-
-    simulator = Simulator(diagram)
-    connection = TaskConnection(wbc, "ComTask")
-    simulator.AdvanceTo(1.0)
-    root = simulator.get_mutable_context()
-    connection.set_desired(root, connection.value(root) + [0.0, 0.02, 0.0])
-    connection.set_gains(root, kp=80.0)   # a kd given in the task set is kept
-    simulator.AdvanceTo(2.0)
-    connection.deactivate(root)
+:class:`~ocra_drake.server.WholeBodyController`: given a Context it reads the
+task's value, desired value and error, and sets its desired value, gains and
+weight, or (de)activates it, all per-Context state. An example and when to use
+a client system instead: docs/clients.md ("Task connections").
 """
 
 from __future__ import annotations

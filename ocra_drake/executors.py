@@ -1,28 +1,11 @@
 """Where the runs of a study execute: in process, in a local process pool, or on Ray.
 
-One interface, :class:`Executor`, behind ``python -m ocra_drake.sweep`` and
-``python -m ocra_drake.robustness``:
-
-- :class:`InProcess`: one run after the other in this process (``--workers 1``);
-- :class:`LocalPool`: a pool of worker processes on this machine (the
-  default, one per core: :func:`default_workers`), from
-  :mod:`concurrent.futures` with the ``spawn`` start method;
-- :class:`RayExecutor`: tasks on a Ray cluster (``--ray`` starts a local one
-  or joins the one ``ray start`` made, ``--ray ADDRESS`` joins an existing
-  one); Ray is an optional extra, ``pip install 'ocra_drake[ray]'``.
-
-A job is a module-level function and its picklable argument; each job is
-independent of the others (a simulation builds its own Diagram, and its
-noise has its own seed), so the three executors give the same results.
-:meth:`Executor.run` yields the outcomes as the jobs finish; a job that
-raises is an :class:`Outcome` with its error rather than the end of the
-study.
-
-Why ``spawn`` and not ``fork``: a process that has imported pydrake already
-runs native threads besides Python's (2 OS threads after the import, 3 after
-a simulation here), and a forked child inherits only the forking thread,
-with any lock another thread held locked forever; ``spawn`` starts each
-worker as a fresh interpreter (about 1 s to import pydrake, once per worker).
+One interface, :class:`Executor` (:class:`InProcess`, :class:`LocalPool` with the
+``spawn`` start method, :class:`RayExecutor`), behind ``python -m
+ocra_drake.sweep`` and ``python -m ocra_drake.robustness``; independent seeded
+jobs, so the three give the same results, and a job that raises is an
+:class:`Outcome` with its error. Why ``spawn``, and the options:
+docs/studies.md ("Executors").
 """
 
 from __future__ import annotations

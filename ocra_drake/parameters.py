@@ -2,51 +2,11 @@
 
 Every task and constraint system keeps the values a user may change while a
 Simulator runs (gains, weights, active flags, friction) as Drake numeric
-parameters, one per name, declared through a :class:`RuntimeParameters`
-helper. Each has a name, a size, a unit and a check; some can also be driven
-by an input port of the same name (a client system wired in the Diagram).
-
-**Which source wins.** When a parameter's input port is connected, the port's
-value is used and the stored parameter is ignored (it keeps its value and is
-used again if the port is disconnected in another Diagram). A port value is
-checked each tick like a parameter value; a bad one raises
-:class:`~ocra_drake.exceptions.InvalidInputError` naming the port.
-
-**Smooth transitions.** A parameter declared with ``ramp=True`` (a task's and
-a contact's ``active``, the hierarchy's priorities) does not jump when its
-source changes: the value in effect moves from where it was to the new
-target along a smooth step σ(s) = 3s² − 2s³, s = (t − t_start) / T clamped to
-[0, 1], T the system's transition time and t the Context's time. The ramp
-[from; to; t_start; t_checked] is discrete state, so the value in effect
-depends on the Context alone, and it is computed from the time, not advanced
-by events: it holds in any Context, a Simulator's or a bare
-``CreateDefaultContext()`` one.
-
-- A change through :meth:`RuntimeParameters.set` (``set_parameter``,
-  ``set_active``, ``set_priorities``...) starts its ramp at once, at the
-  Context's time, from the value in effect then.
-- A change of a connected input port is registered by a periodic event (one
-  per control period) that starts the ramp at the event's time; the event
-  also notes the time of each check, t_checked. Until an event registers
-  it, the change counts from the first check after the last one,
-  t_checked + period: in a Simulator that is the tick at which the
-  controller first sees the new value, so the value in effect at that tick
-  is still the old one and the ramp starts there (as when the ramp advanced
-  one period per tick). In a Context where no check ever ran (a bare
-  Context with the port fixed by ``FixValue``), it counts from the last
-  registered start t_start: the time of the last ``set()`` that started a
-  ramp of the parameter, or 0. Such a Context does not know when its port
-  changed, so a change long after t_start is in effect at once.
-- The initialization event latches the source as from = to, with no ramp.
-
-T = 0 switches at once (OCRA's behaviour), without any ramp state or event.
-
-Typical use, inside a running simulation::
-
-    wbc = ...  # a WholeBodyController in the simulated Diagram
-    context = wbc.GetMyMutableContextFromRoot(simulator.get_mutable_context())
-    wbc.set_parameter(context, "ComTask", "kp", 80.0)
-    wbc.get_parameter(context, "ComTask", "weight")
+parameters declared through :class:`RuntimeParameters`; a connected input port
+of the same name wins over the stored value, and a parameter declared with
+``ramp=True`` moves to a new value along a smooth step over the system's
+transition time, computed from the Context's time. Which source wins, how the
+ramps start, and an example: docs/parameters.md.
 """
 
 from __future__ import annotations

@@ -1,42 +1,10 @@
 """The safe command the controller sends when its QP fails.
 
-Sequence (documented in docs/controller.md, "When the QP fails"):
-
-1. **HOLD**: the last good torques, for ``hold_ticks`` ticks (a one-tick
-   hiccup costs nothing).
-2. **BALANCE**: then, until a QP solves again, the smallest torques that hold
-   the robot at rest on its active contacts with forces the contacts can
-   give, plus a joint-space PD toward the last good posture (the posture of
-   the last solved tick):
-
-   - static balance (:func:`cone_balance`): with ν̇ = 0 the equation of
-     motion is B τ + Σ J_kᵀ f_k = −τ_g(q). Its actuated rows give the torques
-     τ = −τ_g,a − J_aᵀ f of any forces f; its floating-base rows J_uᵀ f =
-     −τ_g,u fix the total contact wrench. A small QP of its own (fresh,
-     stateless DAQP calls, independent of the main QP's backend and its
-     state) chooses the forces: min ‖τ‖² + ε‖f‖² s.t. those floating-base
-     rows and the contacts' rows on their forces in this tick's QP
-     (:func:`contact_force_rows`: the linearized friction cones, which make
-     each force unilateral, and the normal-force caps; an exact cone becomes
-     an inscribed pyramid). So every force pushes, inside its friction cone.
-     When the cones cannot hold the posture (its centre of mass past the
-     support polygon), the floating-base rows are met as closely as the cones
-     allow instead. If DAQP ever fails, the closed form
-     :func:`static_balance_torques` (no cones) is sent instead: the command
-     is always finite. Cost (2 busy cores): 0.13–0.3 ms, ~0.5 ms when the
-     cones cannot hold the posture (three small QPs), on failing ticks only.
-   - PD: τ += kp ⊙ (q_good − q) − kd ⊙ q̇ on the actuated joints, with gains
-     scaled to each joint's torque limit (``stiffness`` and ``damping`` are in
-     "torque limits per rad" and "per rad/s"), so that wrists and knees get
-     gains of their own size.
-   - A robot without active contacts (or a fixed base) gets the plain
-     gravity compensation −τ_g,a plus the PD.
-
-3. **Recovery**: the first tick whose QP solves sends the QP's torques again.
-
-Torques are always clipped to the configured (scaled) limits; the torque
-limits are not rows of the balance QP (its forces are those of the torques
-before the clip).
+HOLD (the last good torques for ``hold_ticks`` ticks), then BALANCE (the
+smallest torques that hold the robot at rest on its active contacts with forces
+inside their friction cones, :func:`cone_balance`, plus a PD toward the last good
+posture), until a QP solves again. The sequence, its small QP and its costs are
+described in docs/controller.md ("When the QP fails").
 """
 
 from __future__ import annotations

@@ -1,51 +1,11 @@
 """Contact-wrench task: the total force (and moment) of the contacts of one frame, with a PI law.
 
-This is the seed's operational-space wrench task (Table 2) with its PI
-task-level controller (eq. 2). It targets the wrench that **all contacts
-fixed in one robot frame F** (e.g. the four corner contacts of a sole, or a
-planar contact) apply to the robot, in world axes:
-
-    F = Σ_i f_i                          total force on the robot, N
-    M = Σ_i (p_WPi − p_WFo) × f_i        its moment about F's origin Fo, N·m
-                                         (with ``moment=True``)
-
-where f_i are the contacts' 3-D force variables (force on the robot, world
-axes) and P_i the points where they act (each contact's
-:meth:`~ocra_drake.constraints.contact.ContactTerm.support_points`, in the
-order of its force block). The wrench is linear in the force blocks,
-w = G f (rows [M; F], or F alone), so the task is ‖G f − w_des‖² with
-
-    w_des = w_ref + Kp ε + Ki ∫ε dt,     ε = w_ref − w_measured,
-
-Kp dimensionless and Ki in 1/s. ``axes`` selects the force rows (world
-axes); with ``moment=True`` the three moment rows come first.
-
-**Where the measured wrench comes from.** The optional ``measured`` input
-([M; F] or F, world axes, force on the robot), exported by the server as
-``measured_<task>``. On a robot it is a force/torque sensor's reading. In
-simulation, :func:`ocra_drake.sim.run.build_simulation` connects a
-:class:`~ocra_drake.sensors.ContactWrenchSensor` to it, which sums the
-simulated plant's contact results on the frame's body (the plant of the
-simulation, not the controller's model). **When it is not connected, ε = 0**
-(pure feed-forward: w_des = w_ref, the integral stays 0), and the ``error``
-output reports w_ref − G f_commanded with the forces the controller commanded
-(its ``contact_forces`` output, wired by the server; NaN before the first
-tick and after a failed QP) instead of w_ref − w_measured.
-
-**Integral and anti-windup.** ∫ε is a discrete state updated by a periodic
-event every control period dt (the server's period): ∫ε ← clip(∫ε + ε dt,
-±L/Ki) row by row (forward Euler: the update at tick k uses ε_k and acts
-from tick k+1), so that the integral term Ki ∫ε never exceeds the bound L
-(``integral_limit``; default: 20 % of the robot's weight m g for force
-rows, and 0.2 m g × 0.1 m for moment rows: enough to correct a model's
-errors, not enough to throw the robot off when a target cannot be reached)
-and unwinds as soon as ε changes sign. It is
-reset to 0 while the task is inactive, while no measurement is connected,
-and on rows whose Ki is 0.
-
-**Gains.** The measurement lags the command by at least one tick; with that
-delay the proportional loop's discrete pole is −Kp, so Kp ≥ 1 makes the
-force oscillate: use 0 ≤ Kp < 1 (e.g. 0–0.5) and Ki of a few 1/s.
+The task is ‖G f − w_des‖² with w = G f the wrench all contacts fixed in one
+frame apply to the robot (world axes, [M; F] or F) and w_des = w_ref + Kp ε +
+Ki ∫ε, ε measured through the optional ``measured`` input (feed-forward when it
+is not connected). The measured wrench, the integral's anti-windup and the gains
+that keep the delayed loop stable are described in docs/types.md
+("ContactWrench").
 """
 
 from __future__ import annotations
