@@ -1,33 +1,11 @@
 """The parameters a sweep varies, addressed by name.
 
-Two kinds of paths:
-
-- **scenario fields**: a :class:`~ocra_drake.sim.SimScenario` field and,
-  inside it, fields of its parts and list items: ``solver``, ``controller``,
-  ``mass_scale``, ``plant_config.time_step``, ``pushes[0].force``,
-  ``pushes[0].force[1]``, ``taskset`` (a list of files, relative to the
-  sweep file). A path into a list needs the item in the scenario (the base
-  scenario gives ``pushes: [...]``; the sweep changes it).
-- **task-set entries**: ``task.NAME.PARAM``, a ``<params>`` attribute of the
-  ``<task>`` (or ``<constraint>``) called NAME, as the file writes it:
-  ``task.ComTask.kp``, ``task.ComTask.weight``,
-  ``task.TorsoOrientationTask.hierarchyLevel``, ``task.LeftSole_Toe_Inner.mu``,
-  ``task.TorqueLimits.scale`` (when the file has that ``<constraint>``).
-  NAME may hold shell wildcards (``*``, ``?``, ``[...]``):
-  ``task.*Sole*.mu`` sets every sole contact's μ. PARAM is checked against
-  the parameters the entry's type accepts
-  (:mod:`ocra_drake.registry`).
-
-How task-set parameters are applied: each run gets a copy of its task-set
-files in its own folder with the values written in (:func:`apply_taskset`),
-rather than a task set edited in memory. So a run's folder reproduces it
-with the ordinary command (``python -m ocra_drake.sim runs/KEY/scenario.yaml``),
-a value is read by the same reader as any file (its range checks and
-messages, OCRA's legacy names, derived defaults such as kd = 2√kp when kd is
-absent), and a run is plain text that travels to a worker process or a Ray
-node without a shared file system or a hook in the simulation.
-
-Every error names the bad path (``!r``) and the valid choices.
+Two kinds of paths: scenario fields (``solver``, ``plant_config.time_step``,
+``pushes[0].force[1]``...) and task-set entries (``task.NAME.PARAM``, NAME with
+shell wildcards), checked against what the scenario and the entry's type accept.
+Task-set values are written into a copy of each run's task-set files
+(:func:`apply_taskset`), read by the ordinary reader. Every error names the bad
+path and the valid choices. See docs/studies.md ("Parameters by path").
 """
 
 from __future__ import annotations

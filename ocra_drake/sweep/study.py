@@ -1,29 +1,10 @@
 """A study: the runs of a sweep, where each one's results live, and running the missing ones.
 
-The study folder (``--out``)::
-
-    study.json            the sweep, and each run's key and parameters
-    runs/KEY/scenario.yaml, runs/KEY/*.xml
-                          the run's inputs: python -m ocra_drake.sim runs/KEY/scenario.yaml
-                          runs it again
-    runs/KEY/report.json  its JSON report (as ocra_drake.sim --json), once it ran;
-    runs/KEY/error.json   or what it raised
-    table.csv             one row per run (ocra_drake.sweep.table)
-    plot.png              the chosen figure against the parameters
-
-KEY is a stable hash of everything the run is: its whole scenario (every
-field, defaults included), the text of its task-set files and the content
-of its robot file, not their paths. A study started again skips every run
-whose ``report.json`` (or ``error.json``, unless ``retry_failed``) exists;
-a killed study leaves no half-written result (each is written to a
-temporary name, then renamed). A study extended with more values reuses the
-runs it has; a change to the scenario or a task set runs them anew.
-
-Each run is a :func:`~ocra_drake.sim.run_simulation` in its own Diagram,
-with Python's and numpy's global random generators seeded from its key
-(the simulation's own noise has its seed in the scenario): the results do not
-depend on which worker runs it, after which other run, nor on the machine's
-load (solves have no wall-clock budget unless the scenario sets one).
+Each run lives in ``runs/KEY/`` of the study folder, KEY a stable hash of all
+the run is (scenario, task-set text, robot file content); a study started again
+runs only the runs without a result, and each run is seeded from its key, so its
+results depend on nothing else. The folder's layout and the rules:
+docs/studies.md ("The study folder").
 """
 
 from __future__ import annotations
