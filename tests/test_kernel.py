@@ -12,7 +12,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from utils import last_problem, moving, started, tick
+from utils import (
+    EXAMPLE_POSTURE,
+    EXAMPLE_SOLES,
+    example_taskset,
+    last_problem,
+    moving,
+    started,
+    tick,
+)
 
 from ocra_drake import registry
 from ocra_drake.controllers.formulations import FORMULATIONS
@@ -35,26 +43,6 @@ COMPILED = {
     "JointVelocityLimits",
     "TorqueLimits",
 }
-SOLES = (
-    '<task name="KLeft" type="PlanarContact"><segment>l_sole</segment>'
-    '<params mu="0.8" margin="0.05" length="0.1" width="0.05" kd="5"/>'
-    '<offset x="0.02" y="0" z="0"/></task>'
-    '<task name="KRight" type="PointContact"><segment>r_sole</segment>'
-    '<params mu="1" margin="0.05"/><offset x="0.06" y="0.02" z="0" qw="0" qx="0.707107" '
-    'qy="0.707107" qz="0"/></task>'
-)
-POSTURE = '<task name="KPosture" type="FullPosture"><params kp="5" weight="0.001"/></task>'
-
-
-def taskset_of(info):
-    """A task set holding the type's XML example and what it needs to build: a task (a
-    posture) and, unless the type is a contact, two soles (one planar, one point)."""
-    parts = [info.example.format(type=info.name)]
-    if info.name != "FullPosture":
-        parts.append(POSTURE)
-    if info.kind is not registry.Kind.CONTACT:
-        parts.append(SOLES)
-    return parse_taskset_string("<taskSet>" + "".join(parts) + "</taskSet>", file="k.xml")
 
 
 def problem_arrays(wbc, context):
@@ -92,7 +80,7 @@ pytestmark = pytest.mark.skipif(not kernel_available(), reason="the kernel is no
 @pytest.mark.parametrize("formulation", FORMULATIONS)
 @pytest.mark.parametrize("info", registry.types(), ids=lambda info: info.name)
 def test_the_compiled_rows_are_the_python_rows(icub_plant, standing_q, info, formulation):
-    taskset = taskset_of(info)
+    taskset = example_taskset(info)
     controllers = {
         kernel: WholeBodyController(
             plant=icub_plant, taskset=taskset, kernel=kernel, formulation=formulation
@@ -139,7 +127,9 @@ def test_the_compiled_joint_limits_are_the_python_ones_near_and_past_the_limits(
     of the bounds acts: braking, the stopping deceleration, the clamps, crossed sides),
     with one command in flight: the same rows and bounds from both assemblies."""
     xml = (
-        POSTURE + SOLES + f'<constraint type="JointPositionLimits"><params method="{method}" '
+        EXAMPLE_POSTURE
+        + EXAMPLE_SOLES
+        + f'<constraint type="JointPositionLimits"><params method="{method}" '
         f'integration="{integration}" margin="0.01"/></constraint>'
         '<constraint type="JointVelocityLimits"><params scale="0.7"/></constraint>'
     )

@@ -6,8 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ocra_drake import registry
 from ocra_drake.server import WholeBodyController
-from ocra_drake.taskset import read_taskset
+from ocra_drake.taskset import parse_taskset_string, read_taskset
 
 REPO = Path(__file__).resolve().parents[1]
 TASKSETS = REPO / "tasksets"
@@ -88,3 +89,27 @@ def controller_state(wbc, context):
 def last_problem(wbc, context):
     """The controller's problem at its last tick (``QpController.last_problem``)."""
     return wbc.controller.last_problem(wbc.GetSubsystemContext(wbc.controller, context))
+
+
+#: What a type's XML example needs beside it to build: two soles (one planar, one point)
+#: and a posture task.
+EXAMPLE_SOLES = (
+    '<task name="KLeft" type="PlanarContact"><segment>l_sole</segment>'
+    '<params mu="0.8" margin="0.05" length="0.1" width="0.05" kd="5"/>'
+    '<offset x="0.02" y="0" z="0"/></task>'
+    '<task name="KRight" type="PointContact"><segment>r_sole</segment>'
+    '<params mu="1" margin="0.05"/><offset x="0.06" y="0.02" z="0" qw="0" qx="0.707107" '
+    'qy="0.707107" qz="0"/></task>'
+)
+EXAMPLE_POSTURE = '<task name="KPosture" type="FullPosture"><params kp="5" weight="0.001"/></task>'
+
+
+def example_taskset(info):
+    """A task set holding the type's XML example and what it needs to build: a task (a
+    posture) and, unless the type is a contact, two soles (one planar, one point)."""
+    parts = [info.example.format(type=info.name)]
+    if info.name != "FullPosture":
+        parts.append(EXAMPLE_POSTURE)
+    if info.kind is not registry.Kind.CONTACT:
+        parts.append(EXAMPLE_SOLES)
+    return parse_taskset_string("<taskSet>" + "".join(parts) + "</taskSet>", file="k.xml")
