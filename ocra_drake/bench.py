@@ -1,32 +1,11 @@
 """Time the controller tick: ``python -m ocra_drake.bench [TASKSET] [--json FILE]``.
 
-Builds the whole-body controller from a task set (default
-``tasksets/standing.xml``) on iCub's control plant, for every configuration
-(solver backend × formulation × assembly kernel; ``--solver``,
-``--formulation``, ``--kernel`` and ``--controller`` choose), and times the
-whole controller step: fixing the state input, the Diagram's periodic update
-(the tick) and the Context's time moving on by one period, as in a
-simulation. The states are a seeded sequence (the standing posture with
-small joint perturbations and velocities, a new one every tick, so that no
-cache is reused), the same for every configuration.
-
-Each configuration runs in its own process, one after the other, in each of
-``--rounds`` rounds: a process shares nothing with the others (one process
-timing nine controllers in turn inflated every figure), and the rounds spread
-the machine's slow and fast moments over every configuration. For each it
-reports the step time (median, p90, p99, max over every round, µs; and each
-round's median), the median split of the tick into the phases of
-:data:`~ocra_drake.controllers.controller.TIMING_KEYS` (model: the pydrake
-calls; commands: the systems' references and parameters; assembly: the
-kernel or the Python terms; update: the strategy and the solver's update;
-solve) plus ``other`` (the step minus those: the Diagram's framework), the
-problem's size, and which term types the kernel assembled and which ran
-through their Python term. The JSON keeps the default configuration's
-figures at the top level and lists every configuration under
-``configurations``.
-
-The machine is shared and noisy: compare configurations of the same run, and
-read medians and ratios rather than single figures.
+Builds the controller from a task set (default ``tasksets/standing.xml``) on
+iCub for every configuration (solver × formulation × kernel; ``--solver``,
+``--formulation``, ``--kernel`` and ``--controller`` choose), each in its own
+process, in ``--rounds`` rounds, and reports the step time (median, p90, p99,
+max), its split into phases and which term types the kernel assembled. What is
+timed and how to read it: docs/commands.md ("ocra_drake.bench").
 """
 
 from __future__ import annotations

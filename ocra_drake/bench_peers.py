@@ -1,31 +1,14 @@
 """ocra_drake on the peers' benchmark problem, beside TSID, placo and pinocchio + proxsuite.
 
-``../shared/peers/`` (outside this repository) runs one fixed iCub problem
-through several whole-body controllers and times only each one's
-``step(q, v, t) -> (τ, ν̇, ok)``; its ``scenario.py`` holds the problem and the
-measurement loop (pinocchio integrates the state, so that every peer sees the
-same trajectory of states). This module is ocra_drake's peer: the problem is
-``tasksets/peers_problem.xml``, built into a
-:class:`~ocra_drake.server.WholeBodyController`, and ``step`` is the whole
-path (q, ν, t) → τ through the controller Diagram: converting pinocchio's
-state to Drake's, setting the state and the two reference ports, one
-periodic controller update, and reading τ and ν̇ back in pinocchio's
-conventions.
-
-Run it with a Python that has both ocra_drake and pinocchio + icub-models
-(the peers' harness needs them; ocra_drake does not)::
+Usage (a Python with ocra_drake, pinocchio and icub-models)::
 
     python -m ocra_drake.bench_peers --peers ../shared/peers [--solver daqp]
         [--formulation acc-force] [--kernel compiled] [--name ocra_drake]
 
-It prints the harness's JSON line and, with ``BENCH_SAVE_DIR``, saves the
-trajectory next to the peers' for ``compare.py``.
-
-Conventions: pinocchio's free flyer has q = [p_WB; quaternion (x, y, z, w);
-joints], ν = [v_B; ω_B; joint rates] (base velocity in the base frame);
-Drake's has q = [quaternion (w, x, y, z); p_WB; joints], ν = [ω_WB; v_WB;
-joint rates] (world frame). The base accelerations convert as
-d/dt v_B = R_WBᵀ v̇_WB − ω_B × v_B and d/dt ω_B = R_WBᵀ ω̇_WB.
+ocra_drake as a peer of ``../shared/peers/``: ``step(q, v, t) -> (τ, ν̇, ok)``
+through the controller Diagram on ``tasksets/peers_problem.xml``, converting
+between pinocchio's and Drake's conventions. See docs/commands.md
+("ocra_drake.bench_peers").
 """
 
 from __future__ import annotations

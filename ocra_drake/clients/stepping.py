@@ -1,45 +1,11 @@
 """A stepping client: shift the CoM over one foot, lift the other, put it down ahead, repeat.
 
 :class:`SteppingClient` drives a :class:`~ocra_drake.server.WholeBodyController`
-through the ports it exports for clients: the CoM task's reference, each
-foot's pose task (reference and ``active``) and each foot's contact
-(``active``). One step, with the stance foot S and the swing foot W:
-
-1. **shift** (``shift_time``): the CoM moves, along a minimum-jerk path at
-   its start height, over the centre of S's support (the foot frame's origin
-   plus ``support_offset``, measured from the robot state when the shift
-   starts);
-2. **release** (``release_time``): W's contact is switched off (its force
-   cap ramps to zero over the contact's transition time) and W's pose task
-   on, holding the pose W had;
-3. **swing** (``swing_time``): W's pose reference rises by ``step_height``
-   over the first half (minimum jerk, from rest: it lifts off vertically) and
-   comes down over the second half to ``approach_height`` above where it
-   started (the ground it left), arriving there at ``approach_speed`` with
-   zero acceleration (the quintic of minimum jerk for those end conditions);
-   it goes ``step_length`` forward (world x) over the middle 80 % (minimum
-   jerk), so the foot comes down vertically;
-4. **touch-down**: the reference goes on down at ``approach_speed`` (slow:
-   the foot meets the ground at that speed, not at the swing's) to at most
-   ``press_depth`` below the start height, where it stops, so that the foot
-   also finds a ground somewhat lower than the one it left. As soon as W's
-   measured contact force (the simulated plant's contact results,
-   :class:`~ocra_drake.sensors.ContactWrenchSensor`) exceeds
-   ``touchdown_force`` (from the last quarter of the swing on), W's contact
-   is switched on and its pose task off; if no touch-down comes within
-   ``touchdown_timeout`` after the swing, the client stops (phase
-   ``failed``) with W's contact off and its pose task holding where the
-   reference was;
-5. **settle** (``settle_time``), then the next step with the roles swapped.
-
-After the last step the CoM goes back between the feet (``shift``) and the
-client is ``done``. Steps alternate from ``first_swing`` ("left" or "right").
-
-The client keeps its plan in discrete state (a Context's result depends on
-the Context alone), and measures the CoM and the feet on a control plant of
-its own, in a cache entry (the plant Context is set from the ``state``
-input when a phase starts that needs it). :func:`add_stepping` adds the client
-and the two foot sensors to a Diagram and wires them.
+through the ports it exports for clients (the CoM task's reference, each foot's
+pose task and contact): shift, release, swing, touch-down on the measured
+contact force, settle, then the other foot. It keeps its plan in discrete state;
+:func:`add_stepping` adds it and the two foot sensors to a Diagram. The phases
+and their parameters: docs/clients.md ("Stepping").
 """
 
 # No "from __future__ import annotations": Drake's yaml_load_typed reads the

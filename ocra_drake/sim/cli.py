@@ -2,30 +2,14 @@
 
 Usage::
 
-    python -m ocra_drake.sim tasksets/standing.xml [--duration 5] [--rate 1000]
-        [--controller wocra|hocra|ghc] [--solver osqp|clarabel|daqp]
-        [--formulation full|acc-force|reduced] [--robot FILE [--fixed-base]]
-        [--torque-limit-scale 1] [--friction-cone linear|exact] [--push FX FY FZ START DURATION]
-        [--no-joint-limit-constraints] [--no-plant-joint-limits] [--solver-outage START DURATION]
-        [--mass-scale S] [--state-noise SIGMA_Q SIGMA_V SEED] [--actuator-delay TICKS]
-        [--joint-friction NM] [--velocity-filter HZ] [--position-filter HZ]
-        [--meshcat] [--html FILE] [--json FILE] [--plot FILE]
+    python -m ocra_drake.sim TASKSET.xml [options]
     python -m ocra_drake.sim diagrams/standing.yaml      # a scenario file
 
-The simulation plant is a discrete (1 ms) MultibodyPlant of iCub (or of
-``--robot``, floating or ``--fixed-base``) with ground contact; the
-controller (:class:`~ocra_drake.server.WholeBodyController`) runs on a
-separate control plant without geometry, at ``--rate`` Hz. At the end it
-prints a summary table and warns (stderr) about what went wrong; ``--json``
-writes the same figures (see :class:`~ocra_drake.sim.report.SimReport`,
-which documents the verdict's rules and bounds). The exit status is 0 when
-the run completed, the robot did not fall (nor is falling at the end) and no
-rule of the verdict was broken (QP failures, non-finite or over-limit torques,
-a support's contact lost and not regained, slip, task errors above their
-tolerances, chatter), 1 otherwise, 2 on bad input (the message names the
-file, option or field and the valid range): a task set the validator
-(``python -m ocra_drake.taskset``) refuses, a duration outside (0, 86400] s, a
-rate outside [10, 10000] Hz or faster than the plant's step.
+A discrete (1 ms) plant of iCub (or of ``--robot``) with ground contact, the
+controller on a control plant of its own at ``--rate`` Hz; a summary table at
+the end, ``--json`` for every figure (:class:`~ocra_drake.sim.report.SimReport`).
+Exit status 0 when the run completed, the robot did not fall and no rule of the
+verdict broke, 1 otherwise, 2 on bad input. See docs/commands.md.
 """
 
 from __future__ import annotations

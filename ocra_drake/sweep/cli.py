@@ -6,26 +6,11 @@ Usage::
         [--duration S] [--figure NAME] [--x PARAMETER] [--retry-failed] [--fail-on-error]
         [--dry-run] [--no-progress]
 
-SWEEP.yaml is a scenario file (``diagrams/*.yaml``, fields of
-:class:`~ocra_drake.sim.SimScenario`) with a ``sweep:`` section naming the
-parameters to vary (:mod:`ocra_drake.sweep.spec`): scenario fields
-(``solver``, ``controller``, ``mass_scale``, ``pushes[0].force``) and task-set
-entries (``task.ComTask.kp``, ``task.*Sole*.mu``). Each run is a whole
-simulation with its JSON report in the study folder (``--out``, default
-``SWEEP.sweep/`` beside the working directory); the table (``table.csv``)
-has one row per run, and ``plot.png`` the figure of ``plot:`` (or
-``--figure``) against a parameter.
-
-The runs execute in a local process pool, one worker per core (``--workers
-N``; 1 runs them one after the other in this process), or on Ray (``--ray``:
-a local Ray instance, or the cluster ``ray start`` made; ``--ray ADDRESS``:
-that cluster; ``pip install 'ocra_drake[ray]'``). All give the same table.
-A study started again runs only the runs without a result. A run that
-raises is a row with its error; the exit status is 0 when the study went
-through (whatever the runs measured), 1 with ``--fail-on-error`` when a run
-raised, stopped on an error or was lost, 2 on bad input (the message names
-the file, the parameter path or the figure, and the valid choices), 130
-when interrupted (the results so far are kept).
+SWEEP.yaml is a scenario file with a ``sweep:`` section naming the parameters to
+vary; each run's report goes to the study folder, one row per run to
+``table.csv``. Exit status 0 when the study went through, 1 with
+``--fail-on-error`` when a run raised, 2 on bad input, 130 when interrupted.
+See docs/studies.md and docs/commands.md ("ocra_drake.sweep").
 """
 
 from __future__ import annotations
