@@ -87,7 +87,11 @@ def test_the_cli_refuses_bad_input(capsys):
     assert robustness.main(["/nonexistent.xml"]) == 2
     assert robustness.main([str(STANDING), "--cases", "walk on the moon"]) == 2
     err = capsys.readouterr().err
-    assert "not found" in err and "unknown case 'walk on the moon'" in err
+    assert (
+        "No such file, nor a shipped task set" in err
+        and "'/nonexistent.xml'" in err
+        and "unknown case 'walk on the moon'" in err
+    )
     assert "Traceback" not in err
 
 

@@ -30,6 +30,7 @@ from ocra_drake.sim import SimScenario, main, run_simulation
 from ocra_drake.sim import run as run_module
 from ocra_drake.sim.monitor import (
     CHATTER_WINDOW,
+    SAMPLE_PERIOD,
     TORQUE_CHANGE_START,
     DecimatedSeries,
     ErrorStats,
@@ -521,14 +522,41 @@ def test_the_monitor_keeps_a_bounded_series_over_a_run():
     plant.SetPositions(
         plant.GetMyMutableContextFromRoot(root), instance, icub_standing_positions(plant, instance)
     )
-    monitor = RunMonitor(diagram, plant, controller, instance, 0.05, series_capacity=16)
+    monitor = RunMonitor(
+        diagram, plant, controller, instance, 0.05, series_capacity=16, sample_period=0.0
+    )
     simulator.set_monitor(monitor)
     simulator.AdvanceTo(0.1)
-    assert monitor.samples == 101
+    assert monitor.samples == 101  # every 1 ms step, t = 0 included
     assert monitor.series.size <= 16
     assert monitor.series.time[0] == 0.0 and monitor.series.time[-1] >= 0.09
     assert monitor.tick_times.count == monitor.ticks == 100
     assert all(s.count == 101 for s in monitor.error_stats.values())
+
+
+def test_the_monitor_samples_the_robot_every_period_and_every_tick_of_the_controller():
+    """The default monitor samples the robot at 200 Hz, and books every controller tick."""
+    from pydrake.systems.analysis import Simulator
+
+    from ocra_drake.robots.icub import icub_standing_positions
+    from ocra_drake.sim import build_simulation
+
+    diagram, plant, controller, instance = build_simulation(SimScenario(duration=0.1))
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    plant.SetPositions(
+        plant.GetMyMutableContextFromRoot(root), instance, icub_standing_positions(plant, instance)
+    )
+    monitor = RunMonitor(diagram, plant, controller, instance, 0.05, end_time=0.098)
+    assert monitor.sample_period == SAMPLE_PERIOD == 0.005
+    simulator.set_monitor(monitor)
+    simulator.AdvanceTo(0.098)
+    # t = 0, 0.005, ..., 0.095 (20 samples), and the end time.
+    assert monitor.samples == 21
+    assert list(monitor.series.time[-3:]) == pytest.approx([0.09, 0.095, 0.098])
+    assert monitor.tick_times.count == monitor.ticks == 98
+    with pytest.raises(ValueError, match="sample_period=-1"):
+        RunMonitor(diagram, plant, controller, instance, 0.05, sample_period=-1)
 
 
 def test_the_json_holds_the_verdicts_figures(tmp_path):

@@ -6,8 +6,8 @@ One module per concern:
   schema of ``diagrams/*.yaml``), and :func:`load_scenario`;
 - :mod:`~ocra_drake.sim.run`: :func:`build_simulation` and
   :func:`run_simulation`, the library function behind the command;
-- :mod:`~ocra_drake.sim.monitor`: :class:`RunMonitor`, what is measured after
-  every step (falls, slip, limits, centre of pressure, task errors);
+- :mod:`~ocra_drake.sim.monitor`: :class:`RunMonitor`, what is measured during
+  the run (falls, slip, limits, centre of pressure, task errors; every 5 ms);
 - :mod:`~ocra_drake.sim.report`: :class:`SimReport` (the JSON, and the
   verdict's rules: :func:`judge`) and the summary;
 - :mod:`~ocra_drake.sim.disturbances`: pushes, solver outages, joint

@@ -1,4 +1,4 @@
-"""The run monitor: what ``ocra_drake.sim`` measures after every simulator step.
+"""The run monitor: what ``ocra_drake.sim`` measures during a run (every 5 ms).
 
 Everything it looks at comes from the robot and the task set, not from
 iCub's names: the base is the plant's floating base body (a fixed-base robot
@@ -62,6 +62,10 @@ CHATTER_WINDOW = 0.1
 #: At most this many entries are kept in each event list (contact switches,
 #: losses of support); the number left out is counted.
 MAX_EVENTS = 1000
+#: The monitor samples the robot (pose, contacts, supports, task errors) every this many
+#: seconds, s; the controller's ticks (status, torques) and the joints are booked at every
+#: step. At 200 Hz a sample costs a fraction of a 1 ms plant step; per step it cost as much.
+SAMPLE_PERIOD = 0.005
 
 
 class LogHistogram:
@@ -305,7 +309,8 @@ def base_tilt(R_WB: np.ndarray, R_WB0: np.ndarray) -> float:
 
 
 class RunMonitor:
-    """Collects the run's figures after every simulator step (a Simulator monitor).
+    """Collects the run's figures: the controller's ticks at every step, the robot every
+    :data:`SAMPLE_PERIOD` (a Simulator monitor).
 
     Args:
         diagram: The whole simulated Diagram.
@@ -327,6 +332,8 @@ class RunMonitor:
             :func:`ocra_drake.sim.report.task_tolerances`); tasks not in it have
             no tolerance.
         series_capacity: At most this many samples of the plotted series.
+        sample_period: How often the robot is sampled, s (see :data:`SAMPLE_PERIOD`;
+            0: at every step). The step at ``end_time`` is always sampled.
     """
 
     def __init__(
@@ -341,8 +348,13 @@ class RunMonitor:
         end_time: float | None = None,
         tolerances: dict | None = None,
         series_capacity: int = SERIES_CAPACITY,
+        sample_period: float = SAMPLE_PERIOD,
     ):
+        if not sample_period >= 0.0:
+            raise ValueError(f"sample_period={sample_period!r}: expected a period >= 0 s")
         self.diagram, self.plant, self.controller = diagram, plant, controller
+        self.sample_period = float(sample_period)
+        self._next_sample = 0.0
         self.model_instance = model_instance
         self.settle_time = settle_time
         self.end_time = end_time
@@ -522,6 +534,8 @@ class RunMonitor:
         self.max_torque_ratio = max(self.max_torque_ratio, torque_ratio)
 
         self._joints(plant.GetPositionsAndVelocities(plant_context, self.model_instance))
+        if not self._sample_due(t):
+            return EventStatus.Succeeded()
         z = np.nan
         tilt = 0.0
         if self.base is not None:
@@ -568,6 +582,17 @@ class RunMonitor:
             errors.append(error)
         self.series.add(t, [torque_ratio, float(z), *errors])
         return EventStatus.Succeeded()
+
+    def _sample_due(self, t: float) -> bool:
+        """Whether the robot is sampled at this step: every :attr:`sample_period` and at
+        the end time."""
+        at_end = self.end_time is not None and t >= self.end_time - 1e-9
+        if t < self._next_sample - 1e-9 and not at_end:
+            return False
+        if self.sample_period > 0.0:
+            # The next multiple of the period after t (no drift over a long run).
+            self._next_sample = (math.floor(t / self.sample_period + 1e-6) + 1) * self.sample_period
+        return True
 
     def _in_falling_window(self, t: float) -> bool:
         return self.end_time is None or t >= self.end_time - FALLING_WINDOW - 1e-9

@@ -128,7 +128,7 @@ class TaskReport:
 
 @dataclass
 class SimSeries:
-    """Time series sampled after every simulator step (for plots).
+    """Time series sampled during the run (every monitor sample; for plots).
 
     Attributes:
         time: (n,) s. task_errors: task name → (n,) error norms, m or rad.
