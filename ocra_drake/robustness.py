@@ -5,13 +5,50 @@ Usage::
     python -m ocra_drake.robustness TASKSET [--json FILE] [--short] [--cases NAME,...]
         [--duration S] [--workers N] [--ray [ADDRESS]]
 
-Each case is one simulation of iCub standing under TASKSET: a push scan (+x,
-−x, +y), mass ±20 %, sensor noise with and without the filter, one and two
-ticks of actuator delay, joint friction, a 400 ms solver outage and an
-impossible CoM target, run in a local process pool or on Ray. A table to
-stdout, every figure with ``--json``. Exit status 0 when every case ran, 1 when
-one stopped on an error, 2 on bad input. See docs/commands.md
-("ocra_drake.robustness").
+Every case is one :func:`ocra_drake.sim.run_simulation` of iCub standing
+under ``TASKSET`` (each ``duration`` s, 2.5 by default, 2.0 with ``--short``):
+
+- **push scan**: a push of 0.1 s on the floating base at t = 1 s, in the
+  directions +x (from behind: iCub faces +x), −x (from the front) and +y
+  (from the right side), for every force of :data:`PUSH_FORCES`
+  (:data:`SHORT_PUSH_FORCES` with ``--short``). Survival is not monotonic in
+  the force (a harder push may trigger a better-suited recovery, or slip),
+  so the grid is scanned whole rather than bisected; the largest force
+  survived (the robot did not fall) and the largest force with an OK verdict
+  (no rule of :class:`~ocra_drake.sim.SimReport` broken) are reported per
+  direction.
+- **mass −20 %, mass +20 %**: every link's mass and inertia in the simulated
+  robot × 0.8 or 1.2, the controller's model nominal;
+- **noise**: Gaussian noise σ_q = 1e-3 rad, σ_ν = 1e-2 rad/s (seed 0) on the
+  measured joint state; **noise + filter**: the same with the remedy
+  (:data:`NOISE_REMEDY`: :class:`~ocra_drake.filters.VelocityFilter` at
+  20 Hz on ν and 50 Hz on the joint angles);
+- **delay 1, delay 2**: the torques reach the plant one or two more control
+  periods late;
+- **friction**: :data:`JOINT_FRICTION` N·m of Coulomb friction on every
+  joint, unknown to the controller;
+- **outage 400 ms**: the QP is switched off from 1 s to 1.4 s (the fallback
+  runs);
+- **impossible CoM**: the task set's CoM tasks asked for a point
+  :data:`IMPOSSIBLE_COM_Y` m to the left of the start (about 20 cm outside
+  the left sole's outer edge, at y ≈ 0.11 m).
+
+The cases are independent runs: they execute in a local process pool, one
+worker per core (``--workers N``; 1 runs them one after the other in this
+process), or on Ray (``--ray [ADDRESS]``, see :mod:`ocra_drake.executors`),
+with the same results.
+
+The solves have no wall-clock budget by default (iteration limits only), so
+the results do not depend on the machine's load; ``--solver-time-limit S``
+gives every solve a real-time budget of S seconds instead (the table then
+shows the solves out of time as "t/o").
+
+Per case: fell, verdict, unplanned QP failures (time-outs), fallback ticks, largest
+|τ|/limit, NaN-torque ticks, tick p99.9 and largest solve time (ms), the
+horizontal offset and the sag of the centre of mass, the tick-to-tick torque
+change, and the broken rules. The table goes to stdout; ``--json`` writes
+every figure, including each run's whole report. Exit status 0 when every
+case ran (whatever it measured), 1 when one stopped on an error, 2 on bad input.
 """
 
 from __future__ import annotations

@@ -12,9 +12,10 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 #: The longest module docstring, in lines: a summary and where the manual is.
 MAX_DOCSTRING_LINES = 25
-#: Modules whose long docstring is being rewritten on another branch (wt-drake): moved to
-#: docs/ once that branch is merged, then taken off this list.
-PENDING = {"ocra_drake/robots/generic.py", "ocra_drake/server.py"}
+#: Modules whose long docstring is being rewritten on another branch (generic.py and server.py
+#: on wt-drake, robustness.py on wt-push): moved to docs/ once that branch is merged, then
+#: taken off this list.
+PENDING = {"ocra_drake/robots/generic.py", "ocra_drake/robustness.py", "ocra_drake/server.py"}
 PAGES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 
 
