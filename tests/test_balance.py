@@ -199,3 +199,29 @@ def test_after_a_130_n_side_push_the_lifted_sole_lands_within_0_3_s(monkeypatch)
     print(f"{name} back at {landed:.3f} s, touchdown Δτ {jump:.2f}× the steady one")
     assert landed <= 1.4
     assert jump <= 3.0
+
+
+# ----- push recovery -------------------------------------------------------------------------
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="measured: two recovery steps backward (the right sole 1.036-1.362 s, the left "
+    "1.363-1.628 s, 0 failed QPs), the torso pitching at 10x its velocity limit; it still "
+    "falls at 1.73 s",
+)
+def test_push_recovery_survives_a_150_n_push_from_the_front():
+    """diagrams/push_recovery.yaml, 150 N toward -x for 0.1 s at 1 s: it steps (the
+    capture point leaves the support at once) and stands again on both soles."""
+    from ocra_drake.sim import Push, load_scenario, run_simulation
+
+    scenario = load_scenario(REPO / "diagrams" / "push_recovery.yaml")
+    scenario.pushes = [Push(force=[-150.0, 0.0, 0.0], start=1.0, duration=0.1)]
+    scenario.duration = 4.0
+    report = run_simulation(scenario, progress=False)
+    assert any(not e["on"] for e in report.contact_events)  # it stepped
+    assert report.completed and not report.fell and report.qp_failures == 0
+    # Both soles on again within 3 s of the push.
+    last = {}
+    for e in report.contact_events:
+        last[e["contact"]] = e
+    assert all(e["on"] and e["time_s"] <= 4.0 for e in last.values())

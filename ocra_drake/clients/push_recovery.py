@@ -2,40 +2,23 @@
 
 :class:`PushRecoveryClient` is a :class:`~ocra_drake.clients.stepping.SteppingClient`
 (the same ports, phases and sensed touch-down: contact off, swing, touch-down,
-contact on) that watches the robot's capture point ξ = c + ċ/ω (the linear
-inverted pendulum's, ω = √(g/h); see ``docs/balance.md``) every period and steps
-when it leaves the support polygon:
+contact on) that watches the robot's capture point ξ = c + ċ/ω every period:
 
-- **standing or between steps** (both soles supports: the stepping client's
-  settle, shift and done phases; with no planned step, ``steps: 0``, the client
-  starts done, the CoM held where it is): when ξ is more than ``trigger_margin`` outside
-  the convex hull of the soles' support points, a recovery step starts at once
-  (its own, faster timing: :class:`PushRecoveryConfig`). Its target: ξ predicted
-  at touch-down, ξ_land = p + (ξ − p) e^(ω T) (p the point of the stance sole
-  nearest to ξ, where the centre of pressure slows the divergence most; T the
-  release, swing and approach times), the swing sole's support centre placed
-  ``landing_margin`` beyond it, then clamped into the reachable, collision-free
-  box relative to the stance sole (forward ``max_forward``, back
-  ``max_backward``, sideways between ``min_width`` and ``max_width`` on the swing
-  sole's own side, so that the soles never cross or touch). The swing sole is
-  the one whose clamped step leaves ξ_land deeper inside the new support.
-- **during a swing** (a planned step or a recovery step, before ``adapt_until``
-  of it): when the predicted ξ_land falls outside the support the planned
-  landing makes, the swing is re-targeted: its horizontal reference continues
-  from where it is (position, velocity, acceleration) along a quintic to the new
-  target, reached at 90 % of the swing as the planned one would be.
-- **after a touch-down**: the same check as standing: when ξ is still outside,
-  the other sole steps (at most ``max_steps`` recovery steps in a row). Once it
-  is inside, the CoM reference is set where the capture point is (clamped into
-  the new support), and the stepping client's settle and shift bring the CoM
-  between the soles (or over the next stance sole of a stepping plan, which then
-  goes on).
+- standing or between steps, when ξ is more than ``trigger_margin`` outside the
+  soles' support polygon, a recovery step starts at once, toward ξ predicted at
+  touch-down (ξ_land = p + (ξ − p) e^(ω T)), clamped into the stance sole's
+  reachable, collision-free box; the swing sole is the one that leaves ξ_land
+  deepest inside the new support;
+- during a swing, when the planned landing would leave ξ_land outside, the swing
+  is re-targeted (a quintic from where the sole is);
+- after a touch-down, the other sole steps while ξ is still outside (at most
+  ``max_steps`` in a row), else the CoM reference goes where ξ is and the
+  stepping client's settle and shift bring the CoM between the soles.
 
-The CoM reference holds during a recovery step (the balance task resists the
-fall with the centre of pressure and the angular momentum while the sole
-travels). Everything the client decides is in its discrete state, so a Context's
-result depends on the Context alone. :func:`add_push_recovery` adds it (and the
-soles' force sensors) to a Diagram and wires it like :func:`add_stepping`.
+With no planned step (``steps: 0``) the client starts done and holds the CoM where
+it is. Everything it decides is in its discrete state. :func:`add_push_recovery`
+adds it to a Diagram like :func:`~ocra_drake.clients.stepping.add_stepping`. The
+manual and measured figures: docs/balance.md.
 """
 
 # No "from __future__ import annotations": Drake's yaml_load_typed reads the

@@ -306,6 +306,7 @@ class ContactSystem(ConstraintSystem):
         - robot_state
         - active (optional)
         output_ports:
+        - command
         - constraints
         - jacobian
 

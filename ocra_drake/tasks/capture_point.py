@@ -1,48 +1,22 @@
 """Capture-point (divergent component of motion) task: balance past the ankle.
 
-A CoM task asks for a CoM acceleration; when the centre of pressure cannot give
-it (the robot was pushed further than its feet reach), the QP trades the task
-away against whatever the other tasks say, and the angular momentum the body
-builds meanwhile is nobody's business. This task regulates the capture point
-ξ = c + ċ/ω (the linear inverted pendulum's divergent component, ω = √(g/h))
-with the centre of pressure inside the support polygon, and asks the centroidal
-angular momentum for what the centre of pressure cannot do (Hofmann, Popovic &
-Herr, "Exploiting angular momentum to enhance bipedal center-of-mass control",
-ICRA 2009): the hip (and arm) strategy. Each tick, in world axes (x, y):
+The task regulates the capture point ξ = c + ċ/ω of the linear inverted pendulum
+(ω = √(g/h)) with the centre of pressure inside the support polygon, and asks the
+centroidal angular momentum for what the centre of pressure cannot do (the hip and
+arm strategy; Hofmann, Popovic & Herr, ICRA 2009). Each tick, world axes (x, y):
 
-    ξ̇_des = ξ̇_ref + Kξ (ξ_ref − ξ)                 the DCM law, Kξ in 1/s
-    r_des = ξ − ξ̇_des / ω                          the CMP it needs (ξ̇ = ω (ξ − r))
-    d     = (k̇_d,y, −k̇_d,x) / (m g),  k̇_d = −Kk k   the CMP shift of the momentum damping
-    S     = the support polygon, shrunk by the CoP margin
-    r_des − d in S:  p = r_des − d, r = r_des        the CoP does it, k is damped
-    else:            p = the point of S nearest to r_des,
-                     r = p + (r_des − p) clipped to max_cmp_offset
-                                                   the hip strategy: the damping dropped
+    ξ̇_des = ξ̇_ref + Kξ (ξ_ref − ξ),   r_des = ξ − ξ̇_des / ω   (the CMP it needs)
 
-and the task's rows are
+r_des is split into the centre of pressure p (in the support polygon shrunk by
+``cop_margin``) and an angular-momentum shift r − p bounded by ``max_cmp_offset``
+(:func:`ocra_drake.balance.cmp_split`), and the rows are
 
-    CoM:       J_xy ν̇ + J̇ν_xy          = ω² (c_xy − r)
-    momentum: (A_xy ν̇ + Ȧν_xy) / (m h) = m g (−(r − p)_y, (r − p)_x) / (m h)
+    CoM:      J_xy ν̇ + J̇ν_xy          = ω² (c_xy − r)
+    momentum: (A_xy ν̇ + Ȧν_xy) / (m h) = g (−(r − p)_y, (r − p)_x) / h
 
-(the momentum rows in the CoM rows' unit, m/s², and weighted by
-``momentum_weight`` relative to them), optionally with a height row
-c̈_z = c̈_ref,z + Kp,z (c_ref,z − c_z) + Kd,z (ċ_ref,z − ċ_z). Both sets of rows
-can hold together with the centre of pressure at p, inside the support: while the
-capture point is over the feet, the CoM rows are the DCM law and the momentum
-rows damp k (time constant 1/Kk); past the feet, the momentum carries the rest
-(a bounded CMP offset, for a while) rather than the task giving way, and its
-damping is dropped (it would pull the CMP back toward the feet, against the
-momentum the hip strategy builds).
-
-The reference is a CoM reference, [c_ref (3) m; ċ_ref (3) m/s; c̈_ref (3) m/s²]
-(so that a CoM trajectory or the stepping client drives it like a CoM task):
-ξ_ref = c_ref + ċ_ref/ω, ξ̇_ref = ċ_ref + c̈_ref/ω. The support polygon is the
-convex hull of the support points of the bodies (soles) whose contacts carried
-load at the last tick (the controller's ``contact_forces``: together a normal
-force above :data:`LOADED_FORCE_FRACTION` of the weight; every contact before
-the first solve); ω's height h is the CoM's above their mean height, or ``height``. The
-equations, with the capture point's use for stepping, are in
-``docs/balance.md``.
+(optionally with a CoM height row). The reference is a CoM reference [c; ċ; c̈], so
+a CoM trajectory or the stepping client drives it like a CoM task. The manual (the
+split, the support polygon, the error output, measured figures): docs/balance.md.
 """
 
 from __future__ import annotations
@@ -429,6 +403,7 @@ class CapturePointTask(TaskSystem):
         - active (optional)
         - commanded_forces (optional)
         output_ports:
+        - command
         - objective
         - error
 

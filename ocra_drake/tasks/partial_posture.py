@@ -51,12 +51,8 @@ class PartialPostureTaskConfig(ServoTaskConfig):
 
     @classmethod
     def from_spec(cls, spec):
-        fields = cls.spec_fields(spec)
-        fields["joints"] = tuple(spec.joints)
-        if spec.joint_weights is not None:
-            fields["weights"] = spec.joint_weights
+        fields = cls.joint_list_fields(spec)
         if spec.desired is not None:
-            fields["desired"] = spec.desired.values
             fields["desired_relative"] = spec.desired.relative
         return cls(**fields)
 
@@ -121,18 +117,7 @@ class PartialPostureTerm(AccelerationTerm):
 class PartialPostureTask(TaskSystem):
     """Joint-space acceleration task over the listed joints.
 
-    .. pydrake_system::
-
-        name: PartialPostureTask
-        input_ports:
-        - robot_state
-        - reference
-        - weight (optional)
-        - active (optional)
-        output_ports:
-        - objective
-        - error
-
+    Ports: those of every task (:class:`~ocra_drake.tasks.base.TaskSystem`).
     ``reference`` is [q_ref (n) rad; q̇_ref (n) rad/s; q̈_ref (n) rad/s²] for
     the n listed joints, in listed order.
     """
