@@ -26,3 +26,5 @@ stepping:
 push_recovery:
   trigger_margin: 0.0
   max_steps: 2
+  max_backward: 0.2
+  max_forward: 0.25
