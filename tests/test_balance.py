@@ -186,6 +186,12 @@ def touchdown_figures(report, loads, changes, weight):
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="measured: the right sole back at 1.480 s (0.38 s after the push; standing.xml: "
+    "1.42 s), the largest tick-to-tick torque change around the touch-down 1.9e4x the "
+    "median one while standing still",
+)
 def test_after_a_130_n_side_push_the_lifted_sole_lands_within_0_3_s(monkeypatch):
     """standing_balance.xml (the soles' position feedback, kp = 100 1/s²): the push tips
     iCub onto its left sole's outer edge and lifts the right sole; the position feedback

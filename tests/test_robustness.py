@@ -255,3 +255,19 @@ def test_the_bisection_finds_the_largest_push_survived_to_its_resolution():
     assert [r["force_n"] for r in minus["runs"]] == [160.0, 80.0, 40.0, 20.0, 30.0, 35.0]
     assert minus["largest_survived_n"] == 35.0 and minus["smallest_failed_n"] == 40.0
     assert "push -x" in robustness.format_bisection(out)
+
+
+def test_a_scenario_file_is_a_target_with_the_case_on_top():
+    """diagrams/push_recovery.yaml as the suite's target: its task set and its client run,
+    the case's push and duration on top; a task-set variant is refused for it."""
+    from utils import REPO
+
+    from ocra_drake.exceptions import InvalidInputError
+
+    scenario = REPO / "diagrams" / "push_recovery.yaml"
+    report = robustness.run_case(robustness.push_case("+x", 10.0), scenario, duration=0.05)
+    assert report.completed and report.simulated_s == pytest.approx(0.05)
+    assert [p.rsplit("/", 1)[-1] for p in report.taskset] == ["push_recovery.xml"]
+    impossible = next(c for c in robustness.cases(short=True) if c.taskset_variant)
+    with pytest.raises(InvalidInputError, match="scenario file"):
+        robustness.run_case(impossible, scenario, duration=0.05)
