@@ -50,8 +50,8 @@ def build(time_step: float = 1e-3, solver: str = "daqp"):
         )
     )
     plant, instance = sim.plant, sim.model_instance
-    builder.Connect(plant.get_state_output_port(instance), wbc.GetInputPort("state"))
-    builder.Connect(wbc.GetOutputPort("torques"), plant.get_actuation_input_port(instance))
+    builder.Connect(plant.get_state_output_port(instance), wbc.GetInputPort("estimated_state"))
+    builder.Connect(wbc.GetOutputPort("actuation"), plant.get_actuation_input_port(instance))
     return builder.Build(), plant, instance, wbc
 
 

@@ -53,8 +53,8 @@ def run(duration: float = 4.0, amplitude: float = 0.015, period: float = 2.0) ->
         )
     )
     plant, instance = sim.plant, sim.model_instance
-    builder.Connect(plant.get_state_output_port(instance), wbc.GetInputPort("state"))
-    builder.Connect(wbc.GetOutputPort("torques"), plant.get_actuation_input_port(instance))
+    builder.Connect(plant.get_state_output_port(instance), wbc.GetInputPort("estimated_state"))
+    builder.Connect(wbc.GetOutputPort("actuation"), plant.get_actuation_input_port(instance))
 
     q0 = icub_standing_positions(control_plant)
     probe = control_plant.CreateDefaultContext()

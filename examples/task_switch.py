@@ -83,8 +83,8 @@ def run_switch(
     sim = add_icub_simulation(builder, time_step=1e-3)
     wbc = builder.AddSystem(WholeBodyController(plant=control_plant, taskset=taskset))
     plant, instance = sim.plant, sim.model_instance
-    builder.Connect(plant.get_state_output_port(instance), wbc.GetInputPort("state"))
-    builder.Connect(wbc.GetOutputPort("torques"), plant.get_actuation_input_port(instance))
+    builder.Connect(plant.get_state_output_port(instance), wbc.GetInputPort("estimated_state"))
+    builder.Connect(wbc.GetOutputPort("actuation"), plant.get_actuation_input_port(instance))
     diagram = builder.Build()
 
     simulator = Simulator(diagram)
@@ -94,7 +94,7 @@ def run_switch(
     )
     hand = TaskConnection(wbc, TASK)
     torques = []
-    port = wbc.GetOutputPort("torques")
+    port = wbc.GetOutputPort("actuation")
     simulator.set_monitor(
         lambda context: torques.append(port.Eval(wbc.GetMyContextFromRoot(context)).copy())
     )

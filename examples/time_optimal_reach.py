@@ -88,8 +88,8 @@ def run(
     )
     plant, instance = sim.plant, sim.model_instance
     state = plant.get_state_output_port(instance)
-    builder.Connect(state, wbc.GetInputPort("state"))
-    builder.Connect(wbc.GetOutputPort("torques"), plant.get_actuation_input_port(instance))
+    builder.Connect(state, wbc.GetInputPort("estimated_state"))
+    builder.Connect(wbc.GetOutputPort("actuation"), plant.get_actuation_input_port(instance))
 
     trajectory = builder.AddSystem(
         TimeOptimalTrajectory(

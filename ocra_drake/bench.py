@@ -97,7 +97,7 @@ def time_configuration(
     context = wbc.CreateDefaultContext()
     ctrl = wbc.controller
     ctrl_context = wbc.GetSubsystemContext(ctrl, context)
-    state_port = wbc.GetInputPort("state")
+    state_port = wbc.GetInputPort("estimated_state")
     state_port.FixValue(context, rest)
     joint_q = wbc.model.actuated_position_indices
     joint_v = wbc.model.actuated_velocity_indices
@@ -109,7 +109,7 @@ def time_configuration(
         x[nq + joint_v] = rng.normal(scale=0.05, size=joint_v.size)
         start = time.perf_counter()
         state_port.FixValue(context, x)
-        status = wbc.tick(context)
+        status = wbc.tick(context).status
         step = time.perf_counter() - start
         if i < warmup:
             continue

@@ -93,7 +93,7 @@ class PeersController:
         self._vb = base.floating_velocities_start_in_v()
         self.com_ref, self.hand_ref = com_ref, hand_ref
         self.context = wbc.CreateDefaultContext()
-        self._state_port = wbc.GetInputPort("state")
+        self._state_port = wbc.GetInputPort("estimated_state")
         self._com_port = wbc.GetInputPort("reference_ComTask")
         self._hand_port = wbc.GetInputPort("reference_LeftHand")
         x0 = self.drake_state(q0, np.zeros(len(q0) - 1))
@@ -108,7 +108,7 @@ class PeersController:
         controller = wbc.controller
         self._ctrl_context = wbc.GetSubsystemContext(controller, self.context)
         self._status_port = controller.GetOutputPort("status")
-        self._tau_port = controller.GetOutputPort("torques")
+        self._tau_port = controller.torques_output
         self._dv_port = controller.GetOutputPort("accelerations")
 
     def drake_state(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:

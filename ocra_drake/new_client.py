@@ -681,8 +681,8 @@ def build(tmp_path):
     wbc = builder.AddSystem(
         WholeBodyController(plant=control_plant, taskset=taskset, solver=SOLVER)
     )
-    builder.Connect(plant.get_state_output_port(instance), wbc.GetInputPort("state"))
-    builder.Connect(wbc.GetOutputPort("torques"), plant.get_actuation_input_port(instance))
+    builder.Connect(plant.get_state_output_port(instance), wbc.GetInputPort("estimated_state"))
+    builder.Connect(wbc.GetOutputPort("actuation"), plant.get_actuation_input_port(instance))
     task = wbc.tasks[TASK]
     client = builder.AddSystem(
         $class_name(initial_value=start_value(wbc, q0), weight_size=task.num_rows)

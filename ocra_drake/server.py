@@ -6,7 +6,8 @@ task, contact and constraint of the task set (each of a type registered in
 disable (torque limits, joint limits, ...), the model system that computes
 what they all declared, and the QP controller, wires them, and exports
 
-- input ``state``: the plant state [q; ν];
+- input ``estimated_state``: the plant state [q; ν] (the name of Drake's
+  controllers' state input);
 - input ``reference_<task>``: one per task (optional: a task whose
   reference is not connected holds its desired or initial value);
 - input ``qp_enabled`` (optional): 0 makes the controller skip its QP and send
@@ -17,9 +18,15 @@ what they all declared, and the QP controller, wires them, and exports
 - input ``<port>_<task>`` for each port a task system lists in its
   ``exported_inputs`` class attribute (e.g. ``measured_<task>`` of a
   contact-wrench task; optional);
-- outputs ``torques``, ``accelerations``, ``contact_forces``, ``status``,
-  ``solve_time`` (see :class:`~ocra_drake.controllers.controller.QpController`)
-  and ``error_<task>`` (each task's error).
+- outputs ``actuation`` (τ, N·m, actuator order: what the plant's actuation
+  input takes), ``accelerations``, ``contact_forces``, ``status``,
+  ``solve_time`` (see :class:`~ocra_drake.controllers.controller.QpController`;
+  its ``torques`` output is the Diagram's ``actuation``) and ``error_<task>``
+  (each task's error).
+
+:meth:`WholeBodyController.AddToBuilder` adds one to a builder and wires it to a
+plant in one call; :meth:`WholeBodyController.tick` computes one tick of a
+Context without a Simulator (docs/drake_users.md).
 
 A task system may also map some of its input ports to controller outputs in
 a ``controller_inputs`` class attribute (input port → controller output port,
@@ -29,9 +36,10 @@ controller's outputs are held discrete state, so this adds no algebraic loop.
 
 from __future__ import annotations
 
-import itertools
 import warnings
 from collections.abc import Iterable
+from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
@@ -60,8 +68,35 @@ from ocra_drake.tasks.base import (
 )
 from ocra_drake.taskset.spec import TaskSet
 
-#: Numbers the default names of controllers, so that several fit in one Diagram.
-_CONTROLLER_COUNT = itertools.count()
+#: The default name of a controller built from configurations (no file).
+DEFAULT_NAME = "WholeBodyController"
+
+
+def controller_name(taskset: TaskSet) -> str:
+    """The default name of a controller of ``taskset``: "WholeBodyController_<stem>" of
+    its files ("WholeBodyController_standing" for ``standing.xml``), or
+    "WholeBodyController" for a task set made in Python."""
+    stems = [Path(f).stem for f in taskset.files]
+    return f"{DEFAULT_NAME}_{'+'.join(stems)}" if stems else DEFAULT_NAME
+
+
+class TickResult(NamedTuple):
+    """What one tick of :meth:`WholeBodyController.tick` computed.
+
+    Attributes:
+        actuation: (na,) the command sent to the plant, N·m, actuator order (the
+            ``actuation`` output after the tick).
+        status: The controller's :class:`~ocra_drake.controllers.controller.ControllerStatus`
+            (``success``, ``mode``, ``solver_result``, ``ticks``, ...).
+        accelerations: (nv,) the accelerations ν̇ the controller planned.
+        contact_forces: (3 per contact point,) the contact forces it planned, N,
+            world axes, in ``controller.contact_names`` order.
+    """
+
+    actuation: np.ndarray
+    status: ControllerStatus
+    accelerations: np.ndarray
+    contact_forces: np.ndarray
 
 
 def _located(error: Exception, config, fallback_file: str | None) -> TaskSetError:
@@ -72,6 +107,24 @@ def _located(error: Exception, config, fallback_file: str | None) -> TaskSetErro
         line=None if source is None else source.line,
         task=config.name,
     )
+
+
+def _actuated_instance(plant):
+    """The plant's one model instance with actuators (AddToBuilder's default)."""
+    from pydrake.multibody.tree import ModelInstanceIndex
+
+    instances = [
+        ModelInstanceIndex(i)
+        for i in range(plant.num_model_instances())
+        if plant.num_actuated_dofs(ModelInstanceIndex(i)) > 0
+    ]
+    if len(instances) != 1:
+        names = [plant.GetModelInstanceName(i) for i in instances]
+        raise InvalidInputError(
+            f"AddToBuilder: the plant has {len(instances)} model instances with actuators "
+            f"({names}): give model_instance="
+        )
+    return instances[0]
 
 
 def make_system(config, model: RobotModel, build: BuildContext | None = None):
@@ -111,13 +164,13 @@ class WholeBodyController(Diagram):
 
         name: WholeBodyController
         input_ports:
-        - state
+        - estimated_state
         - qp_enabled (optional)
         - reference_<task> (one per task)
         - <port>_<task> (a task's exported_inputs, e.g. measured_<task>)
         - weight_<task>, active_<task>, active_<contact> (optional)
         output_ports:
-        - torques
+        - actuation
         - accelerations
         - contact_forces
         - status
@@ -127,7 +180,7 @@ class WholeBodyController(Diagram):
     Args:
         plant: A finalized control plant (kinematics and dynamics only; a
             plant without SceneGraph is fastest). Its state layout is the
-            ``state`` input's.
+            ``estimated_state`` input's.
         taskset: The tasks, contacts and constraints: a
             :class:`~ocra_drake.taskset.spec.TaskSet` (read from files) or
             an iterable of configurations.
@@ -172,11 +225,16 @@ class WholeBodyController(Diagram):
             complete, s (a smooth step; 0: at once).
         strategy_settings: The strategy's own keyword settings (e.g.
             ``{"relaxation": 1e-8}`` for "hocra", or a custom strategy's).
-        name: The Diagram's name; by default "WholeBodyController", then
-            "WholeBodyController_1", ... for the next ones, so that several
-            controllers fit in one Diagram (Drake requires unique names).
+        name: The Diagram's name; None: derived from the task set's files
+            (:func:`controller_name`: "WholeBodyController_standing"). Two
+            controllers in one Diagram need different names (Drake requires unique
+            names): give them, or add them with :meth:`AddToBuilder`, which makes
+            the derived name unique in its builder.
 
     Attributes:
+        estimated_state_input: The ``estimated_state`` input port.
+        actuation_output: The ``actuation`` output port.
+        status_output: The ``status`` output port.
         model: The :class:`RobotModel`.
         taskset: The task set it was built from.
         tasks: Task name → task system.
@@ -221,8 +279,9 @@ class WholeBodyController(Diagram):
                 f"priorities={priorities!r} is for strategy='ghc' (strategy={strategy!r})"
             )
         if name is None:
-            number = next(_CONTROLLER_COUNT)
-            name = "WholeBodyController" if number == 0 else f"WholeBodyController_{number}"
+            name = controller_name(taskset)
+        elif not isinstance(name, str) or not name:
+            raise InvalidInputError(f"name={name!r}: expected a non-empty string")
         diagram_name = name
         if friction_cone is not None and friction_cone not in FRICTION_CONES:
             raise InvalidInputError(
@@ -311,7 +370,7 @@ class WholeBodyController(Diagram):
         )
         self.model_system = model_system
         self.controller = builder.AddSystem(controller)
-        builder.ExportInput(model_system.state_input, "state")
+        builder.ExportInput(model_system.state_input, "estimated_state")
         builder.ExportInput(controller.qp_enabled_input, "qp_enabled")
         for port in controller.parameters.ports.values():  # the strategy's (GHC: priorities)
             builder.ExportInput(port, port.get_name())
@@ -332,7 +391,8 @@ class WholeBodyController(Diagram):
             builder.AddSystem(system)
             builder.Connect(robot_state, system.robot_state_input)
             builder.Connect(system.command_output, controller.command_inputs[system.get_name()])
-        for port in ("torques", "accelerations", "contact_forces", "status", "solve_time"):
+        builder.ExportOutput(controller.torques_output, "actuation")
+        for port in ("accelerations", "contact_forces", "status", "solve_time"):
             builder.ExportOutput(controller.GetOutputPort(port), port)
         for name, task in self.tasks.items():
             builder.ExportOutput(task.error_output, f"error_{name}")
@@ -348,6 +408,82 @@ class WholeBodyController(Diagram):
                 builder.ExportInput(port, f"{parameter}_{name}")
         builder.BuildInto(self)
         self.set_name(diagram_name)
+        self.estimated_state_input = self.GetInputPort("estimated_state")
+        self.actuation_output = self.GetOutputPort("actuation")
+        self.status_output = self.GetOutputPort("status")
+
+    @staticmethod
+    def AddToBuilder(
+        builder: DiagramBuilder,
+        *,
+        plant: MultibodyPlant,
+        taskset: TaskSet | Iterable,
+        model_instance=None,
+        control_plant: MultibodyPlant | None = None,
+        name: str | None = None,
+        **options,
+    ) -> WholeBodyController:
+        """Adds a controller to ``builder`` and wires it to the simulated ``plant``, in
+        the manner of Drake's ``*.AddToBuilder`` helpers: the plant's state output (of
+        ``model_instance``) to ``estimated_state``, ``actuation`` to the plant's
+        actuation input (of ``model_instance``). Returns the controller (its other
+        ports stay free: references, weights, ``qp_enabled``).
+
+        Example (iCub standing)::
+
+            builder = DiagramBuilder()
+            sim = add_icub_simulation(builder)
+            wbc = WholeBodyController.AddToBuilder(
+                builder, plant=sim.plant, model_instance=sim.model_instance,
+                control_plant=make_icub_control_plant(),
+                taskset=read_taskset("tasksets/standing.xml"))
+
+        Args:
+            builder: The DiagramBuilder that holds ``plant``.
+            plant: The simulated (or real robot's) plant, finalized.
+            taskset: As for the constructor.
+            model_instance: The robot's model instance in ``plant``; None: the plant's
+                only instance with actuators.
+            control_plant: The controller's own plant of the same robot (kinematics
+                and dynamics, no SceneGraph: fastest); None: ``plant`` itself (its
+                state must then be the robot's alone, e.g. the robot on a welded
+                ground).
+            name: The controller's name; None: :func:`controller_name` of the task
+                set, made unique in ``builder`` by a suffix "_2", "_3", ...
+            options: The constructor's other keyword arguments (``period``,
+                ``solver``, ``strategy``, ...).
+
+        Raises:
+            InvalidInputError: for a plant whose instance's state or actuation does not
+                match the control plant's (naming both sizes).
+        """
+        if model_instance is None:
+            model_instance = _actuated_instance(plant)
+        control = plant if control_plant is None else control_plant
+        if not isinstance(taskset, TaskSet):
+            taskset = TaskSet.from_configs(list(taskset))
+        if name is None:
+            taken = {s.get_name() for s in builder.GetSystems()}
+            base = controller_name(taskset)
+            name, k = base, 2
+            while name in taken:
+                name, k = f"{base}_{k}", k + 1
+        controller = builder.AddSystem(
+            WholeBodyController(plant=control, taskset=taskset, name=name, **options)
+        )
+        state = plant.get_state_output_port(model_instance)
+        actuation = plant.get_actuation_input_port(model_instance)
+        expected = control.num_positions() + control.num_velocities()
+        if state.size() != expected or actuation.size() != control.num_actuated_dofs():
+            raise InvalidInputError(
+                f"AddToBuilder: the plant's instance {plant.GetModelInstanceName(model_instance)!r}"
+                f" has a state of {state.size()} and an actuation of {actuation.size()}, the "
+                f"control plant {expected} and {control.num_actuated_dofs()}: give the robot's "
+                "model_instance, or a control_plant of the same robot"
+            )
+        builder.Connect(state, controller.estimated_state_input)
+        builder.Connect(controller.actuation_output, actuation)
+        return controller
 
     def _priority_matrix(self, overrides, file) -> np.ndarray:
         """GHC's initial α: strict by the tasks' levels, then the overrides
@@ -454,44 +590,63 @@ class WholeBodyController(Diagram):
         self.set_priority(context, b, a, float(matrix[i, j]))
 
     # ----- one tick, without a Simulator --------------------------------------------------------
-    def tick(self, context, *, advance_time: bool = True) -> ControllerStatus:
-        """Runs one control tick in ``context`` and returns the controller's status; the
-        command is then on the ``torques`` output (and ``accelerations``,
-        ``contact_forces``).
+    def tick(self, context, *, advance_time: bool = True) -> TickResult:
+        """Computes one control tick in ``context`` and returns its command and status.
 
-        For unit tests and for programs that call the controller from their own
-        loop: fix the ``state`` input (and any reference or parameter port), call
-        ``tick``, read ``torques``. It does what a Simulator does at a tick time:
-        when the Context was not initialized yet, the initialization events run
-        first (the tasks latch their references at the current state), then every
-        periodic update of the
-        Diagram at the Context's time (the controller's QP, the ramps, a
-        contact-wrench task's integral) is applied; with ``advance_time`` the
-        Context's time then moves on by one control period, as a Simulator's
-        would before the next tick (activation ramps follow the time). The torques
-        are those the first tick of a Simulator started from the same Context
-        computes.
+        The one-shot evaluation, for unit tests and for programs that call the
+        controller from their own loop (a ``compute(q, v, t) → τ``)::
+
+            context = wbc.CreateDefaultContext()
+            context.SetTime(t)
+            wbc.estimated_state_input.FixValue(context, np.concatenate([q, v]))
+            tau, status = wbc.tick(context)[:2]
+
+        Why a method: the controller's outputs are held discrete state (a command
+        is sent one period after the state it was computed from, as on a real
+        robot), so ``FixValue`` then ``Eval(actuation)`` reads the held command
+        (zeros before the first tick), and ``ExecuteForcedEvents`` does nothing (the
+        tick is a periodic event). ``tick`` does what a Simulator does at a tick
+        time: when the Context was not initialized yet, the initialization events
+        run first (the tasks latch their references at the current state), then
+        every periodic update of the Diagram at the Context's time (the QP, the
+        ramps, a contact-wrench task's integral) is applied; with ``advance_time``
+        the Context's time then moves on by one control period, as a Simulator's
+        would before the next tick (activation ramps follow the time). The result
+        is what the first tick of a Simulator started from the same Context
+        computes (``tests/test_drake_users.py`` checks it to the bit), and the
+        ``actuation`` output then holds it.
 
         Args:
-            context: A Context of this Diagram (its ``state`` input fixed).
+            context: A Context of this Diagram (its ``estimated_state`` input fixed,
+                and any reference or parameter port a test wants).
             advance_time: Whether to advance the Context's time by one period.
 
+        Returns:
+            A :class:`TickResult` (``actuation``, ``status``, ``accelerations``,
+            ``contact_forces``; copies).
+
         Raises:
-            InvalidInputError: when the ``state`` input is not connected or fixed.
+            InvalidInputError: when the ``estimated_state`` input has no value.
         """
-        if not self.GetInputPort("state").HasValue(context):
+        if not self.estimated_state_input.HasValue(context):
             raise InvalidInputError(
-                f"{self.get_name()}.tick: the 'state' input port has no value (FixValue it to "
-                "the plant state [q; v])"
+                f"{self.get_name()}.tick: the 'estimated_state' input port has no value "
+                "(FixValue it to the plant state [q; v])"
             )
         controller = self.controller
         sub = self.GetSubsystemContext(controller, context)
         if not controller.is_initialized(sub):
             self.ExecuteInitializationEvents(context)
         context.SetDiscreteState(self.EvalUniquePeriodicDiscreteUpdate(context))
+        result = TickResult(
+            actuation=self.actuation_output.Eval(context).copy(),
+            status=controller.status_output.Eval(sub),
+            accelerations=self.GetOutputPort("accelerations").Eval(context).copy(),
+            contact_forces=self.GetOutputPort("contact_forces").Eval(context).copy(),
+        )
         if advance_time:
             context.SetTime(context.get_time() + controller.period)
-        return controller.status_output.Eval(sub)
+        return result
 
     # ----- run-time parameters ---------------------------------------------------------------
     def _system(self, name: str):

@@ -302,13 +302,13 @@ def _controller(plant, **kwargs):
 def _tick(wbc, q0, x):
     """A controller initialized at rest at q0, then ticked once at state x."""
     context = wbc.CreateDefaultContext()
-    wbc.GetInputPort("state").FixValue(context, np.concatenate([q0, np.zeros(q0.size)]))
+    wbc.GetInputPort("estimated_state").FixValue(context, np.concatenate([q0, np.zeros(q0.size)]))
     wbc.ExecuteInitializationEvents(context)
-    wbc.GetInputPort("state").FixValue(context, x)
+    wbc.GetInputPort("estimated_state").FixValue(context, x)
     context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
     status = wbc.GetOutputPort("status").Eval(context)
     dv = wbc.GetOutputPort("accelerations").Eval(context).copy()
-    tau = wbc.GetOutputPort("torques").Eval(context).copy()
+    tau = wbc.GetOutputPort("actuation").Eval(context).copy()
     return status, dv, tau
 
 

@@ -72,14 +72,14 @@ def balance_tick(wbc, x, monkeypatch):
 
     monkeypatch.setattr(wbc.controller, "balance_forces", spy)
     context = wbc.CreateDefaultContext()
-    wbc.GetInputPort("state").FixValue(context, x)
+    wbc.GetInputPort("estimated_state").FixValue(context, x)
     wbc.ExecuteInitializationEvents(context)
     wbc.GetInputPort("qp_enabled").FixValue(context, [0.0])
     context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
     monkeypatch.undo()
     status = wbc.GetOutputPort("status").Eval(context)
     assert status.mode == ControlMode.BALANCE
-    tau_sent = wbc.GetOutputPort("torques").Eval(context).copy()
+    tau_sent = wbc.GetOutputPort("actuation").Eval(context).copy()
     return tau_sent, seen, context
 
 

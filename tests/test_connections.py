@@ -66,7 +66,7 @@ def torque_steps(transition_time: float):
         taskset.unlink()
     hand = TaskConnection(wbc, "LeftHandReach")
     torques = []
-    port = wbc.GetOutputPort("torques")
+    port = wbc.GetOutputPort("actuation")
     simulator.set_monitor(lambda root: torques.append(port.Eval(wbc.GetMyContextFromRoot(root))))
     simulator.AdvanceTo(1.0)
     hand.deactivate(simulator.get_mutable_context())

@@ -39,7 +39,7 @@ def make_controller(plant, taskset="standing.xml", **kwargs):
 
 
 def tick(wbc, context, state, ticks=1):
-    wbc.GetInputPort("state").FixValue(context, state)
+    wbc.GetInputPort("estimated_state").FixValue(context, state)
     for _ in range(ticks):
         context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
         # then the time moves on by one period, as in a Simulator (ramps follow the time)
@@ -49,7 +49,7 @@ def tick(wbc, context, state, ticks=1):
 
 def initialized_context(wbc, state):
     context = wbc.CreateDefaultContext()
-    wbc.GetInputPort("state").FixValue(context, state)
+    wbc.GetInputPort("estimated_state").FixValue(context, state)
     wbc.ExecuteInitializationEvents(context)
     return context
 
@@ -59,7 +59,7 @@ def solution(wbc, context):
     names = wbc.controller.contact_names
     return (
         wbc.GetOutputPort("accelerations").Eval(context),
-        wbc.GetOutputPort("torques").Eval(context),
+        wbc.GetOutputPort("actuation").Eval(context),
         dict(zip(names, forces, strict=True)),
     )
 
@@ -221,7 +221,7 @@ def test_failed_qp_falls_back_to_a_safe_command(icub_plant, standing_q):
     rest = at_rest(icub_plant, standing_q)
     context = initialized_context(wbc, rest)
     assert tick(wbc, context, rest).success
-    good_tau = wbc.GetOutputPort("torques").Eval(context).copy()
+    good_tau = wbc.GetOutputPort("actuation").Eval(context).copy()
     # A friction margin larger than the robot's weight makes every cone empty.
     for contact in wbc.contacts.values():
         contact.set_friction(wbc.GetMutableSubsystemContext(contact, context), margin=1e4)
@@ -232,11 +232,11 @@ def test_failed_qp_falls_back_to_a_safe_command(icub_plant, standing_q):
         assert status.solver_result != "kSolutionFound"
         assert np.all(np.isnan(wbc.GetOutputPort("accelerations").Eval(context)))
         assert np.all(np.isnan(wbc.GetOutputPort("contact_forces").Eval(context)))
-        np.testing.assert_array_equal(wbc.GetOutputPort("torques").Eval(context), good_tau)
+        np.testing.assert_array_equal(wbc.GetOutputPort("actuation").Eval(context), good_tau)
     status = tick(wbc, context, rest)
     assert status.mode == ControlMode.BALANCE
     assert status.total_failures == hold + 1
-    tau = wbc.GetOutputPort("torques").Eval(context)
+    tau = wbc.GetOutputPort("actuation").Eval(context)
     assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= wbc.model.torque_max)
     # Oracle, from the plant alone: at rest and at the last good posture the
     # command must hold the robot still on its contacts, B τ + Σ J_kᵀ f_k = −τ_g
@@ -312,10 +312,10 @@ def test_connected_reference_drives_the_com_task(icub_plant, standing_q):
     reference = np.concatenate([p_WCom + np.array([0.01, 0.0, 0.0]), np.zeros(6)])
     source = builder.AddSystem(ConstantVectorSource(reference))
     builder.Connect(source.get_output_port(), wbc.GetInputPort("reference_ComTask"))
-    builder.ExportInput(wbc.GetInputPort("state"), "state")
+    builder.ExportInput(wbc.GetInputPort("estimated_state"), "estimated_state")
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
-    diagram.GetInputPort("state").FixValue(context, rest)
+    diagram.GetInputPort("estimated_state").FixValue(context, rest)
     diagram.ExecuteInitializationEvents(context)
     objective = com.objective_output.Eval(diagram.GetSubsystemContext(com, context))
     kp, _ = com.get_gains(diagram.GetSubsystemContext(com, context))
@@ -385,7 +385,9 @@ def test_zero_reference_quaternion_is_refused_naming_the_port(icub_plant, standi
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     rest = at_rest(icub_plant, standing_q)
-    wbc.GetInputPort("state").FixValue(diagram.GetMutableSubsystemContext(wbc, context), rest)
+    wbc.GetInputPort("estimated_state").FixValue(
+        diagram.GetMutableSubsystemContext(wbc, context), rest
+    )
     task = wbc.tasks["TorsoOrientationTask"]
     with pytest.raises(InvalidInputError, match=r"TorsoOrientationTask.*'reference'.*zero norm"):
         task.objective_output.Eval(diagram.GetSubsystemContext(task, context))
@@ -584,11 +586,11 @@ def test_orientation_pd_pulls_toward_the_desired_rotation(icub_plant, standing_q
     )
     builder.AddSystem(task)
     builder.Connect(model_system.robot_state_output, task.robot_state_input)
-    builder.ExportInput(model_system.state_input, "state")
+    builder.ExportInput(model_system.state_input, "estimated_state")
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     rest = at_rest(icub_plant, standing_q)
-    diagram.GetInputPort("state").FixValue(context, rest)
+    diagram.GetInputPort("estimated_state").FixValue(context, rest)
     diagram.ExecuteInitializationEvents(context)
     task_context = diagram.GetSubsystemContext(task, context)
     objective = task.objective_output.Eval(task_context)
@@ -662,4 +664,4 @@ def test_outputs_read_nan_before_the_first_tick(icub_plant, standing_q):
     wbc = make_controller(icub_plant)
     context = initialized_context(wbc, at_rest(icub_plant, standing_q))
     assert np.all(np.isnan(wbc.GetOutputPort("accelerations").Eval(context)))
-    assert np.all(wbc.GetOutputPort("torques").Eval(context) == 0.0)
+    assert np.all(wbc.GetOutputPort("actuation").Eval(context) == 0.0)

@@ -45,11 +45,11 @@ def solve_states(plant, standing_q, taskset_file, formulation, solver):
     )
     context = wbc.CreateDefaultContext()
     rest = np.concatenate([standing_q, np.zeros(plant.num_velocities())])
-    wbc.GetInputPort("state").FixValue(context, rest)
+    wbc.GetInputPort("estimated_state").FixValue(context, rest)
     wbc.ExecuteInitializationEvents(context)
     results = []
     for x in recorded_states(plant, standing_q):
-        wbc.GetInputPort("state").FixValue(context, x)
+        wbc.GetInputPort("estimated_state").FixValue(context, x)
         context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
         status = wbc.GetOutputPort("status").Eval(context)
         assert status.success, (formulation, solver, status.solver_result)
@@ -58,7 +58,7 @@ def solve_states(plant, standing_q, taskset_file, formulation, solver):
 
 
 def solution_of(wbc, context):
-    tau = wbc.GetOutputPort("torques").Eval(context).copy()
+    tau = wbc.GetOutputPort("actuation").Eval(context).copy()
     dv = wbc.GetOutputPort("accelerations").Eval(context).copy()
     f = wbc.GetOutputPort("contact_forces").Eval(context).copy()
     layout = wbc.controller.layout
@@ -139,7 +139,7 @@ def test_single_support_regularization_leaves_the_net_wrench_unpenalized(icub_pl
     )
     context = wbc.CreateDefaultContext()
     x = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
-    wbc.GetInputPort("state").FixValue(context, x)
+    wbc.GetInputPort("estimated_state").FixValue(context, x)
     left = [n for n in wbc.contacts if n.startswith("LeftSole")]
     assert len(left) == 4
     for name in left:

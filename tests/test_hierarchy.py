@@ -542,7 +542,7 @@ def icub_problem(plant, standing_q, taskset="reach_far.xml", ticks=0, formulatio
     )
     context = wbc.CreateDefaultContext()
     state = np.concatenate([standing_q, np.zeros(plant.num_velocities())])
-    wbc.GetInputPort("state").FixValue(context, state)
+    wbc.GetInputPort("estimated_state").FixValue(context, state)
     wbc.ExecuteInitializationEvents(context)
     for _ in range(ticks):  # the references move on (the state is held)
         context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))

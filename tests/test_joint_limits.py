@@ -453,7 +453,7 @@ def test_the_qp_keeps_one_copy_of_both_limits_rows_with_both_bounds(icub_plant, 
     q[shoulder.position_start()] = model.position_upper[shoulder.position_start()] - 0.002
     v[shoulder.velocity_start()] = 0.5
     context = wbc.CreateDefaultContext()
-    wbc.GetInputPort("state").FixValue(context, np.concatenate([q, v]))
+    wbc.GetInputPort("estimated_state").FixValue(context, np.concatenate([q, v]))
     wbc.ExecuteInitializationEvents(context)
     wbc.EvalUniquePeriodicDiscreteUpdate(context)
     qp = wbc.controller.last_problem(wbc.GetSubsystemContext(wbc.controller, context)).qp
@@ -495,7 +495,7 @@ def test_a_scaled_velocity_limit_with_a_joint_past_its_position_limit_is_feasibl
         model, standing_q, np.zeros(model.nv), "r_hip_pitch", q_upper + 0.01, -0.6 * v_max
     )
     context = wbc.CreateDefaultContext()
-    wbc.GetInputPort("state").FixValue(context, np.concatenate([q, v]))
+    wbc.GetInputPort("estimated_state").FixValue(context, np.concatenate([q, v]))
     wbc.ExecuteInitializationEvents(context)
     context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
     qp = wbc.controller.last_problem(wbc.GetSubsystemContext(wbc.controller, context)).qp
@@ -614,14 +614,14 @@ def _drive_into_the_limit(delay_ticks: int, command_delay: int, duration: float 
         )
     )
     state = sim.plant.get_state_output_port(sim.model_instance)
-    builder.Connect(state, wbc.GetInputPort("state"))
+    builder.Connect(state, wbc.GetInputPort("estimated_state"))
     port = sim.plant.get_actuation_input_port(sim.model_instance)
     if delay_ticks:
         delay = builder.AddSystem(DiscreteTimeDelay(DT, delay_ticks, 1))
-        builder.Connect(wbc.GetOutputPort("torques"), delay.get_input_port())
+        builder.Connect(wbc.GetOutputPort("actuation"), delay.get_input_port())
         builder.Connect(delay.get_output_port(), port)
     else:
-        builder.Connect(wbc.GetOutputPort("torques"), port)
+        builder.Connect(wbc.GetOutputPort("actuation"), port)
     log = LogVectorOutput(state, builder, publish_period=DT)
     simulator = Simulator(builder.Build())
     simulator.AdvanceTo(duration)

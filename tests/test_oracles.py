@@ -76,14 +76,14 @@ def moving(plant, q, seed=5, joint_noise=0.01, velocity_noise=0.1) -> np.ndarray
 def started(wbc, x):
     """A controller Context whose tasks latched their references at state x."""
     context = wbc.CreateDefaultContext()
-    wbc.GetInputPort("state").FixValue(context, x)
+    wbc.GetInputPort("estimated_state").FixValue(context, x)
     wbc.ExecuteInitializationEvents(context)
     return context
 
 
 def tick(wbc, context, x=None, ticks=1):
     if x is not None:
-        wbc.GetInputPort("state").FixValue(context, x)
+        wbc.GetInputPort("estimated_state").FixValue(context, x)
     for _ in range(ticks):
         context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
         # then the time moves on by one period, as in a Simulator (ramps follow the time)
@@ -100,7 +100,7 @@ def outputs(wbc, context):
     forces = wbc.GetOutputPort("contact_forces").Eval(context).reshape(-1, 3)
     return (
         wbc.GetOutputPort("accelerations").Eval(context).copy(),
-        wbc.GetOutputPort("torques").Eval(context).copy(),
+        wbc.GetOutputPort("actuation").Eval(context).copy(),
         dict(zip(wbc.controller.contact_names, forces, strict=True)),
     )
 
@@ -261,7 +261,7 @@ def test_qp_mode_clips_a_solution_past_the_limits_to_the_scaled_limits(
     status = tick(wbc, context, rest)
     assert status.success and status.mode == ControlMode.QP
     lower, upper = scaled_limits(icub_plant)
-    tau = wbc.GetOutputPort("torques").Eval(context)
+    tau = wbc.GetOutputPort("actuation").Eval(context)
     # Exactly at the scaled limit on the side of the lie: clipped, and at that scale.
     np.testing.assert_array_equal(tau, np.where(sign > 0, upper, lower))
 
@@ -277,13 +277,13 @@ def test_hold_mode_holds_torques_within_the_scaled_limits(
     rest = at_rest(icub_plant, standing_q)
     context = started(wbc, rest)
     assert tick(wbc, context, rest).mode == ControlMode.QP
-    sent = wbc.GetOutputPort("torques").Eval(context).copy()
+    sent = wbc.GetOutputPort("actuation").Eval(context).copy()
     disable_qp(wbc, context)
     lower, upper = scaled_limits(icub_plant)
     for _ in range(wbc.controller.fallback.hold_ticks):
         status = tick(wbc, context)
         assert status.mode == ControlMode.HOLD and not status.success
-        tau = wbc.GetOutputPort("torques").Eval(context)
+        tau = wbc.GetOutputPort("actuation").Eval(context)
         assert np.all(lower <= tau) and np.all(tau <= upper)
         np.testing.assert_array_equal(tau, sent)
     np.testing.assert_array_equal(sent, np.where(sign > 0, upper, lower))
@@ -308,7 +308,7 @@ def test_balance_mode_clips_its_pd_to_the_scaled_limits(icub_plant, standing_q):
     status = tick(wbc, context, x)
     assert status.mode == ControlMode.BALANCE
     lower, upper = scaled_limits(icub_plant)
-    tau = wbc.GetOutputPort("torques").Eval(context)
+    tau = wbc.GetOutputPort("actuation").Eval(context)
     assert np.all(lower <= tau) and np.all(tau <= upper)
     # The PD pulls back toward the posture, saturated on most joints.
     at_limit = np.where(sign > 0, tau == lower, tau == upper)
@@ -416,7 +416,7 @@ def test_balance_torques_are_held_by_forces_inside_the_friction_cones(icub_plant
     assert tick(wbc, context, rest).success
     disable_qp(wbc, context)
     assert tick(wbc, context, rest).mode == ControlMode.BALANCE
-    tau = wbc.GetOutputPort("torques").Eval(context).copy()
+    tau = wbc.GetOutputPort("actuation").Eval(context).copy()
     drake = Drake(icub_plant, rest)
     forces, residual = cone_feasible_forces(drake, wbc, context, tau)
     tau_g = icub_plant.CalcGravityGeneralizedForces(drake.context)
@@ -437,12 +437,12 @@ def test_balance_torques_dissipate_the_joints_motion(icub_plant, standing_q):
     assert tick(wbc, context, rest).success
     disable_qp(wbc, context)
     assert tick(wbc, context, rest).mode == ControlMode.BALANCE
-    still = wbc.GetOutputPort("torques").Eval(context).copy()
+    still = wbc.GetOutputPort("actuation").Eval(context).copy()
     x = rest.copy()
     nq = icub_plant.num_positions()
     x[nq + 6 :] = np.random.default_rng(2).normal(scale=0.3, size=wbc.model.na)
     assert tick(wbc, context, x).mode == ControlMode.BALANCE
-    tau = wbc.GetOutputPort("torques").Eval(context)
+    tau = wbc.GetOutputPort("actuation").Eval(context)
     v_joints = x[nq + wbc.model.actuated_velocity_indices]
     power = (tau - still) @ v_joints
     # At least 1 % of the limits per rad/s of damping on each joint (it is 10 %).
@@ -748,18 +748,19 @@ def test_the_validator_and_the_controller_check_the_gains_at_their_period(
 
 # ----- 7. two controllers in one Diagram -------------------------------------------------------
 def test_two_controllers_in_one_diagram_build_and_both_tick(icub_plant, standing_q):
-    """Two default-named controllers (1 ms and 2 ms) on one state: the Diagram builds,
-    each ticks at its own period, and the 1 ms one sends what a controller alone sends.
+    """Two controllers (1 ms and 2 ms) of one task set on one state, named by the user:
+    the Diagram builds, each ticks at its own period, and the 1 ms one sends what a
+    controller alone sends.
 
-    Broken by: every controller named "WholeBodyController" (Build refuses the Diagram)."""
+    Broken by: the name argument ignored (Build refuses the Diagram)."""
     rest = at_rest(icub_plant, standing_q)
     builder = DiagramBuilder()
-    fast = builder.AddSystem(make_controller(icub_plant))
-    slow = builder.AddSystem(make_controller(icub_plant, period=2e-3))
+    fast = builder.AddSystem(make_controller(icub_plant, name="fast"))
+    slow = builder.AddSystem(make_controller(icub_plant, period=2e-3, name="slow"))
     assert fast.get_name() != slow.get_name()
     source = builder.AddSystem(ConstantVectorSource(rest))
     for wbc in (fast, slow):
-        builder.Connect(source.get_output_port(), wbc.GetInputPort("state"))
+        builder.Connect(source.get_output_port(), wbc.GetInputPort("estimated_state"))
     diagram = builder.Build()
     simulator = Simulator(diagram)
     simulator.AdvanceTo(0.0105)
@@ -772,12 +773,12 @@ def test_two_controllers_in_one_diagram_build_and_both_tick(icub_plant, standing
     context = started(alone, rest)
     tick(alone, context, rest, ticks=11)
     np.testing.assert_array_equal(
-        fast.GetOutputPort("torques").Eval(fast.GetMyContextFromRoot(root)),
-        alone.GetOutputPort("torques").Eval(context),
+        fast.GetOutputPort("actuation").Eval(fast.GetMyContextFromRoot(root)),
+        alone.GetOutputPort("actuation").Eval(context),
     )
-    slow_tau = slow.GetOutputPort("torques").Eval(slow.GetMyContextFromRoot(root))
+    slow_tau = slow.GetOutputPort("actuation").Eval(slow.GetMyContextFromRoot(root))
     np.testing.assert_allclose(
-        slow_tau, alone.GetOutputPort("torques").Eval(context), atol=1e-3, rtol=1e-3
+        slow_tau, alone.GetOutputPort("actuation").Eval(context), atol=1e-3, rtol=1e-3
     )
 
 
@@ -828,7 +829,7 @@ def test_a_non_finite_reference_stops_a_simulation_with_the_same_error(icub_plan
     builder = DiagramBuilder()
     wbc = builder.AddSystem(make_controller(icub_plant))
     state = builder.AddSystem(ConstantVectorSource(rest))
-    builder.Connect(state.get_output_port(), wbc.GetInputPort("state"))
+    builder.Connect(state.get_output_port(), wbc.GetInputPort("estimated_state"))
     bad = builder.AddSystem(ConstantVectorSource(np.full(9, np.nan)))
     builder.Connect(bad.get_output_port(), wbc.GetInputPort("reference_ComTask"))
     simulator = Simulator(builder.Build())
@@ -871,7 +872,7 @@ def test_joint_limits_that_cannot_all_hold_are_relaxed_not_dropped_to_the_fallba
         return
     assert status.success and status.limit_relaxations == 1
     assert status.mode == ControlMode.RELAXED and status.limits_relaxed
-    tau = wbc.GetOutputPort("torques").Eval(context)
+    tau = wbc.GetOutputPort("actuation").Eval(context)
     assert np.all(np.abs(tau) <= model.torque_max + 1e-9)
     dv = wbc.GetOutputPort("accelerations").Eval(context)
     assert np.all(np.isfinite(dv))

@@ -108,7 +108,7 @@ def test_a_controller_in_a_bare_context_sees_a_deactivated_task_at_weight_zero(
         taskset=read_taskset(TASKSETS / "standing.xml"),
     )
     context = wbc.CreateDefaultContext()
-    wbc.GetInputPort("state").FixValue(
+    wbc.GetInputPort("estimated_state").FixValue(
         context, np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
     )
     com = wbc.tasks["ComTask"]

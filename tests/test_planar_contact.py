@@ -76,13 +76,13 @@ def at_rest(plant, q):
 
 def initialized_context(wbc, state):
     context = wbc.CreateDefaultContext()
-    wbc.GetInputPort("state").FixValue(context, state)
+    wbc.GetInputPort("estimated_state").FixValue(context, state)
     wbc.ExecuteInitializationEvents(context)
     return context
 
 
 def tick(wbc, context, state, ticks=1):
-    wbc.GetInputPort("state").FixValue(context, state)
+    wbc.GetInputPort("estimated_state").FixValue(context, state)
     for _ in range(ticks):
         context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
         # then the time moves on by one period, as in a Simulator (ramps follow the time)
@@ -140,7 +140,7 @@ def test_equation_of_motion_holds_with_two_planar_soles(solved_planar):
     assert status.success and status.mode == ControlMode.QP
     robot_state = robot_state_of(wbc, context)
     dv = wbc.GetOutputPort("accelerations").Eval(context)
-    tau = wbc.GetOutputPort("torques").Eval(context)
+    tau = wbc.GetOutputPort("actuation").Eval(context)
     forces = forces_by_contact(wbc, context)
     assert set(forces) == {"LeftSole", "RightSole"}
     assert all(f.shape == (12,) for f in forces.values())
@@ -269,7 +269,7 @@ def test_planar_soles_solve_the_same_qp_as_their_corner_points(icub_plant, stand
         else:
             f = np.concatenate([forces[n] for s in planar for n in corners[s.name]])
         dv = wbc.GetOutputPort("accelerations").Eval(context).copy()
-        solutions.append((dv, wbc.GetOutputPort("torques").Eval(context).copy(), f))
+        solutions.append((dv, wbc.GetOutputPort("actuation").Eval(context).copy(), f))
     (dv_a, tau_a, f_a), (dv_b, tau_b, f_b) = solutions
     np.testing.assert_allclose(tau_a, tau_b, rtol=0, atol=1e-6)
     np.testing.assert_allclose(dv_a, dv_b, rtol=0, atol=1e-6)

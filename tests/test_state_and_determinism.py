@@ -56,10 +56,12 @@ def test_a_copied_robot_state_keeps_its_state(icub_plant, standing_q):
 def test_a_task_on_a_fixed_robot_state_gives_the_controller_objective(icub_plant, standing_q):
     wbc = WholeBodyController(plant=icub_plant, taskset=read_taskset(TASKSETS / "standing.xml"))
     context = wbc.CreateDefaultContext()
-    wbc.GetInputPort("state").FixValue(context, np.concatenate([standing_q, np.zeros(38)]))
+    wbc.GetInputPort("estimated_state").FixValue(
+        context, np.concatenate([standing_q, np.zeros(38)])
+    )
     wbc.ExecuteInitializationEvents(context)
     x = moving_state(icub_plant, standing_q)
-    wbc.GetInputPort("state").FixValue(context, x)
+    wbc.GetInputPort("estimated_state").FixValue(context, x)
     for name, task in wbc.tasks.items():
         task_context = wbc.GetSubsystemContext(task, context)
         inside = task.objective_output.Eval(task_context)
@@ -86,7 +88,7 @@ def test_a_cloned_simulation_context_gives_identical_torques(solver, standing_q)
     # The clone is a running simulation: its initialization events (which latch
     # the tasks' references at the start) already happened.
     twin.Initialize(InitializeParams(suppress_initialization_events=True))
-    torques = controller.GetOutputPort("torques")
+    torques = controller.GetOutputPort("actuation")
     differences = []
     for t in np.arange(0.11, 0.6, 0.01):
         simulator.AdvanceTo(t)
@@ -118,17 +120,17 @@ def test_each_context_warm_starts_from_its_own_state(solver, icub_plant, standin
 
     def started(x):
         context = wbc.CreateDefaultContext()
-        wbc.GetInputPort("state").FixValue(context, rest)
+        wbc.GetInputPort("estimated_state").FixValue(context, rest)
         wbc.ExecuteInitializationEvents(context)
         return context
 
     def tick(context, x):
-        wbc.GetInputPort("state").FixValue(context, x)
+        wbc.GetInputPort("estimated_state").FixValue(context, x)
         context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
         context.SetTime(context.get_time() + wbc.controller.period)
         status = wbc.GetOutputPort("status").Eval(context)
         assert status.success, (solver, status.solver_result)
-        return wbc.GetOutputPort("torques").Eval(context).copy()
+        return wbc.GetOutputPort("actuation").Eval(context).copy()
 
     a, b = started(rest), started(rest)
     states_a = [moving_state(icub_plant, standing_q, seed=20 + k) for k in range(4)]

@@ -25,11 +25,11 @@ from ocra_drake.taskset import read_taskset, robot_names
 def tick_once(wbc, x):
     """One controller tick from ``x``; returns (torques, status, controller Context)."""
     context = wbc.CreateDefaultContext()
-    wbc.GetInputPort("state").FixValue(context, x)
+    wbc.GetInputPort("estimated_state").FixValue(context, x)
     wbc.ExecuteInitializationEvents(context)
     context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
     return (
-        wbc.GetOutputPort("torques").Eval(context).copy(),
+        wbc.GetOutputPort("actuation").Eval(context).copy(),
         wbc.GetOutputPort("status").Eval(context),
         context,
     )
@@ -175,15 +175,15 @@ def arm_priority_swap(tmp_path, transition_time: float):
         )
     )
     plant, instance = sim.plant, sim.model_instance
-    builder.Connect(plant.get_state_output_port(instance), wbc.GetInputPort("state"))
-    builder.Connect(wbc.GetOutputPort("torques"), plant.get_actuation_input_port(instance))
+    builder.Connect(plant.get_state_output_port(instance), wbc.GetInputPort("estimated_state"))
+    builder.Connect(wbc.GetOutputPort("actuation"), plant.get_actuation_input_port(instance))
     simulator = Simulator(builder.Build())
     root = simulator.get_mutable_context()
     plant.SetPositions(
         plant.GetMyMutableContextFromRoot(root), instance, arm_home_positions(plant, instance)
     )
     torques = []
-    port = wbc.GetOutputPort("torques")
+    port = wbc.GetOutputPort("actuation")
     simulator.set_monitor(lambda r: torques.append(port.Eval(wbc.GetMyContextFromRoot(r))))
 
     def reach_error():
@@ -363,8 +363,8 @@ def test_a_strategy_of_one_module_is_selected_by_its_name(icub_plant, standing_q
     weighted = make_controller(icub_plant, solver="daqp")
     w_context = started(weighted, x)
     tick(weighted, w_context, x)
-    tau_w = weighted.GetOutputPort("torques").Eval(w_context)
-    tau = wbc.GetOutputPort("torques").Eval(context)
+    tau_w = weighted.GetOutputPort("actuation").Eval(w_context)
+    tau = wbc.GetOutputPort("actuation").Eval(context)
     assert np.abs(tau - tau_w).max() > 1e-2
     with pytest.raises(InvalidInputError, match=r"unknown settings.*'dampening'"):
         make_controller(

@@ -139,7 +139,7 @@ def test_a_qp_with_a_heavy_momentum_task_gives_the_desired_rate(icub_plant, stan
     v = np.zeros(icub_plant.num_velocities())
     arms = [icub_plant.GetJointByName(f"{s}_shoulder_pitch").velocity_start() for s in "lr"]
     v[arms] = 1.0  # both arms swing forward (below their 1.745 rad/s limit)
-    wbc.GetInputPort("state").FixValue(context, np.concatenate([standing_q, v]))
+    wbc.GetInputPort("estimated_state").FixValue(context, np.concatenate([standing_q, v]))
     wbc.ExecuteInitializationEvents(context)
     context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
     assert wbc.GetOutputPort("status").Eval(context).success
@@ -152,7 +152,7 @@ def test_a_qp_with_a_heavy_momentum_task_gives_the_desired_rate(icub_plant, stan
     np.testing.assert_allclose(
         centroidal.A @ dv + centroidal.Adot_v, desired, atol=0.01 * np.linalg.norm(desired)
     )
-    tau = wbc.GetOutputPort("torques").Eval(context)
+    tau = wbc.GetOutputPort("actuation").Eval(context)
     forces = wbc.GetOutputPort("contact_forces").Eval(context).reshape(-1, 3)
     residual = state.mass_matrix @ dv + state.nonlinear_terms - wbc.model.B @ tau
     for name, f in zip(controller.contact_names, forces, strict=True):

@@ -263,7 +263,7 @@ def test_a_qp_with_a_heavy_wrench_task_gives_the_desired_sole_wrench(
     wbc = WholeBodyController(plant=icub_plant, taskset=[*standing_configs, task], solver="daqp")
     context = wbc.CreateDefaultContext()
     x = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
-    wbc.GetInputPort("state").FixValue(context, x)
+    wbc.GetInputPort("estimated_state").FixValue(context, x)
     wbc.ExecuteInitializationEvents(context)
     context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
     assert wbc.GetOutputPort("status").Eval(context).success
@@ -294,7 +294,7 @@ def eom_residual(wbc, context) -> np.ndarray:
     controller = wbc.controller
     state = controller.robot_state_input.Eval(wbc.GetSubsystemContext(controller, context))
     dv = wbc.GetOutputPort("accelerations").Eval(context)
-    tau = wbc.GetOutputPort("torques").Eval(context)
+    tau = wbc.GetOutputPort("actuation").Eval(context)
     forces = wbc.GetOutputPort("contact_forces").Eval(context)
     residual = state.mass_matrix @ dv + state.nonlinear_terms - wbc.model.B @ tau
     start = 0

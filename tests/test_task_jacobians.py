@@ -248,7 +248,7 @@ def test_each_objective_subtracts_the_drift_the_plant_gives(trial, icub_plant, s
     wbc = WholeBodyController(plant=plant, taskset=parse_taskset_string(DRIFT_TASKSET))
     q, v = random_state(plant, standing_q, np.random.default_rng(300 + trial))
     context = wbc.CreateDefaultContext()
-    wbc.GetInputPort("state").FixValue(context, np.concatenate([q, v]))
+    wbc.GetInputPort("estimated_state").FixValue(context, np.concatenate([q, v]))
     wbc.ExecuteInitializationEvents(context)
     h = 1e-6
     q_plus = integrate_constant_velocity(plant, q, v, h)

@@ -113,7 +113,7 @@ def test_a_qp_with_a_heavy_torque_task_gives_the_desired_torques(icub_plant, sta
         solver="daqp",
     )
     context = wbc.CreateDefaultContext()
-    wbc.GetInputPort("state").FixValue(
+    wbc.GetInputPort("estimated_state").FixValue(
         context, np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
     )
     wbc.ExecuteInitializationEvents(context)
@@ -122,7 +122,7 @@ def test_a_qp_with_a_heavy_torque_task_gives_the_desired_torques(icub_plant, sta
     context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
     assert wbc.GetOutputPort("status").Eval(context).success
     names = wbc.model.actuated_joint_names
-    tau = wbc.GetOutputPort("torques").Eval(context)
+    tau = wbc.GetOutputPort("actuation").Eval(context)
     selected = [names.index(n) for n in desired]
     np.testing.assert_allclose(tau[selected], task.desired, atol=1e-3)
     np.testing.assert_allclose(
@@ -137,7 +137,7 @@ def eom_residual(wbc, context) -> np.ndarray:
     controller = wbc.controller
     state = controller.robot_state_input.Eval(wbc.GetSubsystemContext(controller, context))
     dv = wbc.GetOutputPort("accelerations").Eval(context)
-    tau = wbc.GetOutputPort("torques").Eval(context)
+    tau = wbc.GetOutputPort("actuation").Eval(context)
     forces = wbc.GetOutputPort("contact_forces").Eval(context)
     residual = state.mass_matrix @ dv + state.nonlinear_terms - wbc.model.B @ tau
     start = 0

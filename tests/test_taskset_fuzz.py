@@ -110,10 +110,10 @@ def _tick_once(taskset, plant):
         controller = WholeBodyController(plant=plant, taskset=taskset)
     context = controller.CreateDefaultContext()
     x0 = np.concatenate([icub_standing_positions(plant), np.zeros(plant.num_velocities())])
-    controller.GetInputPort("state").FixValue(context, x0)
+    controller.GetInputPort("estimated_state").FixValue(context, x0)
     Simulator(controller, context).AdvanceTo(5e-4)
     status = controller.GetOutputPort("status").Eval(context)
-    torques = controller.GetOutputPort("torques").Eval(context)
+    torques = controller.GetOutputPort("actuation").Eval(context)
     assert status.ticks == 1
     assert np.all(np.isfinite(torques))
 

@@ -422,10 +422,10 @@ def _controller_on_a_fixed_state(icub_plant, standing_q, text):
     builder = DiagramBuilder()
     wbc = builder.AddSystem(WholeBodyController(plant=icub_plant, taskset=taskset))
     x0 = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
-    with pytest.raises(InvalidInputError, match="'state' input is not connected yet"):
+    with pytest.raises(InvalidInputError, match="'estimated_state' input is not connected yet"):
         add_taskset_trajectories(builder, wbc)
     source = builder.AddSystem(ConstantVectorSource(x0))
-    builder.Connect(source.get_output_port(), wbc.GetInputPort("state"))
+    builder.Connect(source.get_output_port(), wbc.GetInputPort("estimated_state"))
     trajectories = add_taskset_trajectories(builder, wbc)
     diagram = builder.Build()
     simulator = Simulator(diagram)
@@ -523,7 +523,8 @@ def test_a_trajectory_that_does_not_fit_the_built_task_is_refused_with_its_line(
     wbc = builder.AddSystem(WholeBodyController(plant=icub_plant, taskset=taskset))
     x0 = np.concatenate([standing_q, np.zeros(icub_plant.num_velocities())])
     builder.Connect(
-        builder.AddSystem(ConstantVectorSource(x0)).get_output_port(), wbc.GetInputPort("state")
+        builder.AddSystem(ConstantVectorSource(x0)).get_output_port(),
+        wbc.GetInputPort("estimated_state"),
     )
     builder.Connect(
         builder.AddSystem(ConstantVectorSource(np.zeros(9))).get_output_port(),
@@ -542,8 +543,8 @@ def simulate(taskset, duration: float, tasks):
     sim = add_icub_simulation(builder, time_step=1e-3)
     wbc = builder.AddSystem(WholeBodyController(plant=make_icub_control_plant(), taskset=taskset))
     plant, instance = sim.plant, sim.model_instance
-    builder.Connect(plant.get_state_output_port(instance), wbc.GetInputPort("state"))
-    builder.Connect(wbc.GetOutputPort("torques"), plant.get_actuation_input_port(instance))
+    builder.Connect(plant.get_state_output_port(instance), wbc.GetInputPort("estimated_state"))
+    builder.Connect(wbc.GetOutputPort("actuation"), plant.get_actuation_input_port(instance))
     trajectories = add_taskset_trajectories(builder, wbc)
     diagram = builder.Build()
     simulator = Simulator(diagram)

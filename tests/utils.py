@@ -38,7 +38,7 @@ def make_controller(plant, taskset="standing.xml", **kwargs) -> WholeBodyControl
 def started(wbc, x):
     """A controller Context whose tasks latched their references at state x."""
     context = wbc.CreateDefaultContext()
-    wbc.GetInputPort("state").FixValue(context, x)
+    wbc.GetInputPort("estimated_state").FixValue(context, x)
     wbc.ExecuteInitializationEvents(context)
     return context
 
@@ -47,9 +47,9 @@ def tick(wbc, context, x=None, ticks=1):
     """Ticks the controller (``WholeBodyController.tick``), the state fixed to x when given;
     returns the status."""
     if x is not None:
-        wbc.GetInputPort("state").FixValue(context, x)
+        wbc.GetInputPort("estimated_state").FixValue(context, x)
     for _ in range(ticks):
-        status = wbc.tick(context)
+        status = wbc.tick(context).status
     return status
 
 
@@ -62,7 +62,7 @@ def outputs(wbc, context):
     forces = wbc.GetOutputPort("contact_forces").Eval(context).reshape(-1, 3)
     return (
         wbc.GetOutputPort("accelerations").Eval(context).copy(),
-        wbc.GetOutputPort("torques").Eval(context).copy(),
+        wbc.GetOutputPort("actuation").Eval(context).copy(),
         dict(zip(wbc.controller.contact_names, forces, strict=True)),
     )
 

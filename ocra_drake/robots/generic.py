@@ -13,7 +13,7 @@ model file and gives the same two plants:
   :class:`~ocra_drake.robots.icub.IcubSimulation`).
 
 Both parse the file with :func:`add_robot`, so for the same arguments their
-states [q; ν] have the same layout and the controller's ``state`` input takes
+states [q; ν] have the same layout and the controller's ``estimated_state`` input takes
 the simulated plant's state output as it is.
 
 **Base.** The *root body* is the model's one body that is no joint's child
@@ -48,8 +48,8 @@ Typical use (a fixed-base arm)::
     control_plant = make_control_plant("models/arm/arm.urdf", fixed_base=True)
     wbc = builder.AddSystem(WholeBodyController(plant=control_plant, taskset=...))
     builder.Connect(sim.plant.get_state_output_port(sim.model_instance),
-                    wbc.GetInputPort("state"))
-    builder.Connect(wbc.GetOutputPort("torques"),
+                    wbc.GetInputPort("estimated_state"))
+    builder.Connect(wbc.GetOutputPort("actuation"),
                     sim.plant.get_actuation_input_port(sim.model_instance))
 """
 
@@ -421,7 +421,7 @@ def add_robot_simulation(
     The plant has a SceneGraph and uses point contact with the discrete
     approximation :data:`CONTACT_APPROXIMATION`; it is finalized, and its
     actuation input port takes the actuators' efforts (N·m or N) in actuator
-    order, the controller's ``torques`` order.
+    order, the controller's ``actuation`` order.
 
     Args:
         builder: The diagram builder to add the plant and scene graph to.

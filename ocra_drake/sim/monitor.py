@@ -509,7 +509,7 @@ class RunMonitor:
         plant_context = diagram.GetSubsystemContext(plant, root_context)
         ctrl_context = diagram.GetSubsystemContext(wbc, root_context)
         status = wbc.GetOutputPort("status").Eval(ctrl_context)
-        tau = wbc.GetOutputPort("torques").Eval(ctrl_context)
+        tau = wbc.GetOutputPort("actuation").Eval(ctrl_context)
         if status.ticks > self.last_tick:
             self.last_tick = status.ticks
             self._tick(status, tau)

@@ -183,8 +183,8 @@ def _connect_sensing_and_actuation(builder, scenario, plant, instance, controlle
         )
         builder.Connect(state, velocity_filter.state_input)
         state = velocity_filter.filtered_state_output
-    builder.Connect(state, controller.GetInputPort("state"))
-    torques = controller.GetOutputPort("torques")
+    builder.Connect(state, controller.GetInputPort("estimated_state"))
+    torques = controller.GetOutputPort("actuation")
     if scenario.actuator_delay_ticks:
         delay = builder.AddNamedSystem(
             "actuator_delay",

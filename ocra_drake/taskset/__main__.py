@@ -242,15 +242,13 @@ def check_reach(taskset: TaskSet, plant) -> None:
 
 
 def tick_once(controller, state: np.ndarray):
-    """The controller's first tick at ``state`` ([q; ν]) in a fresh Context of its own,
-    through its Diagram API (``state`` fixed, initialization events, one periodic
-    discrete update); returns its ``status`` (a ``ControllerStatus``) and torques."""
+    """The controller's first tick at ``state`` ([q; ν]) in a fresh Context of its own
+    (:meth:`~ocra_drake.server.WholeBodyController.tick`); returns its ``status`` (a
+    ``ControllerStatus``) and torques."""
     context = controller.CreateDefaultContext()
-    controller.GetInputPort("state").FixValue(context, state)
-    controller.ExecuteInitializationEvents(context)
-    context.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(context))
-    status = controller.GetOutputPort("status").Eval(context)
-    return status, controller.GetOutputPort("torques").Eval(context).copy()
+    controller.GetInputPort("estimated_state").FixValue(context, state)
+    result = controller.tick(context)
+    return result.status, result.actuation
 
 
 def _solved(status) -> bool:

@@ -7,14 +7,14 @@ built :class:`~ocra_drake.server.WholeBodyController`,
 :func:`add_taskset_trajectories` adds one trajectory system per such task
 to the Diagram being built and wires it to the controller::
 
-    builder.Connect(plant.get_state_output_port(icub), wbc.GetInputPort("state"))
-    trajectories = add_taskset_trajectories(builder, wbc)   # after "state" is connected
+    builder.Connect(plant.get_state_output_port(icub), wbc.GetInputPort("estimated_state"))
+    trajectories = add_taskset_trajectories(builder, wbc)   # after "estimated_state" is connected
 
 **Where a trajectory starts.** Each trajectory starts from the task's value
 at the start of the run: the value the task itself latches at
 initialization when it has no ``<desired>`` (a task with a ``<trajectory>``
 takes none), computed from the same state signal as the controller's
-``state`` input. A :class:`TaskStartValue` system computes it from that
+``estimated_state`` input. A :class:`TaskStartValue` system computes it from that
 signal, and the trajectory reads it on its ``start`` input port once, at
 initialization (``start_from_input=True`` of
 :class:`~ocra_drake.trajectories.base.WaypointTrajectory`): the run is a
@@ -87,7 +87,7 @@ class TaskStartValue(LeafSystem):
         - value
 
     - ``state``: the control plant's state [q; ν] (the controller's
-      ``state`` signal).
+      ``estimated_state`` signal).
     - ``value``: the task's value there (a position, a (w, x, y, z)
       quaternion, [p; quaternion], joint positions), what the task holds
       when it has no desired value. It depends on ``state`` only: wired to
@@ -226,7 +226,7 @@ def add_taskset_trajectories(builder, controller, *, state=None) -> dict[str, Wa
     For each task with a ``<trajectory>``: the trajectory system
     (``trajectory_<task>``) and a :class:`TaskStartValue`
     (``trajectory_start_<task>``) are added to ``builder``; the start value
-    is computed from the signal on the controller's ``state`` input (or
+    is computed from the signal on the controller's ``estimated_state`` input (or
     ``state``) and read by the trajectory at initialization; the
     trajectory's ``reference`` drives ``reference_<task>`` and, for a
     ``*_and_deactivate`` termination, its ``active`` drives ``active_<task>``.
@@ -236,8 +236,8 @@ def add_taskset_trajectories(builder, controller, *, state=None) -> dict[str, Wa
         controller: A :class:`~ocra_drake.server.WholeBodyController` built
             from a task set (it has ``taskset`` and ``tasks``).
         state: The output port of the state signal the controller reads;
-            None: the one already connected to the controller's ``state``
-            input.
+            None: the one already connected to the controller's
+            ``estimated_state`` input.
 
     Returns:
         Task name → its trajectory system, in task-set order (empty when no
@@ -246,20 +246,20 @@ def add_taskset_trajectories(builder, controller, *, state=None) -> dict[str, Wa
     Raises:
         TaskSetError: for a trajectory that does not fit its task (with the
             file and line).
-        InvalidInputError: when the controller's ``state`` input is not yet
+        InvalidInputError: when the controller's ``estimated_state`` input is not yet
             connected (and ``state`` is None), or a port the trajectory
             drives is already connected.
     """
     systems: dict[str, WaypointTrajectory] = {}
-    state_port = controller.GetInputPort("state")
+    state_port = controller.GetInputPort("estimated_state")
     if (
         state is None
         and any(spec.trajectory is not None for spec in controller.taskset.tasks)
         and not builder.IsConnectedOrExported(state_port)
     ):
         raise InvalidInputError(
-            "add_taskset_trajectories: the controller's 'state' input is not connected yet: "
-            "connect it first (the trajectories start from the tasks' values in that state), "
+            "add_taskset_trajectories: the controller's 'estimated_state' input is not connected "
+            "yet: connect it first (the trajectories start from the tasks' values in that state), "
             "or give state="
         )
     for spec in controller.taskset.tasks:
