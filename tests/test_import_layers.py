@@ -20,6 +20,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
             "_package",
             "cli",
             "config",
+            "config_yaml",
             "data",
             "exceptions",
             "executors",

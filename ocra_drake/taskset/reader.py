@@ -172,6 +172,7 @@ weights), :mod:`~ocra_drake.taskset.trajectory_element` (``<trajectory>``),
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Collection, Sequence
 
@@ -210,6 +211,9 @@ def read_taskset(
             in that order and task names must be unique across all of them. A
             relative ``NAME.xml`` or ``tasksets/NAME.xml`` that does not exist is
             the shipped task set of that name (:func:`resolve_taskset_path`).
+            ``.yaml`` / ``.yml`` files are YAML task sets
+            (:func:`ocra_drake.config_yaml.load_taskset`; all files of one call in
+            one format).
         frames: Valid frame names for ``<segment>``, or None to skip the check.
         joints: The robot's actuated joint names in OCRA's joint order (OCRA's
             joint index i is ``joints[i]``), or None to skip the checks.
@@ -225,6 +229,9 @@ def read_taskset(
     """
     if not paths:
         raise InvalidInputError("read_taskset() needs at least one file")
+    yaml_files = [p for p in paths if os.fspath(p).endswith((".yaml", ".yml"))]
+    if yaml_files:
+        return _read_yaml(paths, yaml_files)
     state = _SetState(frames, joints, check_values)
     files = []
     for path in paths:
@@ -235,6 +242,26 @@ def read_taskset(
         _read_document(data, name, state)
         files.append(name)
     return _taskset(state, files)
+
+
+def _read_yaml(paths, yaml_files) -> TaskSet:
+    """A task set of YAML files (:func:`ocra_drake.config_yaml.load_taskset`: the same
+    configurations as the XML's, tagged by class; the values are checked, the frames and
+    joints when the controller is built)."""
+    from ocra_drake.config_yaml import load_taskset
+
+    if len(yaml_files) != len(paths):
+        raise InvalidInputError(
+            f"read_taskset{tuple(os.fspath(p) for p in paths)!r}: XML and YAML files cannot "
+            "be mixed in one task set"
+        )
+    configs, files = [], []
+    for path in paths:
+        name = os.fspath(path)
+        check_size(os.stat(name).st_size, name)
+        configs.extend(load_taskset(filename=name))
+        files.append(name)
+    return dataclasses.replace(TaskSet.from_configs(configs), files=tuple(files))
 
 
 def _taskset(state: _SetState, files) -> TaskSet:
