@@ -138,8 +138,8 @@ class EntryConfig:
         self._set(field_name, tuple(array.tolist()))
 
     def normalize_quaternion(self, field_name: str) -> None:
-        """Stores an optional (w, x, y, z) quaternion field normalized, refusing a zero or
-        non-finite one."""
+        """Stores an optional (w, x, y, z) quaternion field normalized, refusing one whose
+        norm is outside [0.5, 2] (zero, non-finite, a typo or an overflow)."""
         value = getattr(self, field_name)
         if value is None:
             return
@@ -153,6 +153,14 @@ class EntryConfig:
                 field_name,
                 f"{field_name}={value!r}: not a usable rotation (norm {norm:g}); "
                 "the identity is (1, 0, 0, 0) in (w, x, y, z) order",
+            )
+        if not 0.5 <= norm <= 2.0:
+            raise self.fail(
+                field_name,
+                f"{field_name}={value!r}: a quaternion of norm {norm:.6g}, far from 1 "
+                "(accepted, and normalized: [0.5, 2]; normalizing this one would give "
+                "another rotation than meant); the identity is (1, 0, 0, 0) in (w, x, y, z) "
+                "order",
             )
         self._set(field_name, tuple((q / norm).tolist()))
 

@@ -281,8 +281,18 @@ def get(name: str) -> TypeInfo:
         return _TYPES[name]
     except KeyError:
         raise OcraDrakeError(
-            f"no registered type {name!r}; types: {', '.join(type_names())}"
+            f"no registered type {name!r}{did_you_mean(name, type_names())}; types: "
+            f"{', '.join(type_names())}"
         ) from None
+
+
+def did_you_mean(word: str, choices) -> str:
+    """`` (did you mean 'X'?)`` for the choice closest to a misspelled ``word``, or ""."""
+    import difflib
+
+    by_lower = {c.lower(): c for c in choices}
+    close = difflib.get_close_matches(str(word).lower(), list(by_lower), n=1, cutoff=0.6)
+    return f" (did you mean {by_lower[close[0]]!r}?)" if close else ""
 
 
 def resolve(written: str) -> tuple[TypeInfo, str | None, AliasRule | None] | None:
@@ -510,21 +520,97 @@ class BuildContext:
     contacts: Mapping[str, object] = field(default_factory=dict)
 
 
+def _field_docs(config_type: type) -> dict[str, str]:
+    """Field → its line(s) in the ``Attributes:`` section of the class docstrings (the
+    class's and its bases'), the units included."""
+    import inspect
+
+    docs: dict[str, str] = {}
+    for cls in reversed(config_type.__mro__):
+        text = inspect.getdoc(cls) or ""
+        in_attributes, current = False, None
+        for line in text.splitlines():
+            stripped = line.strip()
+            if stripped == "Attributes:":
+                in_attributes = True
+                continue
+            if not in_attributes:
+                continue
+            if line and not line.startswith(" "):
+                break  # the next section
+            head, sep, rest = stripped.partition(": ")
+            if sep and line.startswith("    ") and not line.startswith("     ") and " " not in head:
+                current = head
+                docs[current] = rest
+            elif current and stripped:
+                docs[current] += " " + stripped
+    return docs
+
+
+def describe_type(name: str) -> str:
+    """What ``python -m ocra_drake.registry TYPE`` prints: the type's summary, its
+    configuration's fields with their defaults and documentation (units), the XML
+    ``<params>`` attributes, and its XML example.
+
+    Raises:
+        InvalidInputError: for an unknown type (with the registered names).
+    """
+    import dataclasses
+
+    info = get(name)
+    lines = [f"{info.name} ({info.kind.value}): {info.summary}", ""]
+    lines.append(f"Configuration {info.config.__module__}.{info.config.__qualname__}:")
+    docs = _field_docs(info.config)
+    for f in dataclasses.fields(info.config):
+        if f.name in ("source", "lines"):
+            continue
+        if f.default is not dataclasses.MISSING:
+            default = repr(f.default)
+        elif f.default_factory is not dataclasses.MISSING:
+            default = repr(f.default_factory())
+        else:
+            default = "required"
+        lines.append(f"  {f.name} = {default}")
+        if f.name in docs:
+            lines.append(f"      {docs[f.name]}")
+    if info.xml.params:
+        lines += ["", "XML <params> attributes:"]
+        for attribute, param in info.xml.params.items():
+            unit = f", {param.unit}" if param.unit and param.unit != "-" else ""
+            choices = f": {', '.join(param.choices)}" if param.choices else ""
+            field_name = param.field or attribute
+            lines.append(f"  {attribute} ({param.kind.value}{choices}{unit}) -> {field_name}")
+    if info.example:
+        lines += ["", "XML example:", info.example_xml.strip()]
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
-    """``python -m ocra_drake.registry``: prints the Markdown table of the registered types."""
+    """``python -m ocra_drake.registry [TYPE]``: prints the Markdown table of the registered
+    types, or one type's fields, defaults, units and XML example."""
     import argparse
+    import sys
 
     parser = argparse.ArgumentParser(
         prog="python -m ocra_drake.registry",
         description="Print the table of registered task, contact and constraint types "
-        "(the README's table of types).",
+        "(the README's table of types), or, given a TYPE, its fields with units and "
+        "defaults and its XML example.",
     )
-    parser.parse_args(argv)
+    parser.add_argument("type", nargs="?", metavar="TYPE", help="a registered type name")
+    args = parser.parse_args(argv)
     # Run as a script this module is __main__, a second copy whose registry the
     # type modules do not fill: print the package's.
     from ocra_drake import registry
 
-    print(registry.markdown_table())
+    if args.type is None:
+        print(registry.markdown_table())
+        return 0
+    try:
+        print(registry.describe_type(args.type))
+    except OcraDrakeError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from ocra_drake import registry
+from ocra_drake.exceptions import ConfigError
 from ocra_drake.taskset import (
     Desired,
     JointSpec,
@@ -221,7 +222,7 @@ def test_legacy_names_and_contact_set_expansion():
 
     waist = ts.by_name("Waist")
     assert waist.axes == "XYZ"  # "XYZR": the R is ignored with a warning
-    assert any("'R' not an axis" in w for w in waist.warnings)
+    assert any("OCRA's 'R' ignored" in w for w in waist.warnings)
     values = waist.desired.values  # x given, y z missing → NaN; qz given, qw → 1
     assert values[0] == 0.1 and np.isnan(values[1:3]).all()
     np.testing.assert_allclose(values[3:], [1 / math.sqrt(2), 0, 0, 1 / math.sqrt(2)])
@@ -343,22 +344,48 @@ def test_relative_desired_forms():
 
 
 def test_warnings_for_ignored_things():
-    text = """<task name="c" type="CoM" color="red">
-  <params kp="1" usesYarp="true" mu="0.5"/>
+    text = """<task name="c" type="CoM">
+  <params kp="1" usesYarp="true"/>
   <segment>l_hand</segment>
   <foo/>
 </task>"""
     spec = parse(text, file="w.xml").tasks[0]
-    assert "mu" not in spec.params and spec.segment is None and spec.kp == 1.0
+    assert spec.segment is None and spec.kp == 1.0
     joined = "\n".join(spec.warnings)
-    assert "w.xml:1: warning: task 'c': unknown <task> attribute color=\"red\"" in joined
-    assert "w.xml:2: warning: task 'c': unknown parameter usesYarp=\"true\" ignored" in joined
-    assert (
-        "w.xml:2: warning: task 'c': unknown parameter mu=\"0.5\" ignored (known for CoM: kp, "
-        "kd, weight, hierarchyLevel, transitionTime, active, axes)" in joined
+    assert "w.xml:2: warning: task 'c': OCRA's <params> attribute usesYarp=\"true\" ignored" in (
+        joined
     )
     assert "w.xml:3: warning: task 'c': <segment> is not used by CoM tasks" in joined
     assert "w.xml:4: warning: task 'c': unknown element <foo> ignored" in joined
+
+
+@pytest.mark.parametrize(
+    ("element", "message"),
+    [
+        ('<task name="c" type="CoM" color="red"><params kp="1"/></task>',
+         'w.xml:1: task \'c\': unknown <task> attribute color="red"; valid: name, type'),
+        ('<task name="c" type="CoM"><params kp="1" weigth="2"/></task>',
+         "weigth=\"2\" (did you mean 'weight'?); valid: kp, kd, weight, hierarchyLevel, "
+         "transitionTime, active, axes"),
+        ('<task name="c" type="CoM"><params kp="1" mu="0.5"/></task>',
+         'unknown <params> attribute mu="0.5"; valid: kp, kd'),
+        ('<task name="c" type="CoM"><params kp="1" axes="XYW"/></task>',
+         "axes='XYW': 'W' not an axis; valid letters: X, Y, Z"),
+        ('<task name="w" type="Pose"><segment>root_link</segment><offset y="0.1" fo="2"/>'
+         '<params kp="1"/></task>', 'unknown <offset> attribute fo="2"; valid: x, y, z, qw'),
+        ('<task name="w" type="Pose"><segment>root_link</segment><params kp="1"/>'
+         '<desired x="0.5" qzz="1"/></task>', "qzz=\"1\" (did you mean 'qz'?)"),
+        ('<task name="p" type="PartialPosture"><params kp="1"/>'
+         '<joints><joint name="l_knee" dse="0.2"/></joints></task>',
+         "unknown <joint> attribute dse=\"0.2\" (did you mean 'des'?)"),
+    ],
+)  # fmt: skip
+def test_unknown_attributes_and_axis_letters_are_refused_with_the_closest_name(element, message):
+    """Broken by: an unknown attribute or letter ignored with a warning (a misspelled
+    weight would silently keep its default)."""
+    with pytest.raises(TaskSetError) as info:
+        parse(element, file="w.xml")
+    assert message in str(info.value)
 
 
 def test_several_files_in_order(tmp_path):
@@ -781,11 +808,11 @@ def test_partial_attribute_values_and_their_warnings():
     ts = parse(
         '<task name="w" type="Pose">\n'
         "  <segment>root_link</segment>\n"
-        '  <offset y="0.1" qx="1" foo="2"/>\n'
-        '  <desired x="0.5" qz="1" bar="3"/>\n'
+        '  <offset y="0.1" qx="1"/>\n'
+        '  <desired x="0.5" qz="1"/>\n'
         "</task>\n"
         '<task name="p" type="PartialPosture">\n'
-        '  <joints><joint name="l_knee" des="0.2" extra="1"/></joints>\n'
+        '  <joints><joint name="l_knee" des="0.2"/></joints>\n'
         "</task>",
         file="a.xml",
     )
@@ -797,19 +824,12 @@ def test_partial_attribute_values_and_their_warnings():
         pose.desired.values, [0.5, math.nan, math.nan, h, 0.0, 0.0, h]
     )  # missing position → NaN, missing qw → 1
     assert pose.warnings == (
-        "a.xml:3: warning: task 'w': unknown <offset> attribute foo=\"2\" ignored "
-        "(known: x, y, z, qw, qx, qy, qz)",
         "a.xml:3: warning: task 'w': <offset>: quaternion (w, x, y, z) = (1, 1, 0, 0) "
         "has norm 1.41421; normalized",
-        "a.xml:4: warning: task 'w': unknown <desired> attribute bar=\"3\" ignored "
-        "(known for Pose: x, y, z, qw, qx, qy, qz, relative)",
         "a.xml:4: warning: task 'w': <desired>: quaternion (w, x, y, z) = (1, 0, 0, 1) "
         "has norm 1.41421; normalized",
     )
-    assert ts.by_name("p").warnings == (
-        "a.xml:7: warning: task 'p': unknown <joint> attribute extra=\"1\" ignored "
-        "(known: name, index, des, weight)",
-    )
+    assert ts.by_name("p").warnings == ()
 
 
 @pytest.mark.parametrize(
@@ -912,13 +932,20 @@ def test_the_issues_bad_files_are_refused_with_file_and_line(tmp_path, capsys, o
         assert fragment in err, err
 
 
-def test_a_huge_quaternion_component_is_normalized_with_a_warning(tmp_path, capsys):
+def test_a_quaternion_far_from_unit_norm_is_refused(tmp_path, capsys):
+    """A component of 1e308 (a typo or an overflow) would, normalized, turn a sole's
+    contact frame into another one: refused with its line; OCRA's (1, 0, 0, 1) style
+    (norm within [0.5, 2]) is normalized with a warning.
+
+    Broken by: normalizing any finite quaternion."""
     path, line = _variant(tmp_path, 'qx="0.707107"', 'qx="1e308"')
-    assert main([str(path)]) == 0
-    out, err = capsys.readouterr()
-    assert f"{path}:{line}: warning:" in err and "normalized" in err
-    heel = next(x for x in out.splitlines() if x.startswith("LeftSole_Heel_Inner"))
-    assert "quat(wxyz)=(0,1," in heel
+    assert main(["--robot", "none", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert f"{path}:{line}:" in err and "far from 1" in err
+    from ocra_drake.tasks.pose import PoseTaskConfig
+
+    with pytest.raises(ConfigError, match="far from 1"):
+        PoseTaskConfig(name="p", kp=1.0, frame="l_hand", quaternion_FB=(0.0, 0.0, 0.0, 1e3))
 
 
 def test_gains_near_the_edge_warn_and_the_rate_matters(tmp_path, capsys):

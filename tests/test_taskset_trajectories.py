@@ -145,20 +145,23 @@ def test_files_without_trajectories_read_as_before():
     assert all(t.trajectory is None for t in parse_taskset_string(text))
 
 
-def test_unknown_trajectory_attributes_and_elements_are_warned_about():
+def test_unknown_trajectory_attributes_are_refused_and_elements_warned_about():
     text = """<task name="Com" type="CoM"><params kp="10"/>
-  <trajectory type="linear" duration="1" path="spline" speed="3">
-    <waypoint z="0.5" w="1"/>
+  <trajectory type="linear" duration="1"{extra}>
+    <waypoint z="0.5"{waypoint}/>
     <point z="1"/>
   </trajectory>
 </task>"""
-    warnings = parse_taskset_string(text, file="w.xml").by_name("Com").warnings
-    assert len(warnings) == 4, warnings
-    assert warnings[0].startswith("w.xml:2: warning: task 'Com':")
-    assert 'path="spline" ignored (known for linear: type, termination' in warnings[0]
-    assert 'speed="3"' in warnings[1]
-    assert warnings[2].startswith("w.xml:3:") and "known for CoM: x, y, z, duration" in warnings[2]
-    assert warnings[3].startswith("w.xml:4:") and "<point>" in warnings[3]
+    warnings = (
+        parse_taskset_string(text.format(extra="", waypoint=""), file="w.xml")
+        .by_name("Com")
+        .warnings
+    )
+    assert len(warnings) == 1 and warnings[0].startswith("w.xml:4:") and "<point>" in warnings[0]
+    with pytest.raises(TaskSetError, match=r'w\.xml:2: .*path="spline"; valid: type, termination'):
+        parse_taskset_string(text.format(extra=' path="spline"', waypoint=""), file="w.xml")
+    with pytest.raises(TaskSetError, match=r"w\.xml:3: .*durtion=\"1\" \(did you mean 'duration'"):
+        parse_taskset_string(text.format(extra="", waypoint=' durtion="1"'), file="w.xml")
 
 
 def _cartesian(trajectory: str, extra: str = "") -> str:

@@ -9,8 +9,9 @@ range:
 
 - the format and every value, as the reader does (ASCII decimal numbers
   only, finite, each within its physical range; weights in [0, 1e6]; μ in
-  (0, 10]; margins in [0, 1000] N; quaternions finite and normalizable,
+  (0, 10]; margins in [0, 1000] N; quaternions of norm within [0.5, 2],
   normalized with a warning; required gains present; names, axes, joints;
+  unknown attributes and axis letters refused with the closest valid name;
   at most 2 MiB per file and 1000 entries: see :mod:`ocra_drake.taskset.reader`);
 - the PD gains against the control period ``1/--rate`` (``--rate`` in
   [10, 10000] Hz, :data:`~ocra_drake.taskset.spec.CONTROL_RATE_RANGE_HZ`, the

@@ -100,7 +100,9 @@ class _PostureReader(_ValueReader):
             elif key == "weight":
                 weight = self.nonnegative(value, "<joint> weight", element)
             elif key not in ("name", "index"):
-                self.warn_unknown_attribute(element, key, value, "known: name, index, des, weight")
+                self.refuse_unknown_attribute(
+                    element, key, value, ("name", "index", "des", "weight")
+                )
         return JointSpec(name=name, index=index, desired=desired, weight=weight)
 
     def read_weights(self, element, joints):

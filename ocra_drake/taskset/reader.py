@@ -29,13 +29,17 @@ a frame's point)::
   subset of X, Y, Z in any case and order, stored in "XYZ" order; ``mu`` > 0
   and ``margin`` ≥ 0 for contacts). Numbers are ASCII decimal numbers. An
   absent parameter takes the configuration's default (``kd`` absent means
-  2·sqrt(kp)). Unknown parameters (OCRA's ``usesYarp``) and unknown axis
-  letters (the R of OCRA's ``axes="XYZR"``) are ignored with a warning.
+  2·sqrt(kp)). An unknown attribute (here or on any element) or axis letter
+  is refused, naming the closest valid name and every valid one
+  (``weigth="2" (did you mean 'weight'?)``); OCRA's ``usesYarp`` and the R of
+  its ``axes="XYZR"`` are ignored with a warning.
 * ``<offset>`` (also spelled ``<contactPoint>`` or ``<contactOffset>``): text
   of 3 numbers (x y z) or 7 numbers (x y z qw qx qy qz: OCRA's lgsm
   Displacement order, quaternion scalar first), or attributes ``x y z``
   (missing → 0) and optionally ``qw qx qy qz`` (missing qw → 1, other missing
-  → 0). A non-unit quaternion is normalized with a warning.
+  → 0). A non-unit quaternion is normalized with a warning; one whose norm is
+  outside [0.5, 2] (a typo or an overflow, which normalized would be another
+  frame) is refused.
 * ``<desired>``: text or attributes, in the form the type declares
   (:class:`~ocra_drake.registry.DesiredForm`). Positions: ``x y z`` (a
   missing attribute is NaN: that axis is not prescribed). Orientations: text

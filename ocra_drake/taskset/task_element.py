@@ -63,7 +63,7 @@ class _TaskReader(_PostureReader, _TrajectoryReader):
         one_per_offset = alias is not None and alias.one_per_offset
         for key, value in el.attrib.items():
             if key not in ("name", "type"):
-                self.warn_unknown_attribute(el, key, value)
+                self.refuse_unknown_attribute(el, key, value, ("name", "type"))
 
         extra_tags = tuple(rules.elements)
         singles: dict[str, object] = {}

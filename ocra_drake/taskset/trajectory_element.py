@@ -120,9 +120,8 @@ class _TrajectoryReader(_ValueReader):
         for key, text in attrs.items():
             option = rules.options.get(key)
             if option is None:
-                known = ", ".join((*_COMMON_ATTRIBUTES, *rules.options))
-                self.warn_unknown_attribute(
-                    element, key, text, f"known for {trajectory_type}: {known}"
+                self.refuse_unknown_attribute(
+                    element, key, text, (*_COMMON_ATTRIBUTES, *rules.options)
                 )
                 continue
             value = self._option(text, key, option, element)
@@ -246,9 +245,8 @@ class _TrajectoryReader(_ValueReader):
             keys = form.keys
             for key in list(attrs):
                 if key not in keys:
-                    known = ", ".join((*keys, *_WAYPOINT_ATTRIBUTES))
-                    self.warn_unknown_attribute(
-                        element, key, attrs.pop(key), f"known for {type_name}: {known}"
+                    self.refuse_unknown_attribute(
+                        element, key, attrs.pop(key), (*keys, *_WAYPOINT_ATTRIBUTES)
                     )
             if attrs:
                 values = self.attribute_numbers(attrs, keys, element, math.nan)

@@ -16,7 +16,7 @@ import re
 import numpy as np
 
 from ocra_drake.exceptions import TaskSetError
-from ocra_drake.registry import POSE, POSITION, DesiredForm, ParamKind, XmlRules
+from ocra_drake.registry import POSE, POSITION, DesiredForm, ParamKind, XmlRules, did_you_mean
 from ocra_drake.taskset.spec import MAX_DURATION_S, Desired, Offset
 
 _QUAT_KEYS = ("qw", "qx", "qy", "qz")
@@ -24,6 +24,16 @@ _POS_KEYS = ("x", "y", "z")
 
 #: Quaternions whose norm differs from 1 by more than this get a warning.
 _QUAT_NORM_TOL = 1e-4
+#: The norms a quaternion may have, normalized (with a warning away from 1). OCRA's own
+#: files write unnormalized ones, e.g. (1, 0, 0, 1) for a quarter turn; a norm outside this
+#: is a typo or an overflow (a component of -1e308), whose normalization would turn the
+#: frame into another one: refused.
+QUAT_NORM_RANGE = (0.5, 2.0)
+#: OCRA's attributes that mean nothing here and are ignored with a warning (any other
+#: unknown attribute is refused, with the closest valid name).
+IGNORED_ATTRIBUTES = ("usesYarp",)
+#: OCRA's axis letters ignored with a warning (``axes="XYZR"``); other letters are refused.
+IGNORED_AXIS_LETTERS = ("R",)
 
 # ----- the physical range of every number ----------------------------------------------------
 #: Any number of a task set lies within ±this unless its field has a narrower range below.
@@ -96,11 +106,23 @@ class _ValueReader:
         who = f" task {self.name!r}:" if self.name is not None else ""
         self.warnings.append(f"{self.file}:{element.sourceline}: warning:{who} {message}")
 
-    def warn_unknown_attribute(self, element, key: str, value: str, known: str = "") -> None:
-        """Warns that attribute ``key`` of ``element`` is ignored; ``known``
-        (e.g. ``"known: x, y, z"``) is added in parentheses."""
-        suffix = f" ({known})" if known else ""
-        self.warn(f'unknown <{element.tag}> attribute {key}="{value}" ignored{suffix}', element)
+    def refuse_unknown_attribute(self, element, key: str, value: str, choices) -> None:
+        """Refuses attribute ``key`` of ``element``, naming the closest valid one and every
+        valid one (``choices``); a legacy OCRA attribute (:data:`IGNORED_ATTRIBUTES`) is
+        ignored with a warning instead.
+
+        Raises:
+            TaskSetError: for an attribute neither valid nor legacy.
+        """
+        choices = tuple(choices)
+        if key in IGNORED_ATTRIBUTES:
+            self.warn(f'OCRA\'s <{element.tag}> attribute {key}="{value}" ignored', element)
+            return
+        raise self.error(
+            f'unknown <{element.tag}> attribute {key}="{value}"{did_you_mean(key, choices)}; '
+            f"valid: {', '.join(choices) or 'none'}",
+            element,
+        )
 
     def warn_unused(self, element, task_type: str) -> None:
         """Warns that ``element`` means nothing for a ``task_type`` task."""
@@ -228,6 +250,13 @@ class _ValueReader:
                 "the identity is (1, 0, 0, 0)",
                 element,
             )
+        low, high = QUAT_NORM_RANGE
+        if not low <= norm <= high:
+            raise self.error(
+                f"{what}: quaternion (w, x, y, z) = {_fmt(q)} has norm {norm:.6g}, far from 1 "
+                f"(accepted, and normalized: [{low:g}, {high:g}]); the identity is (1, 0, 0, 0)",
+                element,
+            )
         if abs(norm - 1.0) > _QUAT_NORM_TOL:
             self.warn(
                 f"{what}: quaternion (w, x, y, z) = {_fmt(q)} has norm {norm:.6g}; normalized",
@@ -247,14 +276,10 @@ class _ValueReader:
         lines: dict = {}
         if params_el is None:
             return values, lines
-        known = ", ".join(rules.params) or "none"
         for key, text in params_el.attrib.items():
             param = rules.params.get(key)
             if param is None:
-                self.warn(
-                    f'unknown parameter {key}="{text}" ignored (known for {type_name}: {known})',
-                    params_el,
-                )
+                self.refuse_unknown_attribute(params_el, key, text, rules.params)
                 continue
             what = f"<params> {key}"
             kind = param.kind
@@ -305,10 +330,20 @@ class _ValueReader:
                 chosen.add(letter.upper())
             else:
                 unknown.append(letter)
+        legacy = [u for u in unknown if u.upper() in IGNORED_AXIS_LETTERS]
+        unknown = [u for u in unknown if u.upper() not in IGNORED_AXIS_LETTERS]
         if unknown:
             letters = ", ".join(repr(u) for u in unknown)
+            raise self.error(
+                f"<params> axes={text!r}: {letters} not an axis; valid letters: X, Y, Z (any "
+                "case and order, e.g. 'XYZ' or 'XY')",
+                element,
+            )
+        if legacy:
             self.warn(
-                f"<params> axes={text!r}: {letters} not an axis (X, Y or Z); ignored", element
+                f"<params> axes={text!r}: OCRA's {', '.join(repr(u) for u in legacy)} ignored "
+                "(not an ocra_drake axis)",
+                element,
             )
         if not chosen:
             raise self.error(
@@ -325,7 +360,7 @@ class _ValueReader:
             if key in _POS_KEYS or key in _QUAT_KEYS:
                 given[key] = value
             else:
-                self.warn_unknown_attribute(element, key, value, "known: x, y, z, qw, qx, qy, qz")
+                self.refuse_unknown_attribute(element, key, value, (*_POS_KEYS, *_QUAT_KEYS))
         text = self.value_text(element, given)
         offset_bounds = (-MAX_OFFSET_M, MAX_OFFSET_M, "m (an offset from the segment's frame)")
         if given:
@@ -401,12 +436,7 @@ class _ValueReader:
         if attrs:
             for key in list(attrs):
                 if key not in keys:
-                    self.warn_unknown_attribute(
-                        element,
-                        key,
-                        attrs.pop(key),
-                        f"known for {type_name}: {', '.join((*keys, 'relative'))}",
-                    )
+                    self.refuse_unknown_attribute(element, key, attrs.pop(key), (*keys, "relative"))
             if not attrs:
                 raise self.error(
                     f"<desired> gives none of {', '.join(keys)}; expected text of {expected} "
