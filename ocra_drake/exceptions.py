@@ -37,6 +37,23 @@ class TaskSetError(OcraDrakeError, ValueError):
         super().__init__(f"{where}{who} {reason}".strip())
 
 
+class TaskSetErrors(TaskSetError):  # noqa: N818 (several TaskSetError)
+    """Several errors of one task set, each with its file and line (the reader goes on
+    past a refused entry, so that one run reports them all).
+
+    Attributes:
+        errors: The errors, in file order (:class:`TaskSetError` each).
+        file, line, task: The first error's.
+    """
+
+    def __init__(self, errors):
+        self.errors = tuple(errors)
+        first = self.errors[0]
+        self.file, self.line, self.task = first.file, first.line, first.task
+        self.reason = "\n".join(str(e) for e in self.errors)
+        Exception.__init__(self, self.reason)
+
+
 class ConfigError(TaskSetError):
     """A task or constraint configuration has a bad field value.
 

@@ -11,6 +11,8 @@
      The base is welded to the world: no contacts. The default constraints
      (equation of motion, torque, joint position and velocity limits) apply. -->
 <taskSet>
+  <!-- The robot the validator checks this file against (python -m ocra_drake.taskset). -->
+  <robot model="arm/arm.urdf" fixedBase="true"/>
   <task name="FullPosture" type="FullPosture">
     <params kp="10.0" weight="0.001"/>
   </task>

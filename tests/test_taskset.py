@@ -732,7 +732,10 @@ def test_cli_prints_one_line_per_task(capsys):
     files = [str(DATA / "noroot.xml"), str(DATA / "legacy.xml")]
     assert main([*files, "--robot", "none"]) == 0
     out, err = capsys.readouterr()
-    lines = out.splitlines()
+    # Each file on its own, after a FILE: header line.
+    headers = [line for line in out.splitlines() if line.endswith(".xml:")]
+    assert headers == [f"{f}:" for f in files]
+    lines = [line for line in out.splitlines() if not line.endswith(".xml:")]
     ts = read(*files)
     assert len(lines) == len(ts)
     for line, spec in zip(lines, ts, strict=True):

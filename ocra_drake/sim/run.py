@@ -80,6 +80,10 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
             plant_config=scenario.plant_config,
         )
     frames, joints = robot_names(control_plant)
+    # The robot the files name first (their frames are another robot's otherwise).
+    check_robot(
+        read_taskset(*scenario.taskset, check_values=False), scenario.robot, scenario.fixed_base
+    )
     taskset = read_taskset(*scenario.taskset, frames=frames, joints=joints)
     period = 1.0 / scenario.control_rate_hz
     # What the task-set validator refuses, the simulation refuses: gains unstable at
@@ -132,6 +136,33 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
         ApplyVisualizationConfig(scenario.visualization, builder, meshcat=meshcat)
     diagram = builder.Build()
     return diagram, plant, controller, instance
+
+
+def check_robot(taskset, robot: str, fixed_base: bool) -> None:
+    """Refuses a task set that names another robot (``<robot model=...>``) than the
+    scenario's (the validator checks the file against the robot it names). The base may
+    differ (a floating arm is a scenario of its own; the simulation warns about it).
+
+    Args:
+        taskset: The task set read.
+        robot: The scenario's robot model file ("" for iCub).
+        fixed_base: The scenario's ``fixed_base``.
+
+    Raises:
+        InvalidInputError: naming both robots.
+    """
+    from pathlib import Path
+
+    if taskset.robot is None:
+        return
+    model, fixed = taskset.robot
+    if not robot or Path(model).name != Path(robot).name:
+        scenario_robot = f"{robot!r} (fixed_base: {fixed_base})" if robot else "iCub"
+        raise InvalidInputError(
+            f"the task set {', '.join(taskset.files)} names the robot {model!r} (fixed base: "
+            f"{fixed}), the scenario {scenario_robot}: give that model as the scenario's "
+            f"robot (--robot MODEL{' --fixed-base' if fixed else ''})"
+        )
 
 
 def controller_options(scenario: SimScenario) -> dict:

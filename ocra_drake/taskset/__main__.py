@@ -2,7 +2,11 @@
 
 Usage::
 
-    python -m ocra_drake.taskset FILE... [--robot icub|none] [--rate HZ]
+    python -m ocra_drake.taskset FILE... [--robot icub|none|MODEL [--fixed-base]] [--rate HZ]
+
+Each FILE is checked on its own (a task set of its own: two files may use the same
+task names), and every error a file's reading finds is reported in one run, one
+``FILE:LINE:`` line each.
 
 What is checked, each refusal naming ``FILE:LINE``, the task and the valid
 range:
@@ -19,16 +23,22 @@ range:
   of a sampled controller (:func:`ocra_drake.tasks.base.check_gain_stability`):
   unstable gains are refused, gains within a factor 2 of the edge are warned
   about;
-- with ``--robot icub`` (the default): segment and joint names against the
-  iCub model; every offset within the robot's reach of its frame and every
-  position target within it of the robot's base (:func:`check_reach`); then
+- with ``--robot icub`` (the default for a file that names no robot):
+  segment and joint names against the iCub model; every offset within the
+  robot's reach of its frame and every position target within it of the
+  robot's base (:func:`check_reach`); then
   a :class:`~ocra_drake.server.WholeBodyController` is built on
   :func:`~ocra_drake.robots.icub.make_icub_control_plant` from the task set
   and its first tick solved at the standing posture (:func:`check_first_tick`):
   a first QP that does not solve is refused with what makes it so (the
   contacts' friction-cone margins, or a constraint: found by building the
   controller again without each, :func:`infeasibility_culprit`).
-  ``--robot none`` checks the files alone.
+  ``--robot none`` checks the files alone; ``--robot MODEL`` (a URDF or SDF
+  file, ``--fixed-base`` for a welded root body, e.g. ``--robot
+  models/arm/arm.urdf --fixed-base`` for ``arm_reach.xml``) checks them as
+  ``icub`` does, on that robot. Without ``--robot`` each file is checked
+  against the robot it names, ``<robot model="arm/arm.urdf" fixedBase="true"/>``
+  (a path, or one in the shipped models), iCub when it names none.
 
 ``python -m ocra_drake.sim`` refuses what this refuses (the same functions
 run before it simulates). Warnings go to stderr as ``FILE:LINE: warning:
@@ -457,39 +467,76 @@ def _rest_state(plant) -> np.ndarray:
     return np.concatenate([q, np.zeros(plant.num_velocities())])
 
 
+def robot_plant(robot: str, *, fixed_base: bool = False):
+    """The control plant the validator checks against: iCub's for "icub", None for
+    "none", else the model file ``robot`` (URDF, SDF; a relative path that does not
+    exist is looked up in the shipped models, e.g. ``arm/arm.urdf``).
+
+    Raises:
+        InvalidInputError: for ``fixed_base`` without a model file, or a file that
+            does not exist.
+        ModelError: for a model that cannot be parsed.
+    """
+    import os
+
+    if robot in ROBOTS:
+        if fixed_base:
+            raise InvalidInputError(
+                f"fixed_base=True is for a robot model file (robot={robot!r}); iCub has a "
+                "floating base"
+            )
+        if robot == "none":
+            return None
+        from ocra_drake.robots.icub import make_icub_control_plant
+
+        return make_icub_control_plant()
+    from ocra_drake.data import models_dir
+    from ocra_drake.robots.generic import make_control_plant
+
+    path = robot
+    if not os.path.exists(path):
+        shipped = models_dir() / path
+        shipped_tail = models_dir() / path.removeprefix("models/")
+        path = next((str(p) for p in (shipped, shipped_tail) if p.exists()), None)
+        if path is None:
+            raise InvalidInputError(
+                f"robot={robot!r}: no such model file (nor in the shipped models); valid: "
+                f"{', '.join(ROBOTS)} or a URDF/SDF file"
+            )
+    return make_control_plant(path, fixed_base=fixed_base)
+
+
 def check_files(paths, *, robot: str = "icub", rate: float = 1000.0, plant=None):
-    """Everything ``python -m ocra_drake.taskset`` checks, as a library function.
+    """Everything ``python -m ocra_drake.taskset`` checks of one task set, as a library
+    function (the command calls it once per file).
 
     Args:
-        paths: Task-set files.
-        robot: "icub" (names, then the controller built and ticked once) or
-            "none" (the files alone).
+        paths: Task-set files, read together as one task set.
+        robot: "icub" (names, then the controller built and ticked once), "none" (the
+            files alone), or a robot model file (as "icub", on that robot).
         rate: Control rate, Hz, for the gain check.
-        plant: The iCub control plant to use (one is made when None; pass one
-            to check many files quickly).
+        plant: The control plant to use for "icub" or a model file (made when None;
+            pass one to check many files quickly).
 
     Returns:
         (taskset, warnings).
 
     Raises:
-        TaskSetError: for a refused file (with FILE:LINE when known).
+        TaskSetError: for a refused file (with FILE:LINE when known; every error of the
+            reading as a :class:`~ocra_drake.exceptions.TaskSetErrors`).
         InvalidInputError: for a bad robot or rate.
         OSError: for a file that cannot be read.
     """
-    if robot not in ROBOTS:
-        raise InvalidInputError(f"robot={robot!r}: valid choices are {ROBOTS}")
     check_rate(rate, "rate")
     frames = joints = None
-    if robot == "icub":
+    if robot != "none":
         if plant is None:
-            from ocra_drake.robots.icub import make_icub_control_plant
-
-            plant = make_icub_control_plant()
+            plant = robot_plant(robot)
         frames, joints = robot_names(plant)
     taskset = read_taskset(*paths, frames=frames, joints=joints)
     messages = list(dict.fromkeys(w for spec in taskset.tasks for w in spec.warnings))
     messages += check_gains(taskset, 1.0 / rate)
-    if robot == "icub":
+    if robot != "none":
         messages += check_controller(taskset, plant, 1.0 / rate)
     return taskset, messages
 
@@ -498,14 +545,22 @@ def main(argv: list[str] | None = None) -> int:
     """Runs the command line; returns the exit status."""
     parser = argparse.ArgumentParser(
         prog="python -m ocra_drake.taskset",
-        description="Check OCRA task-set XML files and print what they say, one line per task.",
+        description="Check OCRA task-set XML files, each on its own, and print what they "
+        "say, one line per task.",
     )
     parser.add_argument("files", nargs="+", metavar="FILE", help="task-set XML file(s)")
     parser.add_argument(
         "--robot",
-        choices=ROBOTS,
-        default="icub",
-        help="robot to check the names and build the controller against (default: icub)",
+        default=None,
+        metavar="icub|none|MODEL",
+        help="robot to check the names and build the controller against: icub, none (the "
+        "files alone), or a URDF/SDF model file (e.g. models/arm/arm.urdf); default: the "
+        "robot each file names (<robot model=... fixedBase=.../>), else icub",
+    )
+    parser.add_argument(
+        "--fixed-base",
+        action="store_true",
+        help="the --robot model's root body is welded to the world (e.g. the arm)",
     )
     parser.add_argument(
         "--rate",
@@ -521,30 +576,52 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
 
-    plant = None
-    if args.robot == "icub":
+    plants = {}
+
+    def plant_of(robot: str, fixed_base: bool):
+        if (robot, fixed_base) not in plants:
+            plants[robot, fixed_base] = robot_plant(robot, fixed_base=fixed_base)
+        return plants[robot, fixed_base]
+
+    if args.robot is not None:
         try:
-            from ocra_drake.robots.icub import make_icub_control_plant
-
-            plant = make_icub_control_plant()
+            plant_of(args.robot, args.fixed_base)
+        except InvalidInputError as e:
+            print(f"error: --robot: {e}", file=sys.stderr)
+            return 2
         except Exception as e:  # A broken model install must not look like a bad file.
-            print(f"error: cannot load the iCub model: {e}", file=sys.stderr)
+            print(f"error: cannot load the robot model {args.robot!r}: {e}", file=sys.stderr)
             return 1
-    try:
-        taskset, messages = check_files(args.files, robot=args.robot, rate=args.rate, plant=plant)
-    except TaskSetError as e:
-        print(e, file=sys.stderr)
-        return 1
-    except OSError as e:
-        reason = e.strerror or str(e)
-        print(f"{e.filename or args.files}: error: cannot read the file: {reason}", file=sys.stderr)
-        return 1
-
-    for message in messages:
-        print(message, file=sys.stderr)
-    for line in format_taskset(taskset):
-        print(line)
-    return 0
+    elif args.fixed_base:
+        print("error: --fixed-base needs --robot MODEL", file=sys.stderr)
+        return 2
+    status = 0
+    for file in args.files:  # each file is a task set of its own
+        try:
+            robot, fixed_base = args.robot, args.fixed_base
+            if robot is None:  # the robot the file names
+                robot, fixed_base = read_taskset(file, check_values=False).robot or ("icub", False)
+            try:
+                plant = plant_of(robot, fixed_base)
+            except (InvalidInputError, OcraDrakeError, RuntimeError) as e:
+                raise TaskSetError(f"<robot model={robot!r}>: {e}", file=file) from None
+            taskset, messages = check_files([file], robot=robot, rate=args.rate, plant=plant)
+        except TaskSetError as e:
+            print(e, file=sys.stderr)
+            status = 1
+            continue
+        except OSError as e:
+            reason = e.strerror or str(e)
+            print(f"{e.filename or file}: error: cannot read the file: {reason}", file=sys.stderr)
+            status = 1
+            continue
+        for message in messages:
+            print(message, file=sys.stderr)
+        if len(args.files) > 1:
+            print(f"{file}:")
+        for line in format_taskset(taskset):
+            print(line)
+    return status
 
 
 if __name__ == "__main__":

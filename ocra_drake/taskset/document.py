@@ -25,7 +25,7 @@ _ENTRY_TAGS = ("task", "constraint")
 #: Top-level elements that set the controller or the verdict rather than add an entry
 #: (``<controller strategy="..."/>``, ``<priority task="..." under="..." alpha="..."/>``,
 #: ``<tolerance task="..." error="..."/>``, ``<verdict strictContact="..."/>``).
-_SETTING_TAGS = ("controller", "priority", "tolerance", "verdict")
+_SETTING_TAGS = ("controller", "priority", "robot", "tolerance", "verdict")
 #: The largest task-set file read, bytes (2 MiB: OCRA's own files are under 20 kB and
 #: :data:`MAX_ENTRIES` tasks written in full take about 0.5 MB). A larger file is
 #: refused before it is parsed, so that reading stays bounded.

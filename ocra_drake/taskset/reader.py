@@ -181,7 +181,7 @@ import os
 from collections.abc import Collection, Sequence
 
 from ocra_drake import registry
-from ocra_drake.exceptions import InvalidInputError, TaskSetError
+from ocra_drake.exceptions import InvalidInputError, TaskSetError, TaskSetErrors
 from ocra_drake.taskset.document import (
     MAX_ENTRIES,
     MAX_FILE_BYTES,
@@ -228,7 +228,10 @@ def read_taskset(
 
     Raises:
         TaskSetError: A file is malformed, names a frame/joint the robot
-            lacks, or (with ``check_values``) has a value out of range.
+            lacks, or (with ``check_values``) has a value out of range. The
+            reading goes on past a refused entry: several errors are raised
+            together as a :class:`~ocra_drake.exceptions.TaskSetErrors` (one line
+            each, in file order; at most :data:`MAX_ERRORS`).
         OSError: A file cannot be read (FileNotFoundError: nor is it shipped).
     """
     if not paths:
@@ -246,6 +249,10 @@ def read_taskset(
         _read_document(data, name, state)
         files.append(name)
     return _taskset(state, files)
+
+
+#: The errors one reading reports at most (then it stops).
+MAX_ERRORS = 100
 
 
 def _read_yaml(paths, yaml_files) -> TaskSet:
@@ -269,6 +276,7 @@ def _read_yaml(paths, yaml_files) -> TaskSet:
 
 
 def _taskset(state: _SetState, files) -> TaskSet:
+    state.raise_errors()
     return TaskSet(
         tuple(state.tasks),
         tuple(state.configs),
@@ -277,6 +285,7 @@ def _taskset(state: _SetState, files) -> TaskSet:
         strategy=None if state.strategy is None else state.strategy[0],
         tolerances=state.finish_tolerances(),
         strict_contact=state.strict_contact,
+        robot=state.robot_model,
     )
 
 
@@ -376,6 +385,23 @@ class _SetState:
         self.tolerances: dict = {}
         #: <verdict strictContact="true"/>.
         self.strict_contact = False
+        #: (model file, fixed base) of a <robot> element, or None (iCub).
+        self.robot_model = None
+        #: The entries and settings refused so far (the reading goes on past them).
+        self.errors: list[TaskSetError] = []
+
+    def refused(self, error: TaskSetError) -> None:
+        """Keeps an error and goes on; stops the reading once :data:`MAX_ERRORS` are kept."""
+        self.errors.append(error)
+        if len(self.errors) >= MAX_ERRORS:
+            self.raise_errors()
+
+    def raise_errors(self) -> None:
+        """Raises the errors kept (one as it is, several as a :class:`TaskSetErrors`)."""
+        if len(self.errors) == 1:
+            raise self.errors[0]
+        if self.errors:
+            raise TaskSetErrors(self.errors)
 
     def setting(self, element, file: str) -> None:
         """Reads a ``<controller strategy="..."/>`` or a ``<priority task under alpha/>``."""
@@ -414,6 +440,26 @@ class _SetState:
             return
         if tag == "tolerance":
             self._tolerance(element, file)
+            return
+        if tag == "robot":
+            model = element.get("model").strip()
+            word = element.get("fixedBase", "false").strip().lower()
+            if not model or word not in ("true", "false", "1", "0"):
+                raise TaskSetError(
+                    f"<robot model={model!r} fixedBase={word!r}>: expected a model file and "
+                    "fixedBase true or false",
+                    file=file,
+                    line=line,
+                )
+            robot = (model, word in ("true", "1"))
+            if self.robot_model is not None and self.robot_model != robot:
+                raise TaskSetError(
+                    f"<robot model={model!r}> contradicts the robot {self.robot_model[0]!r} named "
+                    "before",
+                    file=file,
+                    line=line,
+                )
+            self.robot_model = robot
             return
         if tag == "verdict":
             word = element.get("strictContact", "false").strip().lower()
@@ -559,17 +605,26 @@ class _SetState:
 
 
 def _read_document(text: str | bytes, file: str, state: _SetState) -> None:
+    """Reads one file's entries and settings into ``state``; a refused entry or setting is
+    kept in ``state.errors`` and the reading goes on with the next one."""
     entries, settings = _document_elements(text, file)
     for element in entries:
-        for spec, lines, written_name in _TaskReader(element, file).read():
-            state.add(spec, lines, written_name)
+        try:
+            for spec, lines, written_name in _TaskReader(element, file).read():
+                state.add(spec, lines, written_name)
+        except TaskSetError as error:
+            state.refused(error)
     for element in settings:
-        state.setting(element, file)
+        try:
+            state.setting(element, file)
+        except TaskSetError as error:
+            state.refused(error)
 
 
 _SETTING_ATTRIBUTES = {
     "controller": ("strategy",),
     "priority": ("task", "under", "alpha"),
+    "robot": ("model", "fixedBase"),
     "tolerance": ("task", "error", "settleTime"),
     "verdict": ("strictContact",),
 }
@@ -577,6 +632,7 @@ _SETTING_ATTRIBUTES = {
 _OPTIONAL = {
     "controller": (),
     "priority": (),
+    "robot": ("fixedBase",),
     "tolerance": ("settleTime",),
     "verdict": ("strictContact",),
 }

@@ -246,6 +246,9 @@ class TaskSet:
         strict_contact: The verdict fails a run in which a support lost its
             contact even briefly (``<verdict strictContact="true"/>``); by
             default a short loss the robot recovers from is a warning.
+        robot: The robot the files name (``<robot model="arm/arm.urdf"
+            fixedBase="true"/>``): (model file, fixed base), or None (iCub). The
+            validator checks the files against it when no ``--robot`` is given.
     """
 
     tasks: tuple[TaskSpec, ...]
@@ -255,6 +258,7 @@ class TaskSet:
     strategy: str | None = None
     tolerances: dict = field(default_factory=dict)
     strict_contact: bool = False
+    robot: tuple[str, bool] | None = None
 
     @staticmethod
     def from_configs(configs, *, name: str = "<configs>") -> TaskSet:
