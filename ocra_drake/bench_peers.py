@@ -166,12 +166,23 @@ def main(argv=None) -> int:
     parser.add_argument("--name", default=None, help="peer name in the results")
     args = parser.parse_args(argv)
     single_threaded_blas()
-    sys.path.insert(0, str(Path(args.peers).resolve()))
+    peers = Path(args.peers)
+    if not (peers / "scenario.py").is_file():
+        what = "is not a folder" if not peers.is_dir() else "has no scenario.py"
+        print(
+            f"error: --peers {args.peers!r} {what}: give the peers' folder, the one holding "
+            "scenario.py (e.g. --peers ../shared/peers)",
+            file=sys.stderr,
+        )
+        return 2
+    sys.path.insert(0, str(peers.resolve()))
     try:
         scenario = importlib.import_module("scenario")
     except ImportError as e:
         print(
-            f"error: cannot import the peers' scenario.py from {args.peers}: {e}", file=sys.stderr
+            f"error: cannot import the peers' scenario.py from {args.peers}: {e} (its own "
+            "imports: TSID, placo, pinocchio, proxsuite)",
+            file=sys.stderr,
         )
         return 2
     import pydrake

@@ -307,3 +307,50 @@ def test_a_piecewise_pose_drives_the_hand_through_the_adapter(icub_plant):
           f"{max(angles):.4f} rad")  # fmt: skip
     assert rms < 2e-3
     assert max(angles) < 0.02
+
+
+# ----- quiet, clear commands ------------------------------------------------------------------
+def test_clarabel_timeouts_are_not_logged_per_solve(caplog):
+    """A Clarabel solve that stops on its time limit is counted (timed_out), not printed
+    ("INFO:drake:Clarabel returns MaxTime" once per tick); other Drake messages pass.
+
+    Broken by: the filter removed (the line is back on stderr)."""
+    import logging
+
+    from ocra_drake.controllers.qp import QpMatrices
+    from ocra_drake.controllers.solvers import _CLARABEL_TIMEOUT_FILTER, DrakeProgramBackend
+
+    n, m = 120, 90
+    rng = np.random.default_rng(0)
+    M = rng.normal(size=(n, n))
+    qp = QpMatrices(
+        H=M @ M.T + np.eye(n), g=rng.normal(size=n), A=rng.normal(size=(m, n)),
+        lower=-np.ones(m), upper=np.ones(m), constraint_names=["c"],
+        constraint_rows=[slice(0, m)], var_lower=np.full(n, -np.inf), var_upper=np.full(n, np.inf),
+    )  # fmt: skip
+    backend = DrakeProgramBackend("clarabel", time_limit=1e-7)
+    caplog.set_level(logging.INFO, logger="drake")
+    assert backend.solve(qp, np.zeros(n)).timed_out
+    assert "MaxTime" not in caplog.text
+    drake_logger = logging.getLogger("drake")
+    drake_logger.info("another Drake message")
+    assert "another Drake message" in caplog.text
+    drake_logger.removeFilter(_CLARABEL_TIMEOUT_FILTER)
+    try:
+        assert backend.solve(qp, np.zeros(n)).timed_out
+        assert "Clarabel returns MaxTime" in caplog.text  # what the filter drops
+    finally:
+        drake_logger.addFilter(_CLARABEL_TIMEOUT_FILTER)
+
+
+@pytest.mark.parametrize("folder", ["nowhere", "."])
+def test_bench_peers_names_a_wrong_peers_folder(folder, tmp_path, capsys, monkeypatch):
+    """Broken by: importing 'scenario' from wherever it is found ("No module named
+    'scenario'", or another module of that name)."""
+    from ocra_drake.bench_peers import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["--peers", folder]) == 2
+    err = capsys.readouterr().err
+    assert f"--peers {folder!r}" in err and "scenario.py" in err
+    assert ("is not a folder" if folder == "nowhere" else "has no scenario.py") in err

@@ -21,6 +21,7 @@ that runs out of it returns ``timed_out`` (and the controller counts it).
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 
@@ -140,6 +141,8 @@ class DrakeProgramBackend(QpBackend):
             raise InvalidInputError(f"solver={solver!r} is not available in this Drake build")
         defaults = _OSQP_DEFAULTS if solver == "osqp" else _CLARABEL_DEFAULTS
         options, self.time_limit = _split_time_limit(options, time_limit)
+        if solver == "clarabel":
+            silence_clarabel_timeouts()
         warm, cold = dict(defaults), dict(defaults)
         if self.time_limit is not None:
             warm["time_limit"] = self.time_limit
@@ -239,6 +242,26 @@ class DrakeProgramBackend(QpBackend):
             iterations=iterations,
             timed_out=bool(timed_out) and not success,
         )
+
+
+class _ClarabelTimeoutFilter(logging.Filter):
+    """Drops Drake's "Clarabel returns MaxTime" INFO line: a solve that stops on its
+    ``time_limit`` is an expected outcome the controller counts (``QpSolution.timed_out``,
+    the status's timeouts), and the line came once per timed-out tick (543 in a 1 s run)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.getMessage().startswith("Clarabel returns MaxTime")
+
+
+_CLARABEL_TIMEOUT_FILTER = _ClarabelTimeoutFilter()
+
+
+def silence_clarabel_timeouts() -> None:
+    """Installs the filter of Drake's per-solve Clarabel timeout line on the ``drake``
+    logger (once; other Drake messages pass)."""
+    drake_logger = logging.getLogger("drake")
+    if _CLARABEL_TIMEOUT_FILTER not in drake_logger.filters:
+        drake_logger.addFilter(_CLARABEL_TIMEOUT_FILTER)
 
 
 def _split_time_limit(options: dict | None, time_limit: float | None):
