@@ -396,3 +396,36 @@ def test_a_floating_robot_without_contacts_is_warned_about():
         progress=False,
     )
     assert any("floating base but the task set declares no contact" in w for w in report.warnings)
+
+
+def test_a_fixed_base_summary_and_plot_leave_out_feet_and_base(tmp_path):
+    """The arm's summary has no foot, CoP, base-height or CoM rows (they read 0.0 N and
+    0.000 m before), its plot no base-height panel, and the joint-limit row is a distance.
+
+    Broken by: the rows printed whatever the base."""
+    from PIL import Image
+
+    from ocra_drake.sim import SimScenario, format_summary, plot_series, run_simulation
+
+    repo = Path(__file__).resolve().parents[1]
+    report = run_simulation(
+        SimScenario(
+            taskset=[str(repo / "tasksets" / "arm_reach.xml")],
+            robot=str(repo / "models/arm/arm.urdf"),
+            fixed_base=True,
+            duration=0.05,
+        ),
+        progress=False,
+    )
+    assert report.floating_base is False
+    summary = format_summary(report)
+    for row in ("min foot normal", "min CoP margin", "max foot slip", "base height", "CoM offset"):
+        assert row not in summary
+    assert "fixed (welded to the world)" in summary
+    assert report.max_joint_limit_violation_rad < 0.0
+    assert f"{-report.max_joint_limit_violation_rad:.4f} rad inside the nearest limit" in summary
+    assert "max excursion" not in summary
+    fixed, floating = tmp_path / "fixed.png", tmp_path / "floating.png"
+    plot_series(report.series, fixed, floating_base=False)
+    plot_series(report.series, floating)
+    assert Image.open(fixed).size[1] < Image.open(floating).size[1]  # two panels, not three

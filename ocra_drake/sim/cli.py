@@ -275,7 +275,10 @@ def main(argv=None) -> int:
             print(f"  replay            {args.html}")
         if args.plot and report.series is not None:
             plot_series(
-                report.series, args.plot, title=" ".join(Path(f).name for f in report.taskset)
+                report.series,
+                args.plot,
+                title=" ".join(Path(f).name for f in report.taskset),
+                floating_base=report.floating_base,
             )
             print(f"  plot              {args.plot}")
     except OSError as e:

@@ -308,6 +308,9 @@ class SimReport:
     feet: dict = field(default_factory=dict)
     #: The broken rules of the verdict, one message each (also in ``warnings``).
     problems: list = field(default_factory=list)
+    #: Whether the robot has a floating base (False: welded to the world, e.g. the arm:
+    #: no supports, base height or CoM rows in the summary, no base-height panel).
+    floating_base: bool = True
     #: The sampled time series (not part of the JSON).
     series: SimSeries | None = field(default=None, repr=False, compare=False)
 
@@ -481,6 +484,14 @@ def task_reports(stats: dict, units: dict | None = None) -> dict[str, TaskReport
     return out
 
 
+def limit_distance(excursion_rad: float) -> str:
+    """The joint-limit row's words for ``max_joint_limit_violation_rad``: a distance, inside
+    or past the limit ("0.1700 rad inside the nearest limit", not "max excursion -0.17")."""
+    if excursion_rad <= 0.0:
+        return f"{-excursion_rad:.4f} rad inside the nearest limit at the closest"
+    return f"{excursion_rad:.4f} rad PAST a limit at the worst"
+
+
 def format_summary(report: SimReport) -> str:
     """The human-readable summary table printed at the end of a run."""
     if report.ok:
@@ -524,17 +535,23 @@ def format_summary(report: SimReport) -> str:
             else ""
         ),
         f"  max |τ|/limit     {report.max_torque_ratio:.3f}",
-        f"  joint limits      max excursion {report.max_joint_limit_violation_rad:+.4f} rad "
+        f"  joint limits      {limit_distance(report.max_joint_limit_violation_rad)} "
         f"({worst.get('position', '-')}), max |q̇|/limit {report.max_joint_velocity_ratio:.3f} "
         f"({worst.get('velocity', '-')})",
-        f"  min foot normal   {report.min_normal_force_n:.1f} N",
-        "  min CoP margin    " + ("-" if cop is None else f"{cop * 1e3:.1f} mm"),
-        f"  max foot slip     {report.max_foot_slip_m * 1e3:.3f} mm",
-        f"  base height       start {report.base_height_start_m:.3f} m, "
-        f"min {report.base_height_min_m:.3f} m",
-        f"  CoM offset        horizontal max {report.com_offset_xy_max_m * 1e3:.1f} mm, "
-        f"final {report.com_offset_xy_final_m * 1e3:.1f} mm, sag {report.com_sag_m * 1e3:.1f} mm",
     ]
+    if report.floating_base:
+        lines += [
+            f"  min foot normal   {report.min_normal_force_n:.1f} N",
+            "  min CoP margin    " + ("-" if cop is None else f"{cop * 1e3:.1f} mm"),
+            f"  max foot slip     {report.max_foot_slip_m * 1e3:.3f} mm",
+            f"  base height       start {report.base_height_start_m:.3f} m, "
+            f"min {report.base_height_min_m:.3f} m",
+            f"  CoM offset        horizontal max {report.com_offset_xy_max_m * 1e3:.1f} mm, "
+            f"final {report.com_offset_xy_final_m * 1e3:.1f} mm, "
+            f"sag {report.com_sag_m * 1e3:.1f} mm",
+        ]
+    else:
+        lines.append("  base              fixed (welded to the world): no supports, base or CoM")
     falling = report.falling
     if falling:
         cp = falling["capture_point_margin_end_m"]

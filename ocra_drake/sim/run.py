@@ -413,6 +413,7 @@ def _report(scenario, monitor: RunMonitor, simulated, wall, error, completed, wa
             "position": monitor.worst_limit_joint,
             "velocity": monitor.worst_velocity_joint,
         },
+        floating_base=not (scenario.robot and scenario.fixed_base),
         base_height_start_m=float(monitor.base_start or 0.0),
         base_height_min_m=float(monitor.base_min) if np.isfinite(monitor.base_min) else 0.0,
         controller_time_ms={
