@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 from ocra_drake.cli import check_output_path
@@ -176,7 +177,11 @@ def _parser() -> argparse.ArgumentParser:
         "solvers stop on iteration limits, so the outcome does not depend on the machine's "
         "load); time-outs are counted",
     )
-    parser.add_argument("--meshcat", action="store_true", help="live view in Meshcat")
+    parser.add_argument(
+        "--meshcat",
+        action="store_true",
+        help="live view in Meshcat, kept open after the run until Ctrl+C",
+    )
     parser.add_argument("--html", metavar="FILE", help="write a self-contained replay (HTML)")
     parser.add_argument("--json", metavar="FILE", help="write the report as JSON")
     parser.add_argument(
@@ -284,4 +289,17 @@ def main(argv=None) -> int:
     except OSError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    if args.meshcat and meshcat is not None:
+        print(f"  meshcat           {meshcat.web_url()} (open until Ctrl+C)", flush=True)
+        wait_for_user()
     return 0 if report.ok else 1
+
+
+def wait_for_user() -> None:
+    """Keeps the process, and so its Meshcat server, alive until Ctrl+C (``--meshcat``:
+    the live view and its replay stay open after the run)."""
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import sys
 import time
 import warnings
 
 import numpy as np
+from pydrake.multibody.meshcat import ContactVisualizer
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import DiscreteTimeDelay
@@ -25,6 +27,7 @@ from ocra_drake.robots.icub import (
 from ocra_drake.sensors import ContactWrenchSensor
 from ocra_drake.server import WholeBodyController
 from ocra_drake.sim.disturbances import JointFriction, PushSource, QpOutage, StateNoise
+from ocra_drake.sim.intent import IntentMarkers, contact_force_params
 from ocra_drake.sim.monitor import CHATTER_WINDOW, RunMonitor
 from ocra_drake.sim.report import (
     PUSH_RECOVERY_TIME,
@@ -133,7 +136,13 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
             period=period,
         )
     if meshcat is not None:
-        ApplyVisualizationConfig(scenario.visualization, builder, meshcat=meshcat)
+        # Drake's contact arrows, scaled to fit the robot (its default draws a standing
+        # iCub's forces metres long): ours, at CONTACT_FORCE_N_PER_CM.
+        config = copy.copy(scenario.visualization)
+        config.publish_contacts = False
+        ApplyVisualizationConfig(config, builder, meshcat=meshcat)
+        if scenario.visualization.publish_contacts:
+            ContactVisualizer.AddToBuilder(builder, plant, meshcat, contact_force_params())
     diagram = builder.Build()
     return diagram, plant, controller, instance
 
@@ -356,15 +365,24 @@ def run_simulation(
 
         visualizer = next(s for s in diagram.GetSystems() if isinstance(s, MeshcatVisualizer))
         visualizer.StartRecording()
+        markers = IntentMarkers(
+            meshcat=meshcat, diagram=diagram, plant=plant, instance=instance, controller=controller
+        )
     error, completed = None, False
     start = time.perf_counter()
     bar = _progress_bar(scenario.duration, progress)
     try:
         simulator.Initialize()
+        if visualizer is not None:
+            markers.frame_camera(root)
+            markers.draw_support(root)
+            markers.update(root)
         chunk = 0.05
         while root.get_time() < scenario.duration - 1e-12:
             t_next = min(scenario.duration, root.get_time() + chunk)
             simulator.AdvanceTo(t_next)
+            if visualizer is not None:
+                markers.update(root)
             bar.update(round(t_next * 1000) - bar.n)
             if monitor.fell:
                 break
