@@ -1,34 +1,19 @@
 """Task, contact and constraint configurations in YAML, through Drake's ``yaml_load_typed``
 and ``yaml_dump_typed``.
 
-The configurations are frozen dataclasses that check their fields when made, so they
-have no default instance for Drake's loader to fill in place. Each has a *schema*
-instead: a plain dataclass of the same fields with Drake's YAML types (lists for
-tuples, a schema for a nested :class:`~ocra_drake.config.JointSetting`), made from the
-configuration's own type hints (:func:`yaml_schema`), which Drake's functions read and
-write as they do any dataclass::
-
-    from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+The configurations are frozen dataclasses that check their fields when made, so Drake's
+loader cannot default-construct one and fill it in place. Each has a *schema* instead, a
+plain dataclass of the same fields in Drake's YAML types (lists for tuples), made from
+the configuration's type hints and named as its class (:func:`yaml_schema`)::
 
     text = yaml_dump_typed(to_schema(config))
     again = from_schema(yaml_load_typed(schema=yaml_schema(type(config)), data=text))
-    assert again == config
 
-:func:`dump_config` and :func:`load_config` do those two lines. A task set in YAML is a
-list of tagged configurations (the tag names the configuration's class; XML stays the
-default format)::
-
-    entries:
-    - !ComTaskConfig
-      name: ComTask
-      kp: 20.0
-    - !PointContactConfig
-      ...
-
-(:func:`dump_taskset`, :func:`load_taskset`; ``read_taskset`` reads ``.yaml`` files
-with it). Loading checks the values as the XML reader does (a bad value raises
-:class:`~ocra_drake.exceptions.ConfigError` naming the field), and refuses a key the
-schema does not have.
+:func:`dump_config` and :func:`load_config` do those two lines. A YAML task set is a
+list of tagged configurations (``entries: [!ComTaskConfig {...}, ...]``;
+:func:`dump_taskset`, :func:`load_taskset`; ``read_taskset`` reads ``.yaml`` files with
+it). Loading checks the values as the XML reader does and refuses unknown keys.
+docs/drake_users.md ("Configs and task sets in YAML") has the rest.
 """
 
 from __future__ import annotations

@@ -1,32 +1,19 @@
 """References in Drake's types: a ``RigidTransform``, a ``PiecewisePose`` or any
-``Trajectory`` turned into the ``reference`` port of a CoM, Cartesian, Orientation or
-Pose task.
+``Trajectory`` turned into the ``reference`` port of a CoM, Cartesian, Orientation, Pose
+or posture task.
 
-Drake writes spatial vectors rotation first: a ``SpatialVelocity`` is [ω; v] and a
-``SpatialAcceleration`` [ω̇; a] (``PiecewisePose.GetVelocity`` and ``GetAcceleration``
-return them so). The tasks' reference ports keep OCRA's layout, value first, then its
-rate, then the rate's derivative, translation before rotation:
+Drake writes spatial vectors rotation first (``SpatialVelocity`` [ω; v],
+``SpatialAcceleration`` [ω̇; a]); the tasks' reference ports keep OCRA's layout, value,
+rate, then the rate's derivative, translation before rotation: CoM and Cartesian
+[p; v; a] (m, m/s, m/s²), Orientation [q (w, x, y, z); ω; ω̇], Pose
+[p; q; v; ω; a; ω̇], posture tasks [q; q̇; q̈] (world axes; the table is in
+docs/drake_users.md, "References in Drake's types"). What is here takes Drake's order
+and writes that layout:
 
-===========================  ============================================================
-task (reference kind)        ``reference`` port layout (units)
-===========================  ============================================================
-CoM, Cartesian ("position")  [p (3) m; v (3) m/s; a (3) m/s²]
-Orientation ("orientation")  [q (w, x, y, z) (4); ω (3) rad/s; ω̇ (3) rad/s²]
-Pose ("pose")                [p (3); q (w, x, y, z) (4); v (3); ω (3); a (3); ω̇ (3)]
-===========================  ============================================================
-
-Positions and rates are of the task's controlled point or frame (its ``<offset>``) in
-world axes; ω is the world angular velocity. The systems and functions here take
-Drake's ordering and write that layout, so that nothing in a user's program reorders
-by hand:
-
-- :func:`reference_from_pose` (a ``RigidTransform`` and optional [ω; v], [ω̇; a]: the
-  reference vector of a kind);
-- :class:`TrajectoryReference` (a ``PiecewisePose``, a ``PiecewiseQuaternionSlerp`` or
-  any vector ``Trajectory`` such as a ``PiecewisePolynomial``, evaluated at the
-  Context's time);
-- :class:`PoseReference` (an abstract ``RigidTransform`` input and optional
-  spatial velocity and acceleration inputs, e.g. from another system);
+- :func:`reference_from_pose` (a ``RigidTransform`` and optional [ω; v], [ω̇; a]);
+- :class:`TrajectoryReference` (a trajectory evaluated at the Context's time);
+- :class:`PoseReference` (an abstract ``RigidTransform`` input and optional spatial
+  velocity and acceleration inputs);
 - :func:`connect_reference` (picks and wires the right one for a controller's task).
 """
 
