@@ -76,7 +76,7 @@ class PeersController:
         self._vb = base.floating_velocities_start_in_v()
         self.com_ref, self.hand_ref = com_ref, hand_ref
         self.context = wbc.CreateDefaultContext()
-        self._state_port = wbc.GetInputPort("state")
+        self._state_port = wbc.GetInputPort("estimated_state")
         self._com_port = wbc.GetInputPort("reference_ComTask")
         self._hand_port = wbc.GetInputPort("reference_LeftHand")
         x0 = self.drake_state(q0, np.zeros(len(q0) - 1))
@@ -91,7 +91,7 @@ class PeersController:
         controller = wbc.controller
         self._ctrl_context = wbc.GetSubsystemContext(controller, self.context)
         self._status_port = controller.GetOutputPort("status")
-        self._tau_port = controller.GetOutputPort("torques")
+        self._tau_port = controller.torques_output
         self._dv_port = controller.GetOutputPort("accelerations")
 
     def drake_state(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -149,12 +149,23 @@ def main(argv=None) -> int:
     parser.add_argument("--name", default=None, help="peer name in the results")
     args = parser.parse_args(argv)
     single_threaded_blas()
-    sys.path.insert(0, str(Path(args.peers).resolve()))
+    peers = Path(args.peers)
+    if not (peers / "scenario.py").is_file():
+        what = "is not a folder" if not peers.is_dir() else "has no scenario.py"
+        print(
+            f"error: --peers {args.peers!r} {what}: give the peers' folder, the one holding "
+            "scenario.py (e.g. --peers ../shared/peers)",
+            file=sys.stderr,
+        )
+        return 2
+    sys.path.insert(0, str(peers.resolve()))
     try:
         scenario = importlib.import_module("scenario")
     except ImportError as e:
         print(
-            f"error: cannot import the peers' scenario.py from {args.peers}: {e}", file=sys.stderr
+            f"error: cannot import the peers' scenario.py from {args.peers}: {e} (its own "
+            "imports: TSID, placo, pinocchio, proxsuite)",
+            file=sys.stderr,
         )
         return 2
     import pydrake

@@ -66,7 +66,7 @@ def _balance_plan(icub_plant, standing_q, com_velocity):
     moved = x.copy()
     nq = icub_plant.num_positions()
     moved[nq + 3 : nq + 5] = com_velocity  # the floating base's linear velocity (world)
-    wbc.GetInputPort("state").FixValue(context, moved)
+    wbc.GetInputPort("estimated_state").FixValue(context, moved)
     task = wbc.tasks["Balance"]
     return task, task.balance_plan(wbc.GetSubsystemContext(task, context))
 

@@ -21,6 +21,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
             "balance",
             "cli",
             "config",
+            "config_yaml",
             "data",
             "exceptions",
             "executors",
@@ -35,7 +36,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("controllers", ("controllers",)),
     ("task sets", ("taskset",)),
     ("server", ("server",)),
-    ("clients", ("clients", "connections", "support")),
+    ("clients", ("clients", "connections", "references", "support")),
     (
         "commands",
         ("bench", "bench_peers", "new_client", "robustness", "sim", "sweep", "taskset.__main__"),

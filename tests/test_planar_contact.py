@@ -104,7 +104,7 @@ def test_equation_of_motion_holds_with_two_planar_soles(solved_planar):
     assert status.success and status.mode == ControlMode.QP
     robot_state = controller_state(wbc, context)
     dv = wbc.GetOutputPort("accelerations").Eval(context)
-    tau = wbc.GetOutputPort("torques").Eval(context)
+    tau = wbc.GetOutputPort("actuation").Eval(context)
     forces = forces_by_contact(wbc, context)
     assert set(forces) == {"LeftSole", "RightSole"}
     assert all(f.shape == (12,) for f in forces.values())
@@ -233,7 +233,7 @@ def test_planar_soles_solve_the_same_qp_as_their_corner_points(icub_plant, stand
         else:
             f = np.concatenate([forces[n] for s in planar for n in corners[s.name]])
         dv = wbc.GetOutputPort("accelerations").Eval(context).copy()
-        solutions.append((dv, wbc.GetOutputPort("torques").Eval(context).copy(), f))
+        solutions.append((dv, wbc.GetOutputPort("actuation").Eval(context).copy(), f))
     (dv_a, tau_a, f_a), (dv_b, tau_b, f_b) = solutions
     np.testing.assert_allclose(tau_a, tau_b, rtol=0, atol=1e-6)
     np.testing.assert_allclose(dv_a, dv_b, rtol=0, atol=1e-6)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import sys
 import time
 import warnings
 
 import numpy as np
+from pydrake.multibody.meshcat import ContactVisualizer
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import DiscreteTimeDelay
@@ -26,6 +28,7 @@ from ocra_drake.robots.icub import (
 from ocra_drake.sensors import ContactWrenchSensor
 from ocra_drake.server import WholeBodyController
 from ocra_drake.sim.disturbances import JointFriction, PushSource, QpOutage, StateNoise
+from ocra_drake.sim.intent import IntentMarkers, contact_force_params
 from ocra_drake.sim.monitor import CHATTER_WINDOW, RunMonitor
 from ocra_drake.sim.report import (
     PUSH_RECOVERY_TIME,
@@ -81,6 +84,10 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
             plant_config=scenario.plant_config,
         )
     frames, joints = robot_names(control_plant)
+    # The robot the files name first (their frames are another robot's otherwise).
+    check_robot(
+        read_taskset(*scenario.taskset, check_values=False), scenario.robot, scenario.fixed_base
+    )
     taskset = read_taskset(*scenario.taskset, frames=frames, joints=joints)
     period = 1.0 / scenario.control_rate_hz
     # What the task-set validator refuses, the simulation refuses: gains unstable at
@@ -141,9 +148,42 @@ def build_simulation(scenario: SimScenario, *, meshcat=None):
             period=period,
         )
     if meshcat is not None:
-        ApplyVisualizationConfig(scenario.visualization, builder, meshcat=meshcat)
+        # Drake's contact arrows, scaled to fit the robot (its default draws a standing
+        # iCub's forces metres long): ours, at CONTACT_FORCE_N_PER_CM.
+        config = copy.copy(scenario.visualization)
+        config.publish_contacts = False
+        ApplyVisualizationConfig(config, builder, meshcat=meshcat)
+        if scenario.visualization.publish_contacts:
+            ContactVisualizer.AddToBuilder(builder, plant, meshcat, contact_force_params())
     diagram = builder.Build()
     return diagram, plant, controller, instance
+
+
+def check_robot(taskset, robot: str, fixed_base: bool) -> None:
+    """Refuses a task set that names another robot (``<robot model=...>``) than the
+    scenario's (the validator checks the file against the robot it names). The base may
+    differ (a floating arm is a scenario of its own; the simulation warns about it).
+
+    Args:
+        taskset: The task set read.
+        robot: The scenario's robot model file ("" for iCub).
+        fixed_base: The scenario's ``fixed_base``.
+
+    Raises:
+        InvalidInputError: naming both robots.
+    """
+    from pathlib import Path
+
+    if taskset.robot is None:
+        return
+    model, fixed = taskset.robot
+    if not robot or Path(model).name != Path(robot).name:
+        scenario_robot = f"{robot!r} (fixed_base: {fixed_base})" if robot else "iCub"
+        raise InvalidInputError(
+            f"the task set {', '.join(taskset.files)} names the robot {model!r} (fixed base: "
+            f"{fixed}), the scenario {scenario_robot}: give that model as the scenario's "
+            f"robot (--robot MODEL{' --fixed-base' if fixed else ''})"
+        )
 
 
 def controller_options(scenario: SimScenario) -> dict:
@@ -194,8 +234,8 @@ def _connect_sensing_and_actuation(builder, scenario, plant, instance, controlle
         )
         builder.Connect(state, velocity_filter.state_input)
         state = velocity_filter.filtered_state_output
-    builder.Connect(state, controller.GetInputPort("state"))
-    torques = controller.GetOutputPort("torques")
+    builder.Connect(state, controller.GetInputPort("estimated_state"))
+    torques = controller.GetOutputPort("actuation")
     if scenario.actuator_delay_ticks:
         delay = builder.AddNamedSystem(
             "actuator_delay",
@@ -337,15 +377,24 @@ def run_simulation(
 
         visualizer = next(s for s in diagram.GetSystems() if isinstance(s, MeshcatVisualizer))
         visualizer.StartRecording()
+        markers = IntentMarkers(
+            meshcat=meshcat, diagram=diagram, plant=plant, instance=instance, controller=controller
+        )
     error, completed = None, False
     start = time.perf_counter()
     bar = _progress_bar(scenario.duration, progress)
     try:
         simulator.Initialize()
+        if visualizer is not None:
+            markers.frame_camera(root)
+            markers.draw_support(root)
+            markers.update(root)
         chunk = 0.05
         while root.get_time() < scenario.duration - 1e-12:
             t_next = min(scenario.duration, root.get_time() + chunk)
             simulator.AdvanceTo(t_next)
+            if visualizer is not None:
+                markers.update(root)
             bar.update(round(t_next * 1000) - bar.n)
             if monitor.fell:
                 break
@@ -394,6 +443,7 @@ def _report(scenario, monitor: RunMonitor, simulated, wall, error, completed, wa
             "position": monitor.worst_limit_joint,
             "velocity": monitor.worst_velocity_joint,
         },
+        floating_base=not (scenario.robot and scenario.fixed_base),
         base_height_start_m=float(monitor.base_start or 0.0),
         base_height_min_m=float(monitor.base_min) if np.isfinite(monitor.base_min) else 0.0,
         controller_time_ms={

@@ -16,11 +16,12 @@ the file and line; warnings are kept in ``TaskSpec.warnings``.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Collection, Sequence
 
 from ocra_drake import registry
-from ocra_drake.exceptions import InvalidInputError, TaskSetError
+from ocra_drake.exceptions import InvalidInputError, TaskSetError, TaskSetErrors
 from ocra_drake.taskset.document import (
     MAX_ENTRIES,
     MAX_FILE_BYTES,
@@ -54,6 +55,9 @@ def read_taskset(
             in that order and task names must be unique across all of them. A
             relative ``NAME.xml`` or ``tasksets/NAME.xml`` that does not exist is
             the shipped task set of that name (:func:`resolve_taskset_path`).
+            ``.yaml`` / ``.yml`` files are YAML task sets
+            (:func:`ocra_drake.config_yaml.load_taskset`; all files of one call in
+            one format).
         frames: Valid frame names for ``<segment>``, or None to skip the check.
         joints: The robot's actuated joint names in OCRA's joint order (OCRA's
             joint index i is ``joints[i]``), or None to skip the checks.
@@ -64,11 +68,17 @@ def read_taskset(
 
     Raises:
         TaskSetError: A file is malformed, names a frame/joint the robot
-            lacks, or (with ``check_values``) has a value out of range.
+            lacks, or (with ``check_values``) has a value out of range. The
+            reading goes on past a refused entry: several errors are raised
+            together as a :class:`~ocra_drake.exceptions.TaskSetErrors` (one line
+            each, in file order; at most :data:`MAX_ERRORS`).
         OSError: A file cannot be read (FileNotFoundError: nor is it shipped).
     """
     if not paths:
         raise InvalidInputError("read_taskset() needs at least one file")
+    yaml_files = [p for p in paths if os.fspath(p).endswith((".yaml", ".yml"))]
+    if yaml_files:
+        return _read_yaml(paths, yaml_files)
     state = _SetState(frames, joints, check_values)
     files = []
     for path in paths:
@@ -81,7 +91,32 @@ def read_taskset(
     return _taskset(state, files)
 
 
+#: The errors one reading reports at most (then it stops).
+MAX_ERRORS = 100
+
+
+def _read_yaml(paths, yaml_files) -> TaskSet:
+    """A task set of YAML files (:func:`ocra_drake.config_yaml.load_taskset`: the same
+    configurations as the XML's, tagged by class; the values are checked, the frames and
+    joints when the controller is built)."""
+    from ocra_drake.config_yaml import load_taskset
+
+    if len(yaml_files) != len(paths):
+        raise InvalidInputError(
+            f"read_taskset{tuple(os.fspath(p) for p in paths)!r}: XML and YAML files cannot "
+            "be mixed in one task set"
+        )
+    configs, files = [], []
+    for path in paths:
+        name = os.fspath(path)
+        check_size(os.stat(name).st_size, name)
+        configs.extend(load_taskset(filename=name))
+        files.append(name)
+    return dataclasses.replace(TaskSet.from_configs(configs), files=tuple(files))
+
+
 def _taskset(state: _SetState, files) -> TaskSet:
+    state.raise_errors()
     return TaskSet(
         tuple(state.tasks),
         tuple(state.configs),
@@ -90,6 +125,7 @@ def _taskset(state: _SetState, files) -> TaskSet:
         strategy=None if state.strategy is None else state.strategy[0],
         tolerances=state.finish_tolerances(),
         strict_contact=state.strict_contact,
+        robot=state.robot_model,
     )
 
 
@@ -189,6 +225,23 @@ class _SetState:
         self.tolerances: dict = {}
         #: <verdict strictContact="true"/>.
         self.strict_contact = False
+        #: (model file, fixed base) of a <robot> element, or None (iCub).
+        self.robot_model = None
+        #: The entries and settings refused so far (the reading goes on past them).
+        self.errors: list[TaskSetError] = []
+
+    def refused(self, error: TaskSetError) -> None:
+        """Keeps an error and goes on; stops the reading once :data:`MAX_ERRORS` are kept."""
+        self.errors.append(error)
+        if len(self.errors) >= MAX_ERRORS:
+            self.raise_errors()
+
+    def raise_errors(self) -> None:
+        """Raises the errors kept (one as it is, several as a :class:`TaskSetErrors`)."""
+        if len(self.errors) == 1:
+            raise self.errors[0]
+        if self.errors:
+            raise TaskSetErrors(self.errors)
 
     def setting(self, element, file: str) -> None:
         """Reads a ``<controller strategy="..."/>`` or a ``<priority task under alpha/>``."""
@@ -227,6 +280,26 @@ class _SetState:
             return
         if tag == "tolerance":
             self._tolerance(element, file)
+            return
+        if tag == "robot":
+            model = element.get("model").strip()
+            word = element.get("fixedBase", "false").strip().lower()
+            if not model or word not in ("true", "false", "1", "0"):
+                raise TaskSetError(
+                    f"<robot model={model!r} fixedBase={word!r}>: expected a model file and "
+                    "fixedBase true or false",
+                    file=file,
+                    line=line,
+                )
+            robot = (model, word in ("true", "1"))
+            if self.robot_model is not None and self.robot_model != robot:
+                raise TaskSetError(
+                    f"<robot model={model!r}> contradicts the robot {self.robot_model[0]!r} named "
+                    "before",
+                    file=file,
+                    line=line,
+                )
+            self.robot_model = robot
             return
         if tag == "verdict":
             word = element.get("strictContact", "false").strip().lower()
@@ -372,17 +445,26 @@ class _SetState:
 
 
 def _read_document(text: str | bytes, file: str, state: _SetState) -> None:
+    """Reads one file's entries and settings into ``state``; a refused entry or setting is
+    kept in ``state.errors`` and the reading goes on with the next one."""
     entries, settings = _document_elements(text, file)
     for element in entries:
-        for spec, lines, written_name in _TaskReader(element, file).read():
-            state.add(spec, lines, written_name)
+        try:
+            for spec, lines, written_name in _TaskReader(element, file).read():
+                state.add(spec, lines, written_name)
+        except TaskSetError as error:
+            state.refused(error)
     for element in settings:
-        state.setting(element, file)
+        try:
+            state.setting(element, file)
+        except TaskSetError as error:
+            state.refused(error)
 
 
 _SETTING_ATTRIBUTES = {
     "controller": ("strategy",),
     "priority": ("task", "under", "alpha"),
+    "robot": ("model", "fixedBase"),
     "tolerance": ("task", "error", "settleTime"),
     "verdict": ("strictContact",),
 }
@@ -390,6 +472,7 @@ _SETTING_ATTRIBUTES = {
 _OPTIONAL = {
     "controller": (),
     "priority": (),
+    "robot": ("fixedBase",),
     "tolerance": ("settleTime",),
     "verdict": ("strictContact",),
 }
