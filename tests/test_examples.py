@@ -31,8 +31,8 @@ def test_readme_library_snippet_runs_and_the_robot_stands(monkeypatch):
     monkeypatch.chdir(EXAMPLES.parent)
     namespace = {}
     exec(compile(code.replace("AdvanceTo(2.0)", "AdvanceTo(0.3)"), "README.md", "exec"), namespace)
-    plant, context = namespace["plant"], namespace["plant_context"]
-    base_z = plant.GetPositions(context, namespace["icub"])[6]
+    sim, context = namespace["sim"], namespace["plant_context"]
+    base_z = sim.plant.GetPositions(context, sim.model_instance)[6]  # [quaternion; p_WB]
     assert base_z > 0.6
 
 
