@@ -95,7 +95,7 @@ def test_a_missing_task_set_names_the_folder_and_the_shipped_ones(tmp_path, monk
     assert (str(tmp_path) in error.strerror) == (not written.startswith("/"))
 
 
-def test_a_source_checkout_without_an_install_reads_its_own_folders(monkeypatch):
+def test_a_source_checkout_without_an_install_is_told_to_install(monkeypatch):
     """PYTHONPATH=checkout (no pip install): the data packages are not importable."""
     import importlib.resources
 
@@ -105,8 +105,5 @@ def test_a_source_checkout_without_an_install_reads_its_own_folders(monkeypatch)
         raise ModuleNotFoundError(package)
 
     monkeypatch.setattr(importlib.resources, "files", not_installed)
-    assert data.models_dir() == REPO / "models"
-    assert data.tasksets_dir() == REPO / "tasksets"
-    monkeypatch.setattr(data, "_CHECKOUT", REPO / "no-such-checkout")
-    with pytest.raises(ModelError, match="is not installed"):
+    with pytest.raises(ModelError, match=r"is not installed.*pip install -e \."):
         data.models_dir()

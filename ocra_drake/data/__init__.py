@@ -16,19 +16,11 @@ from ocra_drake.exceptions import ModelError
 __all__ = ["models_dir", "tasksets_dir"]
 
 
-#: The repository's own folders, for a source checkout run without an install
-#: (``PYTHONPATH=checkout``): the package sits beside ``models/`` and ``tasksets/``.
-_CHECKOUT = Path(__file__).resolve().parents[2]
-
-
 def _folder(package: str) -> Path:
     """The folder of a data package, as a file-system path (Drake reads files by path)."""
     try:
         folder = importlib.resources.files(package)
     except ModuleNotFoundError:
-        checkout = _CHECKOUT / package.rsplit(".", 1)[-1]
-        if (checkout / "__init__.py").is_file():
-            return checkout
         raise ModelError(
             f"ocra_drake's package data {package!r} is not installed: an install made before "
             "it was packaged; install ocra_drake again (pip install -e . in the repository)"
